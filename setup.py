@@ -1,0 +1,45 @@
+"""ament_python build of takegaki_control (also pip-installable into a venv)."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'takegaki_control'
+EXECUTABLES = {
+    'takegaki': 'takegaki_control.cli:main',
+}
+
+
+def _config_files():
+    pairs = []
+    for directory in sorted({os.path.dirname(path) for path in glob('config/**/*', recursive=True)
+                             if os.path.isfile(path)}):
+        files = sorted(path for path in glob(os.path.join(directory, '*')) if os.path.isfile(path))
+        pairs.append((os.path.join('share', PACKAGE, directory), files))
+    return pairs
+
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
+    package_data={'takegaki_control.bag': ['msg/*/*.msg', 'msg/*.msg']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        (os.path.join('share', PACKAGE), ['package.xml']),
+        # What `ros2 run` executes; each picks the interpreter of its prefix.
+        (os.path.join('lib', PACKAGE), [os.path.join('resource', 'lib', name)
+                                        for name in EXECUTABLES]),
+    ] + _config_files(),
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='takegaki_control developers',
+    maintainer_email='dev@takegaki.invalid',
+    description='Task-space feedback control with gravity compensation (Takegaki 1981)',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
+    },
+)

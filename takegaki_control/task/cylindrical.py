@@ -1,0 +1,58 @@
+"""Cylindrical coordinates (r, phi, z) of the hand about a vertical axis."""
+
+import math
+
+import numpy as np
+
+from takegaki_control.errors import ConfigError
+from takegaki_control.task.task_coordinate import TaskCoordinate
+
+COMPONENTS = ('r', 'phi', 'z')
+MIN_RADIUS_M = 1e-9
+
+
+class Cylindrical(TaskCoordinate):
+    """Hand position in cylindrical coordinates about a vertical axis.
+
+    With d = p_hand - centre: r = |d_xy|, phi = atan2(d_y, d_x) (from +x
+    towards +y), z = d_z. Rows: dr = (d_x J_x + d_y J_y)/r,
+    dphi = (d_x J_y - d_y J_x)/r^2, dz = J_z. On the axis itself (r = 0) the
+    angle is undefined; r is floored at ``MIN_RADIUS_M`` so the rows stay
+    finite, and any gain on phi there acts on an arbitrary direction.
+
+    Args:
+        model: The robot model.
+        names: Components, a subset of ``('r', 'phi', 'z')``.
+        centre_world: A point of the axis in the base frame, m.
+    """
+
+    def __init__(self, model, names, centre_world=(0.0, 0.0, 0.0)):
+        """Select components and the axis."""
+        for name in names:
+            if name not in COMPONENTS:
+                raise ConfigError('servo_system', name, f'cylindrical components are {COMPONENTS}')
+        centre = np.asarray(centre_world, dtype=float)
+        if centre.shape != (3,) or not np.all(np.isfinite(centre)):
+            raise ConfigError('cylinder_centre', centre_world, 'expected 3 finite numbers')
+        super().__init__(model, names)
+        self.centre_world = centre
+
+    def _polar(self, kinematics):
+        offset = kinematics.hand_position - self.centre_world
+        radius = max(math.hypot(offset[0], offset[1]), MIN_RADIUS_M)
+        return offset, radius
+
+    def _value(self, kinematics, measured):
+        offset, radius = self._polar(kinematics)
+        values = {'r': radius, 'phi': math.atan2(offset[1], offset[0]), 'z': offset[2]}
+        return np.array([values[name] for name in self.names])
+
+    def _jacobian(self, kinematics, measured):
+        offset, radius = self._polar(kinematics)
+        linear = kinematics.jacobian()[:3]
+        rows = {
+            'r': (offset[0] * linear[0] + offset[1] * linear[1]) / radius,
+            'phi': (offset[0] * linear[1] - offset[1] * linear[0]) / radius ** 2,
+            'z': linear[2],
+        }
+        return np.array([rows[name] for name in self.names])

@@ -1,0 +1,48 @@
+"""Hand orientation components: base-frame components of the hand frame's axes."""
+
+import re
+
+import numpy as np
+
+from takegaki_control.errors import ConfigError
+from takegaki_control.kinematics import cross_rows
+from takegaki_control.task.task_coordinate import TaskCoordinate
+
+COMPONENT_PATTERN = re.compile(r'^e([123])([xyz])$')
+
+
+class HandOrientation(TaskCoordinate):
+    """Components (e_i)_c of the hand frame's unit axes (Appendix B).
+
+    The thesis controls ((e2)x, (e2)y, (e3)x): keeping e2 vertical keeps a cup
+    level, and (e3)x is the "yaw" it leaves free. The Jacobian row of (e_i)_c
+    is the c component of (a_k x e_i) for each revolute joint axis a_k (B-5);
+    prismatic joints do not turn the hand.
+
+    Args:
+        model: The robot model.
+        names: Component names like ``'e2x'``, ``'e3x'``.
+    """
+
+    def __init__(self, model, names):
+        """Parse the component names."""
+        picks = []
+        for name in names:
+            match = COMPONENT_PATTERN.match(name)
+            if match is None:
+                raise ConfigError('servo_system', name,
+                                  'hand orientation components are e1x ... e3z')
+            picks.append((int(match.group(1)) - 1, 'xyz'.index(match.group(2))))
+        super().__init__(model, names)
+        self._axis_index = np.array([axis for axis, _ in picks])
+        self._component = np.array([component for _, component in picks])
+
+    def _value(self, kinematics, measured):
+        return kinematics.hand_rotation[self._component, self._axis_index]
+
+    def _jacobian(self, kinematics, measured):
+        axes = kinematics.joint_axes_world * self.model.is_revolute[:, None]
+        hand_axes = kinematics.hand_rotation[:, self._axis_index].T
+        # row r, column k: ((a_k x e_i) component c) for the r-th (i, c) pick (B-5).
+        turned = cross_rows(axes[None, :, :], hand_axes[:, None, :])
+        return turned[np.arange(self.dimension), :, self._component]

@@ -1,0 +1,45 @@
+"""A fixed linear map of the joint positions, y = M x."""
+
+import numpy as np
+
+from takegaki_control.errors import ConfigError
+from takegaki_control.task.task_coordinate import TaskCoordinate
+
+
+class LinearJointMap(TaskCoordinate):
+    """Task components that are fixed linear combinations of joint positions.
+
+    The S.I model's absolute link angles are such a map of its relative joint
+    angles: theta_k = q_2 + ... + q_k for the pitch links.
+
+    Args:
+        model: The robot model.
+        names: Component names, one per row of ``matrix``.
+        matrix: (len(names) x dof) map M.
+    """
+
+    def __init__(self, model, names, matrix):
+        """Store the map after checking its shape."""
+        matrix = np.array(matrix, dtype=float, ndmin=2)
+        if matrix.shape != (len(names), model.dof) or not np.all(np.isfinite(matrix)):
+            raise ConfigError('servo_system.matrix', matrix.tolist(),
+                              f'expected a finite ({len(names)} x {model.dof}) matrix')
+        super().__init__(model, names)
+        self.matrix = matrix
+
+    @classmethod
+    def from_weights(cls, model, name, weights):
+        """One component from ``{joint_name: weight}`` (other joints weigh 0)."""
+        row = np.zeros(model.dof)
+        for joint_name, weight in weights.items():
+            if joint_name not in model.joint_names:
+                raise ConfigError(f'servo_system.{name}.weights', joint_name,
+                                  f'not a joint of the chain {list(model.joint_names)}')
+            row[model.joint_names.index(joint_name)] = float(weight)
+        return cls(model, [name], row[None, :])
+
+    def _value(self, kinematics, measured):
+        return self.matrix @ kinematics.q
+
+    def _jacobian(self, kinematics, measured):
+        return self.matrix.copy()

@@ -1,0 +1,56 @@
+"""Abstract base of every task coordinate y = f(x) with its Jacobian J = df/dx."""
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from takegaki_control.kinematics import Kinematics
+
+
+class TaskCoordinate(ABC):
+    """One or more task components computed from a forward pass.
+
+    Subclasses implement ``_value`` and ``_jacobian`` from a ``Kinematics``;
+    the public ``value`` and ``jacobian`` also take joint positions directly.
+    A coordinate whose value comes from a sensor (the crank potentiometer)
+    reads it from ``measured``, a mapping of sensor name to reading.
+
+    Attributes:
+        model: The ``RobotModel`` the coordinate is computed on.
+        names: Names of the components, one per row.
+    """
+
+    def __init__(self, model, names):
+        """Set the model and the component names."""
+        self.model = model
+        self.names = tuple(names)
+
+    @property
+    def dimension(self):
+        """Number of components."""
+        return len(self.names)
+
+    def _kinematics(self, q_or_kinematics):
+        if isinstance(q_or_kinematics, Kinematics):
+            return q_or_kinematics
+        return self.model.kinematics(np.asarray(q_or_kinematics, dtype=float))
+
+    def value(self, q, measured=None):
+        """Task value y (dimension,) at joint positions or a forward pass ``q``."""
+        return self._value(self._kinematics(q), measured)
+
+    def jacobian(self, q, measured=None):
+        """Jacobian dy/dx (dimension x dof) at ``q`` (positions or forward pass)."""
+        return self._jacobian(self._kinematics(q), measured)
+
+    @abstractmethod
+    def _value(self, kinematics, measured):
+        """Return y from a forward pass."""
+
+    @abstractmethod
+    def _jacobian(self, kinematics, measured):
+        """Return dy/dx from a forward pass."""
+
+    def __repr__(self):
+        """Show the class and component names."""
+        return f'{type(self).__name__}({", ".join(self.names)})'

@@ -1,0 +1,159 @@
+"""A servo system: an ordered list of task coordinates, stacked into y and J."""
+
+import numpy as np
+
+from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.task.cylindrical import COMPONENTS as CYLINDRICAL_COMPONENTS
+from takegaki_control.task.cylindrical import Cylindrical
+from takegaki_control.task.hand_orientation import COMPONENT_PATTERN, HandOrientation
+from takegaki_control.task.hand_position import AXES, HandPosition
+from takegaki_control.task.joint_coordinate import JointCoordinate
+from takegaki_control.task.linear_joint_map import LinearJointMap
+from takegaki_control.task.measured_crank_angle import MeasuredCrankAngle
+from takegaki_control.task.task_coordinate import TaskCoordinate
+
+PRESETS = ('joint', 'cartesian', 'cylindrical')
+ORIENTATION_PRESET = ('e2x', 'e2y', 'e3x')
+
+
+def preset_components(model, preset):
+    """Component names of a named servo system for ``model``.
+
+    ``joint``: every joint. ``cartesian``: x, y, z, plus the thesis's
+    orientation components (e2x, e2y, e3x) on arms with 6 or more joints.
+    ``cylindrical``: r, phi, z, plus the same orientation components.
+    """
+    if preset == 'joint':
+        return list(model.joint_names)
+    orientation = list(ORIENTATION_PRESET) if model.dof >= 6 else []
+    if preset == 'cartesian':
+        return ['x', 'y', 'z'] + orientation
+    if preset == 'cylindrical':
+        return ['r', 'phi', 'z'] + orientation
+    raise ConfigError('servo_system', preset, f'named servo systems are {PRESETS}')
+
+
+def _component(model, spec, cylinder_centre):
+    if isinstance(spec, dict):
+        spec = dict(spec)
+        name = spec.pop('name', None)
+        kind = spec.pop('type', 'linear' if 'weights' in spec else None)
+        if not isinstance(name, str):
+            raise ConfigError('servo_system[].name', name, 'every component needs a name')
+        if kind == 'linear':
+            return LinearJointMap.from_weights(model, name, spec.pop('weights', {}))
+        if kind == 'measured_crank':
+            return MeasuredCrankAngle(model, name, **spec)
+        raise ConfigError(f'servo_system.{name}.type', kind,
+                          "component types are 'linear' and 'measured_crank'")
+    if not isinstance(spec, str):
+        raise ConfigTypeError('servo_system[]', spec, 'a component name or mapping')
+    if spec in model.joint_names:
+        return JointCoordinate(model, spec)
+    if spec in AXES:
+        return HandPosition(model, spec)
+    if COMPONENT_PATTERN.match(spec):
+        return HandOrientation(model, [spec])
+    if spec in CYLINDRICAL_COMPONENTS:
+        return Cylindrical(model, [spec], cylinder_centre)
+    if spec == 'crank':
+        return MeasuredCrankAngle(model, spec)
+    raise ConfigError('servo_system', spec,
+                      f'unknown component; use a joint name {list(model.joint_names)}, '
+                      'x|y|z, e1x..e3z, r|phi (cylindrical), crank, or a mapping')
+
+
+def _merged(coordinates):
+    # Adjacent hand-position or hand-orientation components share one evaluation.
+    merged = []
+    for coordinate in coordinates:
+        previous = merged[-1] if merged else None
+        if type(coordinate) is type(previous) and isinstance(coordinate, HandPosition):
+            merged[-1] = HandPosition(coordinate.model, ''.join(previous.names + coordinate.names))
+        elif type(coordinate) is type(previous) and isinstance(coordinate, HandOrientation):
+            merged[-1] = HandOrientation(coordinate.model, previous.names + coordinate.names)
+        else:
+            merged.append(coordinate)
+    return merged
+
+
+class TaskSpace:
+    """The task coordinates of one servo system, evaluated together.
+
+    Args:
+        model: The robot model.
+        coordinates: ``TaskCoordinate`` objects in component order.
+
+    Attributes:
+        names: All component names in order.
+    """
+
+    def __init__(self, model, coordinates):
+        """Stack the coordinates; component names must be unique."""
+        self.model = model
+        self.coordinates = tuple(coordinates)
+        if not self.coordinates:
+            raise ConfigError('servo_system', [], 'needs at least one component')
+        for coordinate in self.coordinates:
+            if not isinstance(coordinate, TaskCoordinate):
+                raise ConfigTypeError('servo_system[]', coordinate, 'a TaskCoordinate')
+        self.names = tuple(name for c in self.coordinates for name in c.names)
+        duplicates = sorted({n for n in self.names if self.names.count(n) > 1})
+        if duplicates:
+            raise ConfigError('servo_system', duplicates, 'component names must be unique')
+        self._slices = []
+        start = 0
+        for coordinate in self.coordinates:
+            self._slices.append(slice(start, start + coordinate.dimension))
+            start += coordinate.dimension
+
+    @classmethod
+    def from_spec(cls, model, spec, cylinder_centre=(0.0, 0.0, 0.0)):
+        """Build from a preset name or a list of component names/mappings.
+
+        Args:
+            model: The robot model.
+            spec: ``'joint'``, ``'cartesian'``, ``'cylindrical'``, or a list of
+                components: joint names, ``x``/``y``/``z``, ``e1x``..``e3z``,
+                ``r``/``phi`` (about ``cylinder_centre``), ``crank`` (measured),
+                or mappings ``{name, weights: {joint: w}}`` (linear) and
+                ``{name, type: measured_crank, radius_m, zero_angle_rad}``.
+            cylinder_centre: Axis point of cylindrical components, m.
+        """
+        if isinstance(spec, str):
+            spec = preset_components(model, spec)
+        if not isinstance(spec, (list, tuple)):
+            raise ConfigTypeError('servo_system', spec, 'a preset name or a list')
+        return cls(model, _merged([_component(model, item, cylinder_centre) for item in spec]))
+
+    @property
+    def dimension(self):
+        """Number of task components m."""
+        return len(self.names)
+
+    @property
+    def needs_measurements(self):
+        """Names of sensor readings the coordinates need (e.g. ``('crank',)``)."""
+        return tuple(c.names[0] for c in self.coordinates if isinstance(c, MeasuredCrankAngle))
+
+    def evaluate(self, q, measured=None):
+        """Task value and Jacobian at ``q`` (positions or a ``Kinematics``).
+
+        Returns:
+            tuple: y (m,), J (m x dof).
+        """
+        kinematics = self.coordinates[0]._kinematics(q)
+        value = np.empty(self.dimension)
+        jacobian = np.empty((self.dimension, self.model.dof))
+        for coordinate, rows in zip(self.coordinates, self._slices):
+            value[rows] = coordinate._value(kinematics, measured)
+            jacobian[rows] = coordinate._jacobian(kinematics, measured)
+        return value, jacobian
+
+    def value(self, q, measured=None):
+        """Task value y (m,) at ``q``."""
+        return self.evaluate(q, measured)[0]
+
+    def jacobian(self, q, measured=None):
+        """Task Jacobian (m x dof) at ``q``."""
+        return self.evaluate(q, measured)[1]

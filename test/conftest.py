@@ -1,0 +1,96 @@
+"""Shared test fixtures: the shipped arms and a PyBullet reference of any URDF."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('MPLBACKEND', 'Agg')
+
+SI_URDF = os.path.join(ROOT, 'config', 'urdf', 'si_4dof.urdf')
+ARM6_URDF = os.path.join(ROOT, 'config', 'urdf', 'arm_6dof.urdf')
+CRANK_URDF = os.path.join(ROOT, 'config', 'urdf', 'crank.urdf')
+
+
+class PyBulletReference:
+    """Gravity, Jacobian, mass matrix and link poses of a URDF from PyBullet.
+
+    Args:
+        urdf_path: The URDF to load (fixed base, inertias from the file).
+        gravity_world: Gravity vector, m/s^2.
+    """
+
+    def __init__(self, urdf_path, gravity_world=(0.0, 0.0, -9.8)):
+        """Load the URDF in a private DIRECT client."""
+        import pybullet
+        self.p = pybullet
+        self.client = pybullet.connect(pybullet.DIRECT)
+        pybullet.setGravity(*gravity_world, physicsClientId=self.client)
+        self.body = pybullet.loadURDF(urdf_path, useFixedBase=True,
+                                      flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                                      physicsClientId=self.client)
+        count = pybullet.getNumJoints(self.body, physicsClientId=self.client)
+        infos = [pybullet.getJointInfo(self.body, i, physicsClientId=self.client)
+                 for i in range(count)]
+        self.movable = [i for i, info in enumerate(infos) if info[2] != pybullet.JOINT_FIXED]
+        self.joint_names = [infos[i][1].decode() for i in self.movable]
+        self.link_index = {info[12].decode(): i for i, info in enumerate(infos)}
+
+    def set_q(self, q):
+        """Reset every movable joint to ``q`` (PyBullet joint order)."""
+        for index, value in zip(self.movable, q):
+            self.p.resetJointState(self.body, index, float(value), physicsClientId=self.client)
+
+    def gravity(self, q):
+        """Inverse dynamics at zero velocity and acceleration."""
+        zeros = [0.0] * len(q)
+        return np.array(self.p.calculateInverseDynamics(
+            self.body, [float(v) for v in q], zeros, zeros, physicsClientId=self.client))
+
+    def jacobian(self, q, link):
+        """(6 x n) Jacobian of a link frame origin, linear rows first."""
+        self.set_q(q)
+        zeros = [0.0] * len(q)
+        # PyBullet 3.2.7 takes this point in the URDF link frame (not about the
+        # centre of mass, unlike constraint frames): [0, 0, 0] is the frame origin.
+        linear, angular = self.p.calculateJacobian(
+            self.body, self.link_index[link], [0.0, 0.0, 0.0], [float(v) for v in q], zeros,
+            zeros, physicsClientId=self.client)
+        return np.vstack([linear, angular])
+
+    def mass_matrix(self, q):
+        """Joint-space inertia matrix."""
+        return np.array(self.p.calculateMassMatrix(self.body, [float(v) for v in q],
+                                                   physicsClientId=self.client))
+
+    def link_pose(self, q, link):
+        """World position and 3x3 rotation of a link frame."""
+        self.set_q(q)
+        state = self.p.getLinkState(self.body, self.link_index[link],
+                                    computeForwardKinematics=True, physicsClientId=self.client)
+        rotation = np.array(self.p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return np.array(state[4]), rotation
+
+    def close(self):
+        """Disconnect the client."""
+        self.p.disconnect(physicsClientId=self.client)
+
+
+@pytest.fixture
+def pybullet_reference():
+    """Factory of PyBulletReference objects, disconnected after the test."""
+    made = []
+
+    def make(urdf_path, **kwargs):
+        reference = PyBulletReference(urdf_path, **kwargs)
+        made.append(reference)
+        return reference
+
+    yield make
+    for reference in made:
+        reference.close()

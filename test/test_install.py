@@ -1,0 +1,72 @@
+"""The package as installed into the venv: ament index entry and `ros2 run` executables."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+PACKAGE = 'takegaki_control'
+EXECUTABLES = ['takegaki']
+
+
+def _environment():
+    environment = dict(os.environ)
+    environment['AMENT_PREFIX_PATH'] = sys.prefix
+    environment['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    environment.pop('PYTHONPATH', None)
+    return environment
+
+
+def _installed():
+    from importlib import metadata
+    try:
+        metadata.distribution(PACKAGE)
+    except metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+pytestmark = pytest.mark.skipif(not _installed(), reason='package not installed in this venv; '
+                                'scripts/test.sh installs it')
+
+
+def test_ament_index_finds_the_package():
+    """get_package_prefix finds the venv as the package's prefix; package.xml is shared."""
+    code = ('from ament_index_python.packages import get_package_prefix, '
+            'get_package_share_directory; import os; '
+            f'print(get_package_prefix("{PACKAGE}")); '
+            f'print(os.path.isfile(os.path.join(get_package_share_directory("{PACKAGE}"), '
+            '"package.xml")))')
+    output = subprocess.run([sys.executable, '-c', code], env=_environment(), check=True,
+                            capture_output=True, text=True, cwd='/').stdout.split()
+    assert os.path.realpath(output[0]) == os.path.realpath(sys.prefix)
+    assert output[1] == 'True'
+
+
+@pytest.mark.parametrize('name', EXECUTABLES)
+def test_lib_executables_run(name):
+    """lib/takegaki_control/<exe> (what `ros2 run` executes) exists, is executable and runs."""
+    path = os.path.join(sys.prefix, 'lib', PACKAGE, name)
+    assert os.access(path, os.X_OK), path
+    result = subprocess.run([path, '--help'], env=_environment(), capture_output=True, text=True,
+                            cwd='/', timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'usage' in result.stdout.lower()
+
+
+def test_shipped_config_is_installed():
+    """The URDFs are installed under share/takegaki_control/config and found from outside."""
+    code = ('from takegaki_control.resources import config_path; '
+            'print(config_path("urdf", "arm_6dof.urdf"))')
+    output = subprocess.run([sys.executable, '-c', code], env=_environment(), check=True,
+                            capture_output=True, text=True, cwd='/').stdout.strip()
+    assert output.startswith(os.path.join(sys.prefix, 'share', PACKAGE, 'config'))
+
+
+def test_cli_model_summary_from_install():
+    """The installed `takegaki model` prints the 6-DOF arm's mass and joints."""
+    result = subprocess.run([os.path.join(sys.prefix, 'bin', 'takegaki'), 'model',
+                             'arm_6dof.urdf', '--json'], env=_environment(), capture_output=True,
+                            text=True, cwd='/', timeout=60, check=True)
+    assert '"mass_kg": 9.81' in result.stdout
