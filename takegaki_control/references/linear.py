@@ -1,0 +1,44 @@
+"""Linear reference with velocity of Fig. 6-6 (SPEC §2.4)."""
+
+import numpy as np
+
+from takegaki_control.references.base import (
+    as_positive_float, check_time, Reference, ReferenceSample)
+
+
+class LinearReference(Reference):
+    """ȳ = y₀ + Δy·τ/T, ẏ̄ = Δy/T for 0 ≤ τ < T; ȳ = target, ẏ̄ = 0 for τ ≥ T.
+
+    τ = t − ``start_time_s``. The velocity jumps at τ = 0 and τ = T, as in
+    Fig. 6-6; ÿ̄ is 0 throughout.
+
+    Args:
+        start: ȳ at ``start_time_s``, shape (m,).
+        target: Final value, shape (m,).
+        duration_s: T, s.
+        start_time_s: Servo time at which the motion starts, s.
+    """
+
+    def __init__(self, start, target, duration_s, start_time_s=0.0):
+        super().__init__(start, target, start_time_s)
+        self._duration_s = as_positive_float('reference.duration_s', duration_s)
+        self._velocity = self._delta / self._duration_s
+
+    @property
+    def duration_s(self):
+        """float: T, s."""
+        return self._duration_s
+
+    def sample(self, t_s, measured=None):
+        """Return (ȳ, ẏ̄, 0) at ``t_s``."""
+        elapsed_s = check_time(t_s) - self._start_time_s
+        if elapsed_s < 0.0:
+            return self._held(self._start)
+        if elapsed_s >= self._duration_s:
+            return self._held(self._target)
+        position = np.multiply(self._velocity, elapsed_s)
+        position += self._start
+        return ReferenceSample(position, self._velocity.copy(), np.zeros(self.size))
+
+    def _with_start(self, start, target, start_time_s):
+        return LinearReference(start, target, self._duration_s, start_time_s)
