@@ -1,0 +1,66 @@
+"""Adaptive acceleration and disturbance compensation: (5-4), (5-11), (5-15)."""
+
+import numpy as np
+
+
+class AdaptiveCompensator:
+    """State and update of the adaptive gains K1, K2, K3 and k.
+
+    The law (5-4) is u = g(x) + J^T {-K1 de - K2 e + K3 a_ref + k} with
+    e = y - y_ref, de = y_dot - y_ref_dot, a_ref = y_ref_ddot. Adaptation
+    (5-11), integrated once per servo cycle (forward Euler, as a sampled
+    controller does):
+        dK1/dt = gamma1 f de^T,  dK2/dt = gamma2 f e^T,
+        dK3/dt = -gamma3 f a_ref^T,  dk/dt = -gamma4 f,
+    with f of (5-15) for diagonal Lambda:
+        f_i = beta (lambda1_i / lambda2_i) e_i + (alpha + beta / lambda2_i) de_i,
+    so gamma_L f = gamma_L beta (lambda1/lambda2) e + (gamma_L alpha + gamma_L beta/lambda2) de.
+
+    Args:
+        config: ``AdaptiveConfig``.
+    """
+
+    def __init__(self, config):
+        """Start from the configured initial gains."""
+        self.config = config
+        self.reset()
+
+    def reset(self):
+        """Back to the configured initial gains."""
+        config = self.config
+        self.K1 = config.K1.copy()
+        self.K2 = config.K2.copy()
+        self.K3 = config.K3.copy()
+        self.k = config.k.copy()
+
+    def task_force(self, error, error_rate, reference_acceleration, acceleration_on=True):
+        """Task-space term of (5-4) that J^T maps to torque, with the sign of W e.
+
+        Returns:
+            np.ndarray: K1 de + K2 e - K3 a_ref - k (so that u = g - J^T (this)).
+        """
+        force = self.K1 @ error_rate + self.K2 @ error - self.k
+        if acceleration_on:
+            force -= self.K3 @ reference_acceleration
+        return force  # (5-4)
+
+    def adapt(self, error, error_rate, reference_acceleration, period_s, acceleration_on=True):
+        """Advance K1, K2, K3, k by one servo period (5-11)."""
+        config = self.config
+        ratio = config.lambda1 / config.lambda2
+        for law, gamma_alpha, gamma_beta in zip(range(4), config.gamma_alpha, config.gamma_beta):
+            if gamma_alpha == 0.0 and gamma_beta == 0.0:
+                continue
+            if law == 2 and not acceleration_on:
+                continue
+            gamma_f = (gamma_beta * ratio * error
+                       + (gamma_alpha + gamma_beta / config.lambda2) * error_rate)  # (5-15)
+            step = gamma_f * period_s
+            if law == 0:
+                self.K1 += np.outer(step, error_rate)
+            elif law == 1:
+                self.K2 += np.outer(step, error)
+            elif law == 2:
+                self.K3 -= np.outer(step, reference_acceleration)
+            else:
+                self.k -= step

@@ -1,0 +1,55 @@
+"""Integral action of (4-15) with its switch-on rule and anti-windup."""
+
+import math
+
+import numpy as np
+
+
+class IntegralAction:
+    """The running integral of the task error and when it acts.
+
+    The experiments switch the integral on once the reference has reached its
+    final value (t >= T). Anti-windup is conditional integration: a component
+    whose torque contribution pushes into a saturated joint stops integrating,
+    and |S integral| is bounded per component by ``limit`` when one is given.
+
+    Args:
+        config: ``IntegralConfig``.
+        task_size: Number of task components m.
+    """
+
+    def __init__(self, config, task_size):
+        """Start with a zero integral."""
+        self.config = config
+        self.value = np.zeros(task_size)
+
+    def reset(self):
+        """Zero the integral."""
+        self.value[:] = 0.0
+
+    def active(self, t_s, reference_start_s, reference_duration_s):
+        """Whether the integral acts at ``t_s``."""
+        start = self.config.start
+        if start == 'never':
+            return False
+        if start == 'always':
+            return True
+        delay = reference_duration_s if start == 'after_reference' else start
+        return math.isfinite(delay) and t_s >= reference_start_s + delay
+
+    def accumulate(self, error, period_s, gain, frozen):
+        """Add error * period where not ``frozen`` (a boolean mask), then bound it.
+
+        Args:
+            error: Task error y - y_ref.
+            period_s: Servo period, s.
+            gain: Integral gain matrix S (for the bound on |S integral|).
+            frozen: Components that must not integrate this cycle.
+        """
+        self.value += np.where(frozen, 0.0, error * period_s)
+        limit = self.config.limit
+        if limit is not None:
+            diagonal = np.diag(gain)
+            bound = np.divide(limit, diagonal, out=np.full_like(limit, np.inf),
+                              where=diagonal > 0.0)
+            np.clip(self.value, -bound, bound, out=self.value)

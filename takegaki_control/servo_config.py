@@ -1,0 +1,301 @@
+"""Validated configuration of a Servo: servo system, gains, reference, options.
+
+One parser serves scenario YAMLs, ROS parameters and the Python API, so the
+same mistake gets the same message everywhere. Every error names the field.
+"""
+
+from dataclasses import dataclass, field, replace
+import numbers
+
+import numpy as np
+
+from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.references import make_reference, REFERENCE_KINDS
+from takegaki_control.task import JointCoordinate, LinearJointMap, TaskSpace
+from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix,
+                                         mapping, signed_matrix)
+
+GRAVITY_BIAS = ('current', 'target', 'reference')
+VELOCITY_SOURCES = ('measured', 'difference')
+INTEGRAL_STARTS = ('after_reference', 'always', 'never')
+ADAPTIVE_LAWS = 4  # K1, K2, K3, k of (5-11)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of (3-19)/(4-3)/(4-15): symmetric, positive semi-definite.
+
+    Attributes:
+        W: (m x m) task stiffness; a zero diagonal entry leaves that component free.
+        Q1: (n x n) joint damping.
+        Q2: (m x m) task damping (acts on y_dot - y_ref_dot when tracking).
+        S: (m x m) integral gain of (4-15).
+    """
+
+    W: np.ndarray
+    Q1: np.ndarray
+    Q2: np.ndarray
+    S: np.ndarray
+
+    NAMES = ('W', 'Q1', 'Q2', 'S')
+
+    @classmethod
+    def from_dict(cls, values, task_size, joint_size, prefix='gains'):
+        """Parse ``{W, Q1, Q2, S}`` (diagonal lists or matrices); missing ones are zero."""
+        values = mapping(prefix, values, cls.NAMES)
+        sizes = {'W': task_size, 'Q1': joint_size, 'Q2': task_size, 'S': task_size}
+        return cls(**{name: gain_matrix(f'{prefix}.{name}' if prefix else name,
+                                        values.get(name, 0.0), sizes[name])
+                      for name in cls.NAMES})
+
+    def updated(self, changes, prefix=''):
+        """A copy with some gains replaced; validates every change before any applies."""
+        parsed = {}
+        for name, value in mapping(prefix or 'gains', changes, self.NAMES).items():
+            size = getattr(self, name).shape[0]
+            parsed[name] = gain_matrix(f'{prefix}{name}', value, size)
+        return replace(self, **parsed)
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """Which reference to follow: kind, target (absolute) or delta, parameters.
+
+    Attributes:
+        kind: One of ``REFERENCE_KINDS``.
+        target: Final value in task coordinates, or None to use ``delta``.
+        delta: Final value relative to the task value at the first cycle.
+        parameters: Kind-specific parameters (``duration_s`` ...).
+    """
+
+    kind: str = 'step'
+    target: np.ndarray = None
+    delta: np.ndarray = None
+    parameters: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, values, task_size, prefix='reference'):
+        """Parse ``{kind, target | delta, <parameters>}``."""
+        if not isinstance(values, dict):
+            raise ConfigTypeError(prefix, values, 'a mapping')
+        values = dict(values)
+        kind = choice(f'{prefix}.kind', values.pop('kind', 'step'), REFERENCE_KINDS)
+        target = values.pop('target', None)
+        delta = values.pop('delta', None)
+        if (target is None) == (delta is None):
+            raise ConfigError(f'{prefix}.target', target, 'give exactly one of target or delta')
+        target = None if target is None else float_vector(f'{prefix}.target', target, task_size)
+        delta = None if delta is None else float_vector(f'{prefix}.delta', delta, task_size)
+        config = cls(kind, target, delta, values)
+        # Build once with dummy endpoints so bad parameters fail now, not at the first cycle.
+        try:
+            config.build(np.zeros(task_size), 0.0)
+        except (ConfigError, ConfigTypeError) as error:
+            name = error.field.split('.', 1)[-1] if error.field.startswith('reference') else (
+                error.field)
+            raise ConfigError(f'{prefix}.{name}', error.value, error.reason) from None
+        return config
+
+    def build(self, start, t_s):
+        """The reference from ``start`` (task value at ``t_s``) to this target."""
+        target = self.target if self.target is not None else start + self.delta
+        return make_reference(self.kind, start, target, start_time_s=t_s, **self.parameters)
+
+
+@dataclass(frozen=True)
+class IntegralConfig:
+    """Integral action of (4-15).
+
+    Attributes:
+        start: ``'after_reference'`` (t >= T, the experiments' rule), ``'always'``,
+            ``'never'``, or a time in s after the reference started.
+        limit: Per-component bound on |S integral|, in the units of W e (anti-windup);
+            None for no bound.
+    """
+
+    start: object = 'after_reference'
+    limit: np.ndarray = None
+
+    @classmethod
+    def from_dict(cls, values, task_size, prefix='integral'):
+        """Parse ``{start, limit}``."""
+        values = mapping(prefix, values, ('start', 'limit'))
+        start = values.get('start', 'after_reference')
+        if isinstance(start, numbers.Real) and not isinstance(start, bool):
+            start = finite_float(f'{prefix}.start', start, minimum=0.0)
+        else:
+            start = choice(f'{prefix}.start', start, INTEGRAL_STARTS)
+        limit = values.get('limit')
+        if limit is not None:
+            limit = float_vector(f'{prefix}.limit', limit, task_size, minimum=0.0)
+        return cls(start, limit)
+
+
+@dataclass(frozen=True)
+class AdaptiveConfig:
+    """Adaptive tracking (5-4) with the adaptation laws (5-11) and f of (5-15).
+
+    The rates are kept as the products gamma_L alpha and gamma_L beta for the
+    four laws L = (K1, K2, K3, k), which is how the experiments state them
+    (gamma3 alpha, gamma3 beta, gamma4 beta); (gamma, alpha, beta) is accepted
+    too and multiplied out.
+
+    Attributes:
+        K1, K2, K3: (m x m) initial gains (damping, stiffness, acceleration).
+        k: (m,) initial disturbance compensation.
+        gamma_alpha, gamma_beta: (4,) rate products per law.
+        lambda1, lambda2: (m,) desired error dynamics (Lambda of (5-15)).
+        k3_cutoff: Cut the acceleration compensation for t > T/2 (Fig. 7-8).
+    """
+
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    k: np.ndarray
+    gamma_alpha: np.ndarray
+    gamma_beta: np.ndarray
+    lambda1: np.ndarray
+    lambda2: np.ndarray
+    k3_cutoff: bool = False
+
+    KEYS = ('K1', 'K2', 'K3', 'k', 'gamma', 'alpha', 'beta', 'gamma_alpha', 'gamma_beta',
+            'lambda1', 'lambda2', 'k3_cutoff')
+
+    @classmethod
+    def from_dict(cls, values, task_size, prefix='adaptive'):
+        """Parse the adaptive section; see the class docstring for the keys."""
+        values = mapping(prefix, values, cls.KEYS)
+        products = 'gamma_alpha' in values or 'gamma_beta' in values
+        plain = any(key in values for key in ('gamma', 'alpha', 'beta'))
+        if products and plain:
+            raise ConfigError(f'{prefix}.gamma', values.get('gamma'),
+                              'give either gamma/alpha/beta or gamma_alpha/gamma_beta')
+        if products:
+            gamma_alpha = float_vector(f'{prefix}.gamma_alpha', values.get('gamma_alpha', 0.0),
+                                       ADAPTIVE_LAWS, minimum=0.0)
+            gamma_beta = float_vector(f'{prefix}.gamma_beta', values.get('gamma_beta', 0.0),
+                                      ADAPTIVE_LAWS, minimum=0.0)
+        else:
+            gamma = float_vector(f'{prefix}.gamma', values.get('gamma', 0.0), ADAPTIVE_LAWS,
+                                 minimum=0.0)
+            alpha = finite_float(f'{prefix}.alpha', values.get('alpha', 0.0), minimum=0.0)
+            beta = finite_float(f'{prefix}.beta', values.get('beta', 0.0), minimum=0.0)
+            gamma_alpha, gamma_beta = gamma * alpha, gamma * beta
+        lambda2 = float_vector(f'{prefix}.lambda2', values.get('lambda2', 125.0), task_size)
+        if np.any(lambda2 <= 0.0):
+            raise ConfigError(f'{prefix}.lambda2', values.get('lambda2'), 'entries must be > 0')
+        k3_cutoff = values.get('k3_cutoff', False)
+        if not isinstance(k3_cutoff, bool):
+            raise ConfigError(f'{prefix}.k3_cutoff', k3_cutoff, 'must be true or false')
+        return cls(
+            K1=signed_matrix(f'{prefix}.K1', values.get('K1', 0.0), task_size),
+            K2=signed_matrix(f'{prefix}.K2', values.get('K2', 0.0), task_size),
+            K3=signed_matrix(f'{prefix}.K3', values.get('K3', 0.0), task_size),
+            k=float_vector(f'{prefix}.k', values.get('k', 0.0), task_size),
+            gamma_alpha=gamma_alpha, gamma_beta=gamma_beta,
+            lambda1=float_vector(f'{prefix}.lambda1', values.get('lambda1', 20.0), task_size,
+                                 minimum=0.0),
+            lambda2=lambda2, k3_cutoff=k3_cutoff)
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """Everything a Servo needs besides the robot model.
+
+    Attributes:
+        system: Preset name or list of task components (see ``TaskSpace.from_spec``).
+        cylinder_centre: Axis point for cylindrical components, m.
+        gains: ``Gains``.
+        reference: ``ReferenceConfig``.
+        gravity_bias: ``'current'`` g(x) (3-19), ``'target'`` g(x_target) (3-36), or
+            ``'reference'`` g(x_ref(t)) (the experiments' precomputed bias).
+        velocity_source: ``'measured'`` (use the given joint velocity) or
+            ``'difference'`` (finite differences of positions, the thesis's set-up).
+        velocity_cutoff_hz: Low-pass cut-off of the differenced velocity, or None.
+        velocity_feedforward: Damp y_dot - y_ref_dot (4-3) rather than y_dot.
+        integral: ``IntegralConfig``.
+        adaptive: ``AdaptiveConfig`` or None.
+        effort_limits: (n,) torque limits overriding the URDF's, or None.
+    """
+
+    system: object
+    gains: Gains
+    reference: ReferenceConfig
+    cylinder_centre: tuple = (0.0, 0.0, 0.0)
+    gravity_bias: str = 'current'
+    velocity_source: str = 'measured'
+    velocity_cutoff_hz: float = None
+    velocity_feedforward: bool = True
+    integral: IntegralConfig = IntegralConfig(start='never')
+    adaptive: AdaptiveConfig = None
+    effort_limits: np.ndarray = None
+
+    KEYS = ('system', 'cylinder_centre', 'gains', 'reference', 'gravity_bias', 'velocity',
+            'integral', 'adaptive', 'effort_limits')
+
+    @classmethod
+    def from_dict(cls, values, model, prefix='servo'):
+        """Parse and validate a servo section against ``model``.
+
+        Keys: ``system``, ``cylinder_centre``, ``gains`` {W, Q1, Q2, S},
+        ``reference`` {kind, target|delta, ...}, ``gravity_bias``,
+        ``velocity`` {source, cutoff_hz, feedforward}, ``integral`` {start,
+        limit}, ``adaptive`` {...}, ``effort_limits``.
+        """
+        values = mapping(prefix, values, cls.KEYS)
+        system = values.get('system', 'joint')
+        centre = tuple(float_vector(f'{prefix}.cylinder_centre',
+                                    values.get('cylinder_centre', [0.0, 0.0, 0.0]), 3))
+        task = TaskSpace.from_spec(model, system, centre)
+        m, n = task.dimension, model.dof
+        velocity = mapping(f'{prefix}.velocity', values.get('velocity'),
+                           ('source', 'cutoff_hz', 'feedforward'))
+        cutoff = velocity.get('cutoff_hz')
+        if cutoff is not None:
+            cutoff = finite_float(f'{prefix}.velocity.cutoff_hz', cutoff, minimum=1e-9)
+        feedforward = velocity.get('feedforward', True)
+        if not isinstance(feedforward, bool):
+            raise ConfigError(f'{prefix}.velocity.feedforward', feedforward,
+                              'must be true or false')
+        adaptive = values.get('adaptive')
+        effort_limits = values.get('effort_limits')
+        config = cls(
+            system=system,
+            cylinder_centre=centre,
+            gains=Gains.from_dict(values.get('gains'), m, n, f'{prefix}.gains'),
+            reference=ReferenceConfig.from_dict(values.get('reference', {'delta': [0.0] * m}),
+                                                m, f'{prefix}.reference'),
+            gravity_bias=choice(f'{prefix}.gravity_bias', values.get('gravity_bias', 'current'),
+                                GRAVITY_BIAS),
+            velocity_source=choice(f'{prefix}.velocity.source',
+                                   velocity.get('source', 'measured'), VELOCITY_SOURCES),
+            velocity_cutoff_hz=cutoff,
+            velocity_feedforward=feedforward,
+            integral=IntegralConfig.from_dict(values.get('integral', {'start': 'never'}), m,
+                                              f'{prefix}.integral'),
+            adaptive=None if adaptive is None else AdaptiveConfig.from_dict(
+                adaptive, m, f'{prefix}.adaptive'),
+            effort_limits=None if effort_limits is None else float_vector(
+                f'{prefix}.effort_limits', effort_limits, n, minimum=0.0),
+        )
+        if config.gravity_bias != 'current' and joint_space_map(task) is None:
+            raise ConfigError(f'{prefix}.gravity_bias', config.gravity_bias,
+                              "'target' and 'reference' need a joint servo system "
+                              '(components that are an invertible linear map of the joints)')
+        return config
+
+
+def joint_space_map(task):
+    """The constant invertible M of a joint servo system y = M x, or None.
+
+    Only then is the joint position of a task target defined without inverse
+    kinematics, which the 'target' and 'reference' gravity biases need.
+    """
+    if task.dimension != task.model.dof:
+        return None
+    if not all(isinstance(c, (JointCoordinate, LinearJointMap)) for c in task.coordinates):
+        return None
+    matrix = task.jacobian(np.zeros(task.model.dof))
+    if abs(np.linalg.det(matrix)) < 1e-12:
+        return None
+    return matrix

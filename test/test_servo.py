@@ -1,0 +1,298 @@
+"""Servo: each law of the thesis against a torque computed by hand at a fixed state."""
+
+import math
+
+from conftest import SI_URDF
+import numpy as np
+import pytest
+from takegaki_control import ConfigError, InputError, RobotModel
+from takegaki_control.servo import Servo
+from takegaki_control.servo_config import ServoConfig
+
+THETA4 = {'name': 'theta4', 'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}
+CARTESIAN = ['x', 'y', 'z', THETA4]
+ABSOLUTE = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 1, 1, 0], [0, 1, 1, 1]], dtype=float)
+G2 = (2.0 * 0.3 + 2.5 * 0.6) * 9.8
+G3 = (1.5 * 0.25 + 0.5) * 9.8
+G4 = 0.15 * 9.8
+Q = np.array([0.1, -0.3, 1.4, 0.4])
+Q_DOT = np.array([0.2, 0.5, -0.4, 0.3])
+
+
+@pytest.fixture(scope='module')
+def model():
+    """The S.I model."""
+    return RobotModel.from_urdf(SI_URDF)
+
+
+def _servo(model, **servo):
+    return Servo(model, ServoConfig.from_dict(servo, model))
+
+
+def _si_gravity(q):
+    theta = ABSOLUTE @ q
+    dv_dtheta = np.array([0.0, G2 * math.sin(theta[1]), G3 * math.sin(theta[2]),
+                          G4 * math.sin(theta[3])])
+    return ABSOLUTE.T @ dv_dtheta
+
+
+def _si_hand(q):
+    """Hand position of S.I by hand: planar chain in the azimuth plane."""
+    theta = ABSOLUTE @ q
+    reach = 0.6 * math.sin(theta[1]) + 0.5 * math.sin(theta[2]) + 0.3 * math.sin(theta[3])
+    height = -(0.6 * math.cos(theta[1]) + 0.5 * math.cos(theta[2]) + 0.3 * math.cos(theta[3]))
+    return np.array([reach * math.cos(q[0]), reach * math.sin(q[0]), height])
+
+
+def _cartesian_by_hand(q):
+    y = np.append(_si_hand(q), (ABSOLUTE @ q)[3])
+    step = 1e-7
+    jacobian = np.column_stack([
+        (np.append(_si_hand(q + step * e), (ABSOLUTE @ (q + step * e))[3])
+         - np.append(_si_hand(q - step * e), (ABSOLUTE @ (q - step * e))[3])) / (2 * step)
+        for e in np.eye(4)])
+    return y, jacobian
+
+
+def test_task_space_regulation_3_19(model):
+    """(3-19): u = g(x) - J^T W (y - y_ref) - Q1 x_dot - J^T Q2 y_dot, by hand."""
+    W, Q1, Q2 = np.array([30, 30, 30, 5.0]), np.array([1, 2, 3, 4.0]), np.array([15, 20, 15, 5.])
+    target = [0.3, 0.2, -1.0, 1.0]
+    servo = _servo(model, system=CARTESIAN, gains={'W': W.tolist(), 'Q1': Q1.tolist(),
+                                                   'Q2': Q2.tolist()},
+                   reference={'kind': 'step', 'target': target})
+    torque, record = servo.step(0.0, Q, Q_DOT)
+    y, jacobian = _cartesian_by_hand(Q)
+    expected = (_si_gravity(Q) - jacobian.T @ (W * (y - target)) - Q1 * Q_DOT
+                - jacobian.T @ (Q2 * (jacobian @ Q_DOT)))
+    np.testing.assert_allclose(torque, expected, atol=1e-6)
+    np.testing.assert_allclose(record.y, y, atol=1e-12)
+    assert record.potential_energy == pytest.approx(0.5 * np.sum(W * (y - target) ** 2))
+
+
+def test_free_component_has_no_effect(model):
+    """A zero gain leaves its component free: moving its target changes no torque (3-33)."""
+    gains = {'W': [30, 0, 30, 5], 'Q2': [15, 0, 15, 5]}
+    torques = []
+    for y_target in (0.0, 0.5):
+        servo = _servo(model, system=CARTESIAN, gains=gains,
+                       reference={'kind': 'step', 'target': [0.3, y_target, -1.0, 1.0]})
+        torques.append(servo.step(0.0, Q, Q_DOT)[0])
+    np.testing.assert_array_equal(torques[0], torques[1])
+
+
+def test_joint_pd_with_target_gravity_3_36(model):
+    """(3-36) on absolute angles: u = g(x_target) - M^T W (theta - theta_t) - M^T Q M x_dot."""
+    W, Qd = np.array([0, 10.5, 9.5, 5.7]), np.array([0, 9.0, 6.0, 3.5])
+    theta_target = np.array([0.0, 0.52, 0.52, 0.52])
+    system = [{'name': f'theta{i + 1}', 'weights': {
+        name: ABSOLUTE[i, j] for j, name in enumerate(model.joint_names) if ABSOLUTE[i, j]}}
+        for i in range(4)]
+    servo = _servo(model, system=system, gains={'W': W.tolist(), 'Q2': Qd.tolist()},
+                   gravity_bias='target', reference={'kind': 'step', 'target': theta_target})
+    torque, _ = servo.step(0.0, Q, Q_DOT)
+    q_target = np.linalg.solve(ABSOLUTE, theta_target)
+    expected = (_si_gravity(q_target) - ABSOLUTE.T @ (W * (ABSOLUTE @ Q - theta_target))
+                - ABSOLUTE.T @ (Qd * (ABSOLUTE @ Q_DOT)))
+    np.testing.assert_allclose(torque, expected, atol=1e-12)
+
+
+def test_reference_gravity_bias_follows_the_reference(model):
+    """gravity_bias 'reference' uses g(x_ref(t)) along a cubic joint reference."""
+    servo = _servo(model, system='joint', gains={'W': 1.0}, gravity_bias='reference',
+                   reference={'kind': 'cubic', 'target': [0.0, 1.0, 0.0, 0.0],
+                              'duration_s': 2.0})
+    servo.step(0.0, np.zeros(4), np.zeros(4))
+    torque, record = servo.step(1.0, np.zeros(4), np.zeros(4))
+    np.testing.assert_allclose(record.y_ref, [0, 0.5, 0, 0])
+    np.testing.assert_allclose(torque, _si_gravity(record.y_ref) + record.y_ref, atol=1e-12)
+
+
+def test_gravity_bias_needs_joint_system(model):
+    """A 'target' bias with a Cartesian system is rejected at configuration, naming the field."""
+    with pytest.raises(ConfigError) as error:
+        _servo(model, system=CARTESIAN, gravity_bias='target',
+               reference={'target': [0, 0, 0, 0]})
+    assert error.value.field == 'servo.gravity_bias'
+
+
+def test_tracking_4_3(model):
+    """(4-3): the damping acts on y_dot - y_ref_dot of a linear reference."""
+    W, Q2 = np.array([30, 30, 30, 5.0]), np.array([15, 20, 15, 5.0])
+    servo = _servo(model, system=CARTESIAN, gains={'W': W.tolist(), 'Q2': Q2.tolist()},
+                   reference={'kind': 'linear', 'delta': [0.4, 0.3, 0.2, 0.0],
+                              'duration_s': 1.75})
+    servo.step(0.0, Q, Q_DOT)
+    torque, record = servo.step(0.5, Q, Q_DOT)
+    y, jacobian = _cartesian_by_hand(Q)
+    y_ref = y + np.array([0.4, 0.3, 0.2, 0.0]) * 0.5 / 1.75
+    y_ref_dot = np.array([0.4, 0.3, 0.2, 0.0]) / 1.75
+    error_rate = jacobian @ Q_DOT - y_ref_dot
+    expected = _si_gravity(Q) - jacobian.T @ (W * (y - y_ref) + Q2 * error_rate)
+    np.testing.assert_allclose(record.y_ref_dot, y_ref_dot)
+    np.testing.assert_allclose(torque, expected, atol=1e-6)
+
+
+def test_integral_action_4_15_switches_on_after_the_reference(model):
+    """(4-15): no integral before T; from T on, S times the running integral of e."""
+    S = np.array([0.0, 8.0, 6.0, 4.0])
+    servo = _servo(model, system='joint', gains={'W': 10.0, 'S': S.tolist()},
+                   reference={'kind': 'cubic', 'target': [0, 0.5, 0.5, 0.5], 'duration_s': 1.0},
+                   integral={'start': 'after_reference'})
+    q = np.zeros(4)
+    _, record = servo.step(0.0, q, np.zeros(4))
+    _, record = servo.step(0.5, q, np.zeros(4))
+    assert not record.integral_active and not record.integral.any()
+    torque_before, record = servo.step(1.0, q, np.zeros(4))
+    assert record.integral_active
+    integral = record.integral.copy()
+    np.testing.assert_allclose(integral, (q - [0, 0.5, 0.5, 0.5]) * 0.5)
+    torque, record = servo.step(1.1, q, np.zeros(4))
+    error = q - np.array([0, 0.5, 0.5, 0.5])
+    np.testing.assert_allclose(torque, _si_gravity(q) - 10.0 * error - S * integral)
+    np.testing.assert_allclose(record.integral, integral + error * 0.1)
+
+
+def test_integral_anti_windup_freezes_into_saturation(model):
+    """A component whose integral pushes a saturated joint further stops integrating."""
+    servo = _servo(model, system='joint', gains={'W': 1000.0, 'S': 100.0},
+                   reference={'kind': 'step', 'target': [0, 2.0, 0, 0]},
+                   integral={'start': 'always', 'limit': [1, 1, 1, 50]},
+                   effort_limits=[200, 50, 200, 200])
+    q = np.zeros(4)
+    servo.step(0.0, q, np.zeros(4))
+    _, record = servo.step(0.01, q, np.zeros(4))
+    assert record.saturated[1]
+    assert record.integral[1] == 0.0
+    assert not record.saturated[0]
+
+
+def test_adaptive_4_5_first_cycle(model):
+    """(5-4): u = g(x) + J^T (-K1 de - K2 e + K3 y_ref_ddot + k) with the initial gains."""
+    K1, K2, K3, k = np.diag([15, 15, 15, 4.]), np.diag([20, 20, 20, 4.]), -np.eye(4), np.array(
+        [0.1, 0.2, 0.3, 0.4])
+    servo = _servo(model, system=CARTESIAN, reference={
+        'kind': 'cubic', 'delta': [0.3, 0.3, 0.3, 0.0], 'duration_s': 2.0},
+        adaptive={'K1': K1.tolist(), 'K2': K2.tolist(), 'K3': K3.tolist(), 'k': k.tolist(),
+                  'gamma': [30, 30, 20, 1], 'alpha': 10, 'beta': 10})
+    torque, record = servo.step(0.0, Q, Q_DOT)
+    y, jacobian = _cartesian_by_hand(Q)
+    acceleration = 6 * np.array([0.3, 0.3, 0.3, 0.0]) / 4.0
+    np.testing.assert_allclose(record.y_ref_ddot, acceleration)
+    de = jacobian @ Q_DOT
+    expected = _si_gravity(Q) + jacobian.T @ (-K1 @ de - K2 @ np.zeros(4) + K3 @ acceleration
+                                              + k)
+    np.testing.assert_allclose(torque, expected, atol=1e-6)
+
+
+def test_adaptation_step_5_11(model):
+    """(5-11) with f of (5-15): one cycle moves K1, K2, K3, k by gamma f (.)^T dt."""
+    servo = _servo(model, system='joint', reference={'kind': 'step', 'target': [0, .1, .2, .3]},
+                   adaptive={'K1': 1.0, 'K2': 2.0, 'gamma': [30, 30, 20, 1], 'alpha': 10,
+                             'beta': 10})
+    servo.step(0.0, np.zeros(4), np.zeros(4))
+    _, record = servo.step(0.01, np.zeros(4), Q_DOT)
+    error = -np.array([0, .1, .2, .3])
+    f = 10 * (20 / 125) * error + (10 + 10 / 125) * Q_DOT  # (5-15)
+    np.testing.assert_allclose(record.adaptive['K1'], np.eye(4) + 30 * np.outer(f, Q_DOT) * 0.01)
+    np.testing.assert_allclose(record.adaptive['K2'], 2 * np.eye(4) + 30 * np.outer(f, error)
+                               * 0.01)
+    np.testing.assert_allclose(record.adaptive['K3'], np.zeros((4, 4)))  # step: y_ref_ddot = 0
+    np.testing.assert_allclose(record.adaptive['k'], -f * 0.01)
+
+
+def test_k3_cutoff_after_half_the_reference(model):
+    """With k3_cutoff the acceleration term and its adaptation stop for t > T/2."""
+    servo = _servo(model, system='joint', reference={'kind': 'cubic', 'target': [0, 1, 0, 0],
+                                                     'duration_s': 1.0},
+                   adaptive={'K3': 1.0, 'gamma_beta': [0, 0, 549, 0], 'k3_cutoff': True})
+    q = np.zeros(4)
+    servo.step(0.0, q, np.zeros(4))
+    torque, record = servo.step(0.75, q, np.zeros(4))
+    np.testing.assert_allclose(torque, _si_gravity(q))
+    assert record.y_ref_ddot[1] != 0.0
+
+
+def test_effort_clamp_is_reported(model):
+    """Torques beyond the effort limits are clamped and the clamped joints reported."""
+    servo = _servo(model, system='joint', gains={'W': 1000.0},
+                   reference={'kind': 'step', 'target': [0, 1, 0, 0]}, effort_limits=[5] * 4)
+    torque, record = servo.step(0.0, np.zeros(4), np.zeros(4))
+    assert torque[1] == 5.0 and record.torque_unclamped[1] == 1000.0
+    np.testing.assert_array_equal(record.saturated, [False, True, False, False])
+
+
+def test_differenced_velocity(model):
+    """Without a measured velocity, the joint velocity is the difference of positions."""
+    servo = _servo(model, system='joint', gains={'Q1': 2.0}, velocity={'source': 'difference'},
+                   reference={'kind': 'step', 'delta': [0, 0, 0, 0]})
+    servo.step(0.0, np.zeros(4))
+    torque, record = servo.step(0.01, Q_DOT * 0.01, [9.0] * 4)
+    np.testing.assert_allclose(record.joint_velocity, Q_DOT)
+    np.testing.assert_allclose(torque, _si_gravity(Q_DOT * 0.01) - 2.0 * Q_DOT)
+
+
+def test_bad_state_rejected_and_state_kept(model):
+    """Non-finite or mis-sized positions and repeated stamps raise InputError; state holds."""
+    servo = _servo(model, system='joint', gains={'W': 1.0, 'S': 1.0},
+                   integral={'start': 'always'}, reference={'kind': 'step', 'delta': [0.1] * 4})
+    servo.step(0.0, np.zeros(4), np.zeros(4))
+    with pytest.raises(InputError) as error:
+        servo.step(0.1, [0, math.nan, 0, 0], np.zeros(4))
+    assert error.value.field == 'position'
+    with pytest.raises(InputError):
+        servo.step(0.1, np.zeros(3), np.zeros(4))
+    with pytest.raises(InputError) as error:
+        servo.step(0.0, np.zeros(4), np.zeros(4))
+    assert error.value.field == 'stamp'
+    _, record = servo.step(0.1, np.zeros(4), np.zeros(4))
+    np.testing.assert_allclose(record.integral, [-0.01] * 4)
+
+
+def test_gain_update_is_atomic(model):
+    """An invalid gain set changes nothing; a valid one applies at the next cycle."""
+    servo = _servo(model, system='joint', gains={'W': 1.0},
+                   reference={'kind': 'step', 'delta': [0.1] * 4})
+    with pytest.raises(ConfigError) as error:
+        servo.update_gains({'W': [2.0] * 4, 'Q2': [1, 1, -1, 1]})
+    assert error.value.field == 'Q2'
+    np.testing.assert_array_equal(np.diag(servo.gains.W), [1.0] * 4)
+    servo.update_gains({'W': [2.0] * 4, 'Q2': [1.0] * 4})
+    torque, _ = servo.step(0.0, np.zeros(4), np.zeros(4))
+    np.testing.assert_allclose(torque, _si_gravity(np.zeros(4)) + 0.2)
+
+
+def test_new_target_restarts_from_current_reference(model):
+    """set_target restarts the reference at the next cycle from y_ref there, to the new target."""
+    servo = _servo(model, system='joint', gains={'W': 1.0},
+                   reference={'kind': 'linear', 'target': [0, 1, 0, 0], 'duration_s': 1.0})
+    servo.step(0.0, np.zeros(4), np.zeros(4))
+    _, record = servo.step(0.5, np.zeros(4), np.zeros(4))
+    servo.set_target([0, -1, 0, 0])
+    _, after = servo.step(0.6, np.zeros(4), np.zeros(4))
+    assert after.y_ref[1] == pytest.approx(0.6)  # continuous: restarted at this cycle
+    _, later = servo.step(1.6, np.zeros(4), np.zeros(4))
+    assert later.y_ref[1] == pytest.approx(-1.0)
+    with pytest.raises(InputError):
+        servo.set_target([0, 1, 0])
+
+
+@pytest.mark.parametrize('servo_section,field', [
+    ({'system': 'joint', 'gains': {'W': [1, 2]}}, 'servo.gains.W'),
+    ({'system': 'joint', 'gains': {'X': 1}}, 'servo.gains.X'),
+    ({'system': 'joint', 'reference': {'kind': 'wobble', 'delta': [0] * 4}},
+     'servo.reference.kind'),
+    ({'system': 'joint', 'reference': {'kind': 'cubic', 'delta': [0] * 4}},
+     'servo.reference.duration_s'),
+    ({'system': 'joint', 'gravity_bias': 'moon'}, 'servo.gravity_bias'),
+    ({'system': 'joint', 'velocity': {'source': 'radar'}}, 'servo.velocity.source'),
+    ({'system': 'joint', 'adaptive': {'gamma': [1, 2]}}, 'servo.adaptive.gamma'),
+    ({'system': 'joint', 'adaptive': {'gamma': 1, 'gamma_beta': 1}}, 'servo.adaptive.gamma'),
+    ({'system': 'joint', 'integral': {'start': 'later'}}, 'servo.integral.start'),
+    ({'system': 'joint', 'wobble': 1}, 'servo.wobble'),
+])
+def test_config_errors_name_the_field(model, servo_section, field):
+    """Invalid servo sections raise ConfigError naming the dotted field."""
+    with pytest.raises(ConfigError) as error:
+        ServoConfig.from_dict(servo_section, model)
+    assert error.value.field == field
