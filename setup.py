@@ -24,7 +24,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
-    package_data={'takegaki_control.bag': ['msg/*/*.msg', 'msg/*.msg']},
+    package_data={'takegaki_control.bag': ['msg/*/*.msg', 'msg/*.msg', 'msg/NOTICE']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         (os.path.join('share', PACKAGE), ['package.xml']),
@@ -33,7 +33,7 @@ setup(
                                         for name in EXECUTABLES]),
     ] + _config_files(),
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='takegaki_control developers',
     maintainer_email='dev@takegaki.invalid',
     description='Task-space feedback control with gravity compensation (Takegaki 1981)',
