@@ -43,11 +43,11 @@ import math
 
 import numpy as np
 
-from sim_bridge.device_config import (as_channel_array, as_list_or_scalar, broadcast,
-                                      check_keys, check_mapping, common_channel_count)
+from sim_bridge.channel_device import ChannelDevice
+from sim_bridge.device_config import as_channel_array, broadcast
 
 
-class Backlash:
+class Backlash(ChannelDevice):
     """Per-joint backlash with a light motor-side inertia (hybrid contact model).
 
     Args:
@@ -63,6 +63,7 @@ class Backlash:
     """
 
     KEYS = ('gap_rad', 'motor_inertia_kgm2')
+    DEFAULT_FIELD = 'backlash'
 
     def __init__(self, gap_rad=0.0, motor_inertia_kgm2=1e-4, channel_count=None,
                  field='backlash'):
@@ -76,27 +77,6 @@ class Backlash:
         count = self._check_count(channel_count)
         if count is not None:
             self.reset(count)
-
-    @classmethod
-    def from_config(cls, config, channel_count=None, field='backlash'):
-        """Build from a mapping with keys :attr:`KEYS` (all optional).
-
-        Raises:
-            ConfigError: An unknown key or an invalid value, naming the field.
-            ConfigTypeError: A value of the wrong type.
-        """
-        check_mapping(field, config)
-        check_keys(field, config, cls.KEYS)
-        return cls(channel_count=channel_count, field=field, **config)
-
-    def to_config(self):
-        """Return the parameters as a mapping :meth:`from_config` accepts."""
-        return dict(zip(self.KEYS, (as_list_or_scalar(a) for a in self._parameters)))
-
-    def _check_count(self, channel_count):
-        return common_channel_count(
-            [(f'{self._field}.{key}', array) for key, array in zip(self.KEYS, self._parameters)],
-            channel_count)
 
     def reset(self, channel_count):
         """Size the model for ``channel_count`` joints; the next call engages afresh."""
@@ -112,11 +92,6 @@ class Backlash:
         self._previous_velocity = [0.0] * channel_count
         self._link_acceleration = [0.0] * channel_count
         self._started = False
-
-    @property
-    def channel_count(self):
-        """Number of joints (int), None until known."""
-        return self._count
 
     @property
     def active(self):

@@ -24,12 +24,12 @@ import math
 
 import numpy as np
 
-from sim_bridge.device_config import (as_channel_array, as_list_or_scalar, broadcast,
-                                      check_keys, check_mapping, common_channel_count)
+from sim_bridge.channel_device import ChannelDevice
+from sim_bridge.device_config import as_channel_array, as_list_or_scalar, broadcast
 from takegaki_control.errors import InputError
 
 
-class DcAmplifier:
+class DcAmplifier(ChannelDevice):
     """Per-joint current-controlled amplifier and DC motor.
 
     Args:
@@ -46,6 +46,7 @@ class DcAmplifier:
     """
 
     KEYS = ('torque_constant_nm_per_a', 'current_limit_a', 'time_constant_s')
+    DEFAULT_FIELD = 'amplifier'
 
     def __init__(self, torque_constant_nm_per_a=1.0, current_limit_a=None, time_constant_s=0.0,
                  channel_count=None, field='amplifier'):
@@ -60,25 +61,11 @@ class DcAmplifier:
         tau = as_channel_array(f'{field}.time_constant_s', time_constant_s, channel_count,
                                minimum=0.0)
         self._limited = current_limit_a is not None
-        count = common_channel_count(
-            [(f'{field}.torque_constant_nm_per_a', k_t), (f'{field}.current_limit_a', limit),
-             (f'{field}.time_constant_s', tau)], channel_count)
         self._parameters = (k_t, limit, tau)
+        count = self._check_count(channel_count)
         self._count = None
         if count is not None:
             self.reset(count)
-
-    @classmethod
-    def from_config(cls, config, channel_count=None, field='amplifier'):
-        """Build from a mapping with keys :attr:`KEYS` (all optional).
-
-        Raises:
-            ConfigError: An unknown key or an invalid value, naming the field.
-            ConfigTypeError: A value of the wrong type.
-        """
-        check_mapping(field, config)
-        check_keys(field, config, cls.KEYS)
-        return cls(channel_count=channel_count, field=field, **config)
 
     def to_config(self):
         """Return the parameters as a mapping :meth:`from_config` accepts."""
@@ -89,10 +76,8 @@ class DcAmplifier:
 
     def reset(self, channel_count):
         """Size the amplifier for ``channel_count`` joints and zero the currents."""
+        self._check_count(channel_count)
         k_t, limit, tau = self._parameters
-        common_channel_count([(f'{self._field}.torque_constant_nm_per_a', k_t),
-                              (f'{self._field}.current_limit_a', limit),
-                              (f'{self._field}.time_constant_s', tau)], channel_count)
         self._count = channel_count
         self._k_t = broadcast(k_t, channel_count)
         self._limit = broadcast(limit, channel_count)
@@ -104,11 +89,6 @@ class DcAmplifier:
         self._mean_gain = np.zeros(channel_count)
         self._scratch = np.zeros(channel_count)
         self._dt_s = None
-
-    @property
-    def channel_count(self):
-        """Number of joints (int), None until known."""
-        return self._count
 
     @property
     def current_a(self):

@@ -30,15 +30,15 @@ reflected friction of the drive).
 
 import numpy as np
 
-from sim_bridge.device_config import (as_channel_array, as_list_or_scalar, broadcast,
-                                      check_keys, check_mapping, common_channel_count)
+from sim_bridge.channel_device import ChannelDevice
+from sim_bridge.device_config import as_channel_array, broadcast
 
 
 #: The cap is scaled by this factor so that rounding cannot take a velocity past 0.
 CAP_MARGIN = 1.0 - 1e-9
 
 
-class Friction:
+class Friction(ChannelDevice):
     """Per-joint Coulomb + viscous friction, capped so it never reverses motion.
 
     Args:
@@ -53,6 +53,7 @@ class Friction:
     """
 
     KEYS = ('coulomb_nm', 'viscous_nm_s_per_rad', 'smoothing_rad_s')
+    DEFAULT_FIELD = 'friction'
 
     def __init__(self, coulomb_nm=0.0, viscous_nm_s_per_rad=0.0, smoothing_rad_s=1e-3,
                  channel_count=None, field='friction'):
@@ -69,27 +70,6 @@ class Friction:
         if count is not None:
             self.reset(count)
 
-    @classmethod
-    def from_config(cls, config, channel_count=None, field='friction'):
-        """Build from a mapping with keys :attr:`KEYS` (all optional).
-
-        Raises:
-            ConfigError: An unknown key or an invalid value, naming the field.
-            ConfigTypeError: A value of the wrong type.
-        """
-        check_mapping(field, config)
-        check_keys(field, config, cls.KEYS)
-        return cls(channel_count=channel_count, field=field, **config)
-
-    def to_config(self):
-        """Return the parameters as a mapping :meth:`from_config` accepts."""
-        return dict(zip(self.KEYS, (as_list_or_scalar(a) for a in self._parameters)))
-
-    def _check_count(self, channel_count):
-        return common_channel_count(
-            [(f'{self._field}.{key}', array) for key, array in zip(self.KEYS, self._parameters)],
-            channel_count)
-
     def reset(self, channel_count):
         """Size the model for ``channel_count`` joints."""
         self._check_count(channel_count)
@@ -100,11 +80,6 @@ class Friction:
         self._inverse_smoothing = 1.0 / broadcast(smoothing, channel_count)
         self._scratch = np.zeros(channel_count)
         self._cap = np.zeros(channel_count)
-
-    @property
-    def channel_count(self):
-        """Number of joints (int), None until known."""
-        return self._count
 
     @property
     def active(self):

@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 
-from sim_bridge.device_config import (as_channel_array, as_int, as_list_or_scalar, broadcast,
-                                      check_keys, check_mapping, common_channel_count)
+from sim_bridge.channel_device import ChannelDevice
+from sim_bridge.device_config import as_channel_array, as_int, as_list_or_scalar, broadcast
 from takegaki_control.errors import InputError
 
 
-class Potentiometer:
+class Potentiometer(ChannelDevice):
     """Quantised, noisy angle sensor for one or more channels.
 
     Args:
@@ -36,6 +36,8 @@ class Potentiometer:
     """
 
     KEYS = ('resolution_rad', 'noise_std_rad', 'seed', 'offset_rad')
+    DEFAULT_FIELD = 'potentiometer'
+    PARAMETER_KEYS = ('resolution_rad', 'noise_std_rad', 'offset_rad')
 
     def __init__(self, resolution_rad=math.pi / 2048, noise_std_rad=0.0, seed=0, offset_rad=0.0,
                  channel_count=None, field='potentiometer'):
@@ -52,30 +54,12 @@ class Potentiometer:
         if count is not None:
             self.reset(count)
 
-    @classmethod
-    def from_config(cls, config, channel_count=None, field='potentiometer'):
-        """Build from a mapping with keys :attr:`KEYS` (all optional).
-
-        Raises:
-            ConfigError: An unknown key or an invalid value, naming the field.
-            ConfigTypeError: A value of the wrong type.
-        """
-        check_mapping(field, config)
-        check_keys(field, config, cls.KEYS)
-        return cls(channel_count=channel_count, field=field, **config)
-
     def to_config(self):
         """Return the parameters as a mapping :meth:`from_config` accepts."""
         resolution, noise, offset = self._parameters
         return {'resolution_rad': as_list_or_scalar(resolution),
                 'noise_std_rad': as_list_or_scalar(noise), 'seed': self._seed,
                 'offset_rad': as_list_or_scalar(offset)}
-
-    def _check_count(self, channel_count):
-        keys = ('resolution_rad', 'noise_std_rad', 'offset_rad')
-        return common_channel_count(
-            [(f'{self._field}.{key}', array) for key, array in zip(keys, self._parameters)],
-            channel_count)
 
     def reset(self, channel_count):
         """Size the sensor for ``channel_count`` channels and reseed the noise."""
@@ -94,11 +78,6 @@ class Potentiometer:
         self._offset = broadcast(offset, channel_count)
         self._rng = np.random.Generator(np.random.PCG64(self._seed))
         self._noise = np.zeros(channel_count)
-
-    @property
-    def channel_count(self):
-        """Number of channels (int), None until known."""
-        return self._count
 
     @property
     def resolution_rad(self):

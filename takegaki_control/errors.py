@@ -9,8 +9,8 @@ class TakegakiError(Exception):
     """Base class of every error raised by this package."""
 
 
-class ConfigError(TakegakiError, ValueError):
-    """A configuration value is invalid.
+class FieldError(TakegakiError):
+    """An error about one named field.
 
     Args:
         field: Dotted name of the offending field (e.g. ``gains.W``).
@@ -23,6 +23,24 @@ class ConfigError(TakegakiError, ValueError):
         self.value = value
         self.reason = reason
         super().__init__(f'{field}: {reason} (got {value!r})')
+
+
+class ConfigError(FieldError, ValueError):
+    """A configuration value is invalid."""
+
+
+class ModelError(FieldError, ValueError):
+    """A robot description cannot be turned into a serial-chain model.
+
+    ``field`` names the URDF element or attribute at fault (``joint[j2].axis``).
+    """
+
+
+class InputError(FieldError, ValueError):
+    """A runtime input (a state, a command, a target) is rejected.
+
+    ``field`` names the message field at fault (``joint_states.position``).
+    """
 
 
 class ConfigTypeError(TakegakiError, TypeError):
@@ -39,35 +57,3 @@ class ConfigTypeError(TakegakiError, TypeError):
         self.value = value
         self.reason = f'expected {expected}, got {type(value).__name__}'
         super().__init__(f'{field}: {self.reason} (got {value!r})')
-
-
-class ModelError(TakegakiError, ValueError):
-    """A robot description cannot be turned into a serial-chain model.
-
-    Args:
-        field: The URDF element or attribute at fault (e.g. ``joint[j2].axis``).
-        value: The offending value.
-        reason: What is wrong with it.
-    """
-
-    def __init__(self, field, value, reason):
-        self.field = field
-        self.value = value
-        self.reason = reason
-        super().__init__(f'{field}: {reason} (got {value!r})')
-
-
-class InputError(TakegakiError, ValueError):
-    """A runtime input (a state, a command, a target) is rejected.
-
-    Args:
-        field: The message field at fault (e.g. ``joint_states.position``).
-        value: The offending value.
-        reason: Why it was rejected.
-    """
-
-    def __init__(self, field, value, reason):
-        self.field = field
-        self.value = value
-        self.reason = reason
-        super().__init__(f'{field}: {reason} (got {value!r})')
