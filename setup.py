@@ -8,6 +8,8 @@ from setuptools import find_packages, setup
 PACKAGE = 'takegaki_control'
 EXECUTABLES = {
     'takegaki': 'takegaki_control.cli:main',
+    'servo': 'takegaki_control.servo_node:main',
+    'recorder': 'takegaki_control.recorder_node:main',
 }
 
 

@@ -12,7 +12,7 @@ from takegaki_control.robot_model import RobotModel
 
 
 def _model_command(arguments):
-    model = RobotModel.from_urdf(resolve_path(arguments.urdf, 'urdf'),
+    model = RobotModel.from_urdf(resolve_path(arguments.urdf, 'urdf', field='urdf'),
                                  tip_link=arguments.tip_link)
     q = np.zeros(model.dof) if arguments.q is None else np.array(arguments.q, dtype=float)
     kinematics = model.kinematics(q)

@@ -17,7 +17,7 @@ def _config_roots():
     return roots
 
 
-def config_path(*parts):
+def config_path(*parts, field='config'):
     """Absolute path of a shipped file under ``config/``.
 
     Looks in the source checkout first, then the install prefix of this
@@ -26,6 +26,7 @@ def config_path(*parts):
 
     Args:
         *parts: Path components below ``config/``, e.g. ``('urdf', 'si_4dof.urdf')``.
+        field: Name of the setting that asked for it, reported in the error.
 
     Raises:
         ConfigError: No such shipped file.
@@ -34,16 +35,24 @@ def config_path(*parts):
         candidate = os.path.join(root, *parts)
         if os.path.exists(candidate):
             return candidate
-    raise ConfigError('config', os.path.join(*parts), 'no such file shipped with the package')
+    raise ConfigError(field, os.path.join(*parts), 'no such file shipped with the package')
 
 
-def resolve_path(path, *default_dirs):
+def resolve_path(path, *default_dirs, field='path'):
     """Return ``path`` if it exists, else the shipped file of that name.
 
     Args:
         path: A file path, or a name relative to ``config/<default_dirs>``.
         *default_dirs: Sub-directory of ``config/`` to look in.
+        field: Name of the setting that gave ``path``, reported in the error.
+
+    Raises:
+        ConfigError: Neither a file nor a shipped name.
     """
     if os.path.exists(path):
         return os.path.abspath(path)
-    return config_path(*default_dirs, path)
+    try:
+        return config_path(*default_dirs, path, field=field)
+    except ConfigError:
+        raise ConfigError(field, path, 'no such file, nor a file of that name shipped in '
+                          f'config/{"/".join(default_dirs)}') from None

@@ -11,7 +11,7 @@ adaptive section the bracket becomes (5-4), K1 de + K2 e - K3 y_ref_ddot - k,
 with K1..k adapted by (5-11). Nothing here inverts the inertia matrix or J.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
@@ -101,6 +101,7 @@ class Servo:
             ConfigError: A change is invalid; the old gains stay in force.
         """
         self.gains = self.gains.updated(changes)
+        self.config = replace(self.config, gains=self.gains)
 
     def set_target(self, target, t_s=None):
         """A new final target; the reference restarts from the current y_ref.
@@ -181,9 +182,9 @@ class Servo:
                              f'expected {self.model.dof} finite joint positions')
         if self._last_t_s is not None and not t_s > self._last_t_s:
             raise InputError('stamp', t_s, f'must be after the previous state ({self._last_t_s})')
-        joint_velocity = self._joint_velocity(t_s, q, q_dot)
         kinematics = self.model.kinematics(q)
         y, jacobian = self.task.evaluate(kinematics, measured)
+        joint_velocity = self._joint_velocity(t_s, q, q_dot)
         y_dot = jacobian @ joint_velocity
         sample = self._reference_sample(t_s, y)
         period_s = 0.0 if self._last_t_s is None else t_s - self._last_t_s

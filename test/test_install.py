@@ -7,11 +7,18 @@ import sys
 import pytest
 
 PACKAGE = 'takegaki_control'
-EXECUTABLES = ['takegaki']
+# Each node executable, started with a configuration error, must run its node code
+# and exit 2 naming the offending parameter (a start-up check that needs no peers).
+NODE_CHECKS = {
+    'servo': (['-p', 'urdf_path:=/no/such/arm.urdf'], 'urdf_path'),
+    'recorder': ([], 'output_dir'),
+}
 
 
-def _environment():
+def _environment(domain_id=None):
     environment = dict(os.environ)
+    if domain_id is not None:
+        environment['ROS_DOMAIN_ID'] = str(domain_id)
     environment['AMENT_PREFIX_PATH'] = sys.prefix
     environment['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     environment.pop('PYTHONPATH', None)
@@ -44,15 +51,28 @@ def test_ament_index_finds_the_package():
     assert output[1] == 'True'
 
 
-@pytest.mark.parametrize('name', EXECUTABLES)
-def test_lib_executables_run(name):
-    """lib/takegaki_control/<exe> (what `ros2 run` executes) exists, is executable and runs."""
-    path = os.path.join(sys.prefix, 'lib', PACKAGE, name)
+def test_lib_cli_runs():
+    """lib/takegaki_control/takegaki (what `ros2 run` executes) is executable and runs."""
+    path = os.path.join(sys.prefix, 'lib', PACKAGE, 'takegaki')
     assert os.access(path, os.X_OK), path
     result = subprocess.run([path, '--help'], env=_environment(), capture_output=True, text=True,
                             cwd='/', timeout=60)
     assert result.returncode == 0, result.stderr
     assert 'usage' in result.stdout.lower()
+
+
+@pytest.mark.parametrize('name', sorted(NODE_CHECKS))
+def test_lib_node_executables_run(name):
+    """lib/takegaki_control/<node> runs its node: a bad parameter exits 2, naming it."""
+    path = os.path.join(sys.prefix, 'lib', PACKAGE, name)
+    assert os.access(path, os.X_OK), path
+    arguments, parameter = NODE_CHECKS[name]
+    domain_id = 60 + sorted(NODE_CHECKS).index(name)
+    result = subprocess.run([path, '--ros-args'] + arguments, env=_environment(domain_id),
+                            capture_output=True, text=True, cwd='/', timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert parameter in result.stdout + result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 def test_shipped_config_is_installed():

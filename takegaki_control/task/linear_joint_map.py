@@ -30,8 +30,14 @@ class LinearJointMap(TaskCoordinate):
     @classmethod
     def from_weights(cls, model, name, weights):
         """One component from ``{joint_name: weight}`` (other joints weigh 0)."""
+        if not isinstance(weights, dict):
+            raise ConfigError(f'servo_system.{name}.weights', weights,
+                              'expected a mapping of joint name to weight')
         row = np.zeros(model.dof)
         for joint_name, weight in weights.items():
+            if isinstance(weight, bool) or not isinstance(weight, (int, float)):
+                raise ConfigError(f'servo_system.{name}.weights.{joint_name}', weight,
+                                  'expected a number')
             if joint_name not in model.joint_names:
                 raise ConfigError(f'servo_system.{name}.weights', joint_name,
                                   f'not a joint of the chain {list(model.joint_names)}')

@@ -43,6 +43,13 @@ def _component(model, spec, cylinder_centre):
         if kind == 'linear':
             return LinearJointMap.from_weights(model, name, spec.pop('weights', {}))
         if kind == 'measured_crank':
+            unknown = sorted(set(spec) - {'radius_m', 'zero_angle_rad'})
+            if unknown:
+                raise ConfigError(f'servo_system.{name}.{unknown[0]}', spec[unknown[0]],
+                                  'measured_crank takes radius_m and zero_angle_rad')
+            for key, value in spec.items():
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ConfigError(f'servo_system.{name}.{key}', value, 'expected a number')
             return MeasuredCrankAngle(model, name, **spec)
         raise ConfigError(f'servo_system.{name}.type', kind,
                           "component types are 'linear' and 'measured_crank'")

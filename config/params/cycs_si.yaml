@@ -1,0 +1,22 @@
+# Cy.C.S. -- cylindrical coordinate servo on the S.I model, thesis Fig. 6-7 (SPEC 2.6).
+#
+# (4-3) on y = (r, phi, z, theta4) about a vertical axis through cylinder_centre:
+# r held at 0.20 m, one turn of phi in 10 s (circle reference, component 1),
+# z and theta4 held; W = Q2 = diag(200, 5, 15, 3), Q1 = 0.
+# Start theta(0) = (0, -0.7, 1.5, 1.57), i.e. q = (0, -0.7, 2.2, 0.07), puts the hand at
+# (0.412217, 0, -0.494513) m; the axis is chosen 0.20 m behind it on the x axis so the
+# circle starts at the hand (phi(0) = 0) and the target (r, z, theta4) is where it is.
+# For r = 0.15 ... 0.35 m move the centre to x = 0.412217 - r and set target[0] = r.
+servo:
+  ros__parameters:
+    urdf_path: si_4dof.urdf
+    servo_system: "[r, phi, z, {name: theta4, weights: {joint2: 1.0, joint3: 1.0, joint4: 1.0}}]"
+    cylinder_centre: [0.212217, 0.0, 0.0]   # m
+    W: [200.0, 5.0, 15.0, 3.0]       # N/m (r), N m / rad (phi), N/m (z), N m / rad (theta4)
+    Q2: [200.0, 5.0, 15.0, 3.0]
+    gravity_bias: current
+    reference_kind: circle
+    reference_params: "{angle_index: phi, period_s: 10.0, turns: 1.0, direction: 1}"
+    target: [0.20, 0.0, -0.494513, 1.57]    # r m, phi (ignored by circle), z m, theta4 rad
+    velocity_source: measured
+    watchdog_timeout_s: 0.5

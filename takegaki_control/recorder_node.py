@@ -1,0 +1,368 @@
+"""Recorder node: the run's topics into a rosbag2 bag (MCAP storage), via the ROS-free bag layer.
+
+Listed topics are subscribed as soon as a publisher of theirs appears in the
+graph, with the type the graph reports and a QoS matching what the publishers
+offer; messages arrive serialized (``raw=True``) and go to
+:class:`~takegaki_control.bag.Rosbag2Writer` as they are, with no
+re-serialization. A steady-clock timer flushes the writer every
+``flush_period_s``, so a killed recorder leaves a bag that
+:func:`~takegaki_control.bag.recover_bag` repairs, losing at most the last
+flush period. SIGINT, SIGTERM and SIGHUP finalise the bag (``metadata.yaml``)
+and exit 0. Callbacks run on rclpy's EventsExecutor when available (several
+times less CPU per message than the single-threaded executor).
+
+Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
+"""
+
+import importlib
+import math
+import os
+import signal
+import sys
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
+from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
+from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
+
+#: SPEC 3.3 topics, plus the parameter events that make a run's gain changes replayable.
+DEFAULT_TOPICS = (
+    '/joint_states',
+    '/crank/joint_states',
+    '/joint_commands',
+    '/effort_controller/commands',
+    '/servo/task_state',
+    '/servo/reference',
+    '/servo/target',
+    '/diagnostics',
+    '/clock',
+    '/parameter_events',
+)
+DEFAULT_FLUSH_PERIOD_S = 0.5
+DEFAULT_DISCOVERY_PERIOD_S = 0.1
+#: Reader history (messages) per topic: ~1 s of slack for a 1 kHz stream.
+DEFAULT_SUBSCRIPTION_DEPTH = 1000
+
+#: Exit status for an invalid configuration (bad parameter, existing output_dir).
+EXIT_CONFIG_ERROR = 2
+
+# How long a stop request keeps taking messages already queued in the readers.
+_DRAIN_LIMIT_S = 1.0
+_DRAIN_IDLE_ROUNDS = 2
+_SPIN_TIMEOUT_S = 0.1
+_STOP_SIGNALS = ('SIGINT', 'SIGTERM', 'SIGHUP')
+
+
+def _message_class(type_name):
+    """Import the Python class of ``pkg/msg/Name``."""
+    package, _, name = type_name.partition('/msg/')
+    if not package or not name or '/' in name:
+        raise ImportError(f'not a message type name: {type_name!r}')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def subscription_qos(offered, depth):
+    """Return the subscription QoS that matches every offered publisher profile.
+
+    As rosbag2 adapts to offers: reliable only if every publisher is reliable,
+    transient-local only if every publisher is; keep-last ``depth`` history;
+    deadline, lifespan and liveliness left at the defaults, which accept any offer.
+
+    Args:
+        offered: rclpy ``QoSProfile`` of each publisher (non-empty).
+        depth: Reader history depth (messages).
+
+    Returns:
+        rclpy ``QoSProfile``.
+    """
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+
+
+def check_output_dir(output_dir):
+    """Validate the bag directory: given, and not an existing non-empty directory or a file.
+
+    Raises:
+        ConfigError: naming ``output_dir``.
+    """
+    if not output_dir:
+        raise ConfigError('output_dir', output_dir,
+                          'required: the bag directory to create (-p output_dir:=DIR)')
+    if os.path.isdir(output_dir):
+        if os.listdir(output_dir):
+            raise ConfigError('output_dir', output_dir,
+                              'exists and is not empty; refusing to overwrite it '
+                              '(choose a new directory)')
+    elif os.path.lexists(output_dir):
+        raise ConfigError('output_dir', output_dir, 'exists and is not a directory')
+
+
+def _positive_finite(field, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigTypeError(field, value, 'a number of seconds')
+    if not math.isfinite(value) or value <= 0.0:
+        raise ConfigError(field, value, 'expected a finite period > 0 s')
+    return float(value)
+
+
+class RecorderNode(Node):
+    """Records listed topics into a rosbag2 MCAP bag, subscribing as publishers appear.
+
+    Parameters (read-only after start): ``output_dir`` (string, required),
+    ``topics`` (string array), ``chunk_size_bytes`` (int), ``flush_period_s``,
+    ``discovery_period_s`` (double, s), ``subscription_depth`` (int).
+
+    Args:
+        **kwargs: Passed to :class:`rclpy.node.Node` (e.g. ``context``,
+            ``parameter_overrides``).
+
+    Raises:
+        ConfigError: invalid parameter or unusable ``output_dir`` (nothing is created then).
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        read_only = {'read_only': True}
+        output_dir = self.declare_parameter(
+            'output_dir', '', ParameterDescriptor(
+                description='bag directory to create (must not exist or be empty)',
+                **read_only)).value
+        topics = self.declare_parameter(
+            'topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+                description='topics to record (names are expanded and remapped)',
+                **read_only)).value
+        chunk_size_bytes = self.declare_parameter(
+            'chunk_size_bytes', DEFAULT_CHUNK_SIZE_BYTES, ParameterDescriptor(
+                description='MCAP chunk size (bytes); a chunk reaches disk when full',
+                **read_only)).value
+        self.flush_period_s = _positive_finite('flush_period_s', self.declare_parameter(
+            'flush_period_s', DEFAULT_FLUSH_PERIOD_S, ParameterDescriptor(
+                description='wall-clock period (s) of writer flushes; a kill loses at most this',
+                dynamic_typing=True, **read_only)).value)
+        self.discovery_period_s = _positive_finite('discovery_period_s', self.declare_parameter(
+            'discovery_period_s', DEFAULT_DISCOVERY_PERIOD_S, ParameterDescriptor(
+                description='wall-clock period (s) of polling the graph for listed topics',
+                dynamic_typing=True, **read_only)).value)
+        self.subscription_depth = self.declare_parameter(
+            'subscription_depth', DEFAULT_SUBSCRIPTION_DEPTH, ParameterDescriptor(
+                description='keep-last reader history per topic (messages)',
+                **read_only)).value
+        if isinstance(self.subscription_depth, bool) or not isinstance(
+                self.subscription_depth, int):
+            raise ConfigTypeError('subscription_depth', self.subscription_depth, 'int')
+        if self.subscription_depth < 1:
+            raise ConfigError('subscription_depth', self.subscription_depth,
+                              'expected >= 1 message')
+
+        self.topics = []
+        for topic in topics:
+            try:
+                resolved = self.resolve_topic_name(topic)
+            except NameValidationException as exc:
+                raise ConfigError('topics', topic, f'not a valid topic name: {exc}')
+            if resolved not in self.topics:
+                self.topics.append(resolved)
+
+        check_output_dir(output_dir)
+        self.output_dir = os.path.abspath(output_dir)
+        self.writer = Rosbag2Writer(self.output_dir, chunk_size_bytes=chunk_size_bytes,
+                                    chunk_interval_s=self.flush_period_s)
+        self._pending = list(self.topics)
+        self._given_up = set()
+        self._subscriptions_by_topic = {}
+        self._unflushed = False
+        self._clock = self.get_clock()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(self.flush_period_s, self.flush, clock=steady)
+        self._discovery_timer = self.create_timer(self.discovery_period_s, self.discover,
+                                                  clock=steady)
+        self.get_logger().info(
+            f'Recording {len(self.topics)} topics into {self.output_dir} '
+            f'(flush every {self.flush_period_s} s)')
+        self.discover()
+
+    # -- discovery ------------------------------------------------------------------------
+
+    def discover(self):
+        """Subscribe to every listed topic that now has a publisher (timer callback)."""
+        if not self._pending or self.writer.closed:
+            return
+        known = dict(self.get_topic_names_and_types())
+        for topic in list(self._pending):
+            if topic in known:
+                publishers = self.get_publishers_info_by_topic(topic)
+                if publishers:  # a topic seen only through subscribers waits for its type
+                    self._subscribe(topic, publishers)
+        if not self._pending:
+            self._discovery_timer.cancel()
+
+    def _subscribe(self, topic, publishers):
+        type_name = publishers[0].topic_type
+        types = sorted({p.topic_type for p in publishers})
+        if len(types) > 1:
+            self.get_logger().warning(
+                f'{topic}: publishers disagree on the type {types}; recording {type_name}')
+        try:
+            message_class = _message_class(type_name)
+        except (ImportError, AttributeError) as exc:
+            if topic not in self._given_up:
+                self._given_up.add(topic)
+                self.get_logger().error(
+                    f'{topic}: cannot import message type {type_name} ({exc}); '
+                    'not recorded until its Python package is installed')
+            return
+        try:
+            definition = message_definition(type_name)
+        except ConfigError as exc:
+            definition = ''
+            self.get_logger().warning(
+                f'{topic}: {exc}; recorded with an empty schema (raw CDR only)')
+        offered = [p.qos_profile for p in publishers]
+        self.writer.add_topic(topic, type_name, qos=[QosProfile.from_rclpy(p) for p in offered],
+                              definition=definition)
+        qos = subscription_qos(offered, self.subscription_depth)
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            message_class, topic, self._make_callback(topic), qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._make_incompatible_callback(topic),
+                use_default_callbacks=False))
+        self._pending.remove(topic)
+        self._given_up.discard(topic)
+        self.get_logger().info(
+            f'Recording {topic} [{type_name}] {qos.reliability.name.lower()}/'
+            f'{qos.durability.name.lower()} ({len(publishers)} publisher(s))')
+
+    def _make_callback(self, topic):
+        write = self.writer.write
+        clock = self._clock
+
+        # One argument: rclpy's EventsExecutor (Jazzy 7.1) fails on message-info callbacks,
+        # so publish time = log time, as in rosbag2 before Jazzy.
+        def callback(cdr_bytes):
+            write(topic, cdr_bytes, clock.now().nanoseconds)
+            self._unflushed = True
+
+        return callback
+
+    def _make_incompatible_callback(self, topic):
+        def callback(event):
+            self.get_logger().warning(
+                f'{topic}: a publisher offers QoS incompatible with the recording '
+                f'subscription (policy {event.last_policy_kind.name}); its messages are '
+                'not recorded. Give all publishers of a topic the same QoS.')
+
+        return callback
+
+    # -- writing --------------------------------------------------------------------------
+
+    def flush(self):
+        """Hand everything received so far to the OS (timer callback)."""
+        if self._unflushed and not self.writer.closed:
+            self.writer.flush()
+            self._unflushed = False
+
+    @property
+    def message_count(self):
+        """Messages recorded so far."""
+        return self.writer.message_count
+
+    def drain(self, executor, limit_s=_DRAIN_LIMIT_S):
+        """Take the messages already queued in the readers, for at most ``limit_s`` (wall).
+
+        Returns once the executor found nothing to record in two rounds in a row.
+        """
+        deadline = time.monotonic() + limit_s
+        idle_rounds = 0
+        while idle_rounds < _DRAIN_IDLE_ROUNDS and time.monotonic() < deadline:
+            before = self.writer.message_count
+            executor.spin_once(timeout_sec=0.05)
+            idle_rounds = idle_rounds + 1 if self.writer.message_count == before else 0
+
+    def close(self):
+        """Finalise the bag (``metadata.yaml``); idempotent.
+
+        Returns:
+            The :class:`~takegaki_control.bag.BagMetadata` written.
+        """
+        if self.writer.closed:
+            return self.writer.metadata
+        self._flush_timer.cancel()
+        self._discovery_timer.cancel()
+        metadata = self.writer.close()
+        self.get_logger().info(
+            f'Bag closed: {metadata.message_count} messages on '
+            f'{len(metadata.topics)} topics in {self.output_dir}')
+        return metadata
+
+
+def make_executor():
+    """Return rclpy's EventsExecutor (~4x less CPU per message), else a single-threaded one."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
+class _StopRequest:
+    """Turns SIGINT, SIGTERM and SIGHUP into a flag (never an exception inside a write)."""
+
+    def __init__(self):
+        self.requested = False
+        for name in _STOP_SIGNALS:
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), self._handle)
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+
+def main(args=None):
+    """Run the recorder until SIGINT/SIGTERM/SIGHUP, then finalise the bag.
+
+    Args:
+        args: Command-line arguments for rclpy (default ``sys.argv``).
+
+    Returns:
+        0 on a clean stop, 2 on an invalid configuration (e.g. existing ``output_dir``).
+    """
+    stop = _StopRequest()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = RecorderNode()
+    except (TakegakiError, ParameterException, OSError) as exc:
+        # OSError: output_dir cannot be created (permissions, read-only file system).
+        get_logger('recorder').error(f'Not recording: {exc}')
+        rclpy.try_shutdown()
+        return EXIT_CONFIG_ERROR
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+        if rclpy.ok():
+            node.drain(executor)
+    finally:
+        node.close()
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

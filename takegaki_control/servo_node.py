@@ -1,0 +1,643 @@
+"""Servo node: a thin ROS 2 adapter over :class:`~takegaki_control.servo.Servo`.
+
+Each ``/joint_states`` message (event-driven) is mapped by joint name into
+the model's joint order, stepped through the core servo with its header
+stamp as servo time, and answered on ``/joint_commands`` (JointState effort
+by name, the state's stamp echoed) and ``/effort_controller/commands``
+(Float64MultiArray in URDF order, the ros2_control forward-command
+convention); the task state and the reference go to ``/servo/task_state``
+and ``/servo/reference``. A malformed, partial, non-finite or stale
+(stamp not increasing) state is rejected with a reason, counted in
+``/diagnostics`` and not answered, so the bridge holds or its watchdog acts.
+
+Parameters are declared once from :data:`takegaki_control.servo_parameters.PARAMETERS`
+and every set is validated as a whole before it applies: a gain change acts at
+the next cycle, a change of servo system or reference rebuilds the servo with a
+new reference from the current y. A multi-parameter ``set_parameters`` request
+whose writable parameters form a valid combination applies them together (like
+``set_parameters_atomically``); otherwise each parameter is tried alone, as
+rclpy does.
+
+Watchdog: with no valid state for ``watchdog_timeout_s`` (node clock), the
+node reports ERROR and publishes the safe command u = g(x_last), gravity
+compensation at the last position with zero task force and no damping.
+
+Run: ``servo --ros-args --params-file config/params/cacs_si.yaml`` (see
+``docs/servo_node.md``).
+"""
+
+import array
+from dataclasses import replace
+import math
+import signal
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_service import ParameterService
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from takegaki_control.errors import InputError, TakegakiError
+from takegaki_control.resources import resolve_path
+from takegaki_control.robot_model import RobotModel
+from takegaki_control.servo import Servo
+from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
+                                               config_from_parameters, descriptor_fields,
+                                               PARAMETERS, SPECS)
+
+#: Exit status for an invalid configuration (as the recorder's).
+EXIT_CONFIG_ERROR = 2
+
+_PARAMETER_TYPES = {
+    'bool': Parameter.Type.BOOL,
+    'double': Parameter.Type.DOUBLE,
+    'string': Parameter.Type.STRING,
+    'double_array': Parameter.Type.DOUBLE_ARRAY,
+}
+
+#: State and command QoS in lock-step: no state or command is dropped.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+#: State QoS in real time: SensorData-style best effort, only the latest state matters.
+REALTIME_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                reliability=ReliabilityPolicy.BEST_EFFORT,
+                                durability=DurabilityPolicy.VOLATILE)
+#: Output QoS in real time: reliable keep-last, which best-effort and reliable readers
+#: (e.g. a ros2_control forward_command_controller) both accept.
+REALTIME_OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                 reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.VOLATILE)
+#: /servo/target and /diagnostics: reliable, default depth.
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+_SPIN_TIMEOUT_S = 0.1
+_CRANK_JOINT = 'crank'
+
+
+def _descriptor(spec):
+    fields = descriptor_fields(spec)
+    descriptor = ParameterDescriptor(
+        name=spec.name, type=_PARAMETER_TYPES[spec.value_type].value,
+        description=fields['description'],
+        additional_constraints=fields['additional_constraints'],
+        read_only=fields['read_only'])
+    if fields['range'] is not None:
+        low, high = fields['range']
+        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high,
+                                                              step=0.0)]
+    return descriptor
+
+
+def _shared_field(message, field, size):
+    """Give ``message.field`` a float64 array of ``size``; return a numpy view writing into it.
+
+    The generated setter copies what it is given, so the view is taken from the
+    array the message holds afterwards.
+    """
+    setattr(message, field, array.array('d', bytes(8 * size)))
+    return np.frombuffer(getattr(message, field), dtype=np.float64)
+
+
+class _CombinedParameterService(ParameterService):
+    """Parameter services whose multi-parameter ``set_parameters`` validates the combination.
+
+    The writable parameters of a request with several are first tried
+    atomically; if that combination is valid they all succeed together (so a
+    new servo system and gains of its new size can be set in one call, or
+    loaded from one file by ``ros2 param load``). Otherwise, and for read-only
+    or undeclared ones, each parameter is tried alone, which is rclpy's behaviour.
+    """
+
+    def _set_parameters_callback(self, request, response):
+        node = self._get_node()
+        parameters = [Parameter.from_parameter_msg(p) for p in request.parameters]
+        writable = [p for p in parameters if node.has_parameter(p.name)
+                    and not node.describe_parameter(p.name).read_only]
+        if len(writable) > 1 and node.set_parameters_atomically(writable).successful:
+            for parameter in parameters:
+                if any(parameter is p for p in writable):
+                    response.results.append(SetParametersResult(successful=True))
+                else:
+                    response.results.extend(super()._set_parameters_callback(
+                        type(request)(parameters=[parameter.to_parameter_msg()]),
+                        type(response)()).results)
+            return response
+        return super()._set_parameters_callback(request, response)
+
+
+class _RunStatistics:
+    """Per-window cycle statistics for /diagnostics (no allocation per cycle)."""
+
+    def __init__(self):
+        self.cycles_total = 0
+        self.saturated_total = 0
+        self.rejected_total = 0
+        self.rejected_by_field = {}
+        self.last_rejection = ''
+        self.reset_window()
+
+    def reset_window(self):
+        self.cycles = 0
+        self.compute_sum_ns = 0
+        self.compute_max_ns = 0
+        self.latency_sum_ns = 0
+        self.latency_max_ns = -math.inf
+        self.saturated = 0
+        self.rejected = 0
+
+
+class ServoNode(Node):
+    """The ``servo`` node (SPEC 3.3, 3.4).
+
+    Args:
+        node_name: Node name (default ``servo``).
+        **kwargs: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides`` ...).
+
+    Raises:
+        TakegakiError: The URDF or a parameter is invalid (the reason names the parameter).
+        rclpy.exceptions.ParameterException: A parameter override has the wrong type.
+    """
+
+    def __init__(self, node_name='servo', **kwargs):
+        """Declare the parameters, load the model, build the servo and the topics."""
+        start_services = kwargs.pop('start_parameter_services', True)
+        super().__init__(node_name, start_parameter_services=False, **kwargs)
+        self._values = {spec.name: self._declare(spec) for spec in PARAMETERS}
+        self.model = self._load_model()
+        config = config_from_parameters(self._values, self.model)
+        self.joint_names = tuple(self.model.joint_names)
+        self._stats = _RunStatistics()
+        self._pending = None
+        self._state_names = None
+        self._index = None
+        self._last_q = None
+        self._last_valid_ns = None
+        self._watchdog_tripped = False
+        self._measured = {}
+        self._crank_subscription = None
+
+        lockstep = self._values['lockstep']
+        self._state_qos = LOCKSTEP_QOS if lockstep else REALTIME_STATE_QOS
+        output_qos = LOCKSTEP_QOS if lockstep else REALTIME_OUTPUT_QOS
+        n = len(self.joint_names)
+        self._command = JointState()
+        self._command.name = list(self.joint_names)
+        self._command_effort = _shared_field(self._command, 'effort', n)
+        self._effort = Float64MultiArray()
+        self._effort_data = _shared_field(self._effort, 'data', n)
+        self._task_state = JointState()
+        self._reference = JointState()
+        self._install_servo(config)
+
+        self._command_publisher = self.create_publisher(JointState, 'joint_commands', output_qos)
+        self._effort_publisher = self.create_publisher(
+            Float64MultiArray, 'effort_controller/commands', output_qos)
+        self._task_publisher = self.create_publisher(JointState, 'servo/task_state', output_qos)
+        self._reference_publisher = self.create_publisher(JointState, 'servo/reference',
+                                                          output_qos)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, 'diagnostics',
+                                                            EVENT_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                 self._state_qos)
+        self.create_subscription(Float64MultiArray, 'servo/target', self._on_target, EVENT_QOS)
+        self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self._watchdog_timer = None
+        self._diagnostics_timer = None
+        self._start_timers()
+
+        if start_services:
+            self._parameter_service = _CombinedParameterService(self)
+        self.add_pre_set_parameters_callback(self._coerce_parameters)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f'servo ready: {n} joints {list(self.joint_names)}, task {list(self.servo.names)}, '
+            f"{'lock-step (reliable)' if lockstep else 'real-time (best effort)'} states")
+
+    # -- set-up ----------------------------------------------------------------------------
+
+    def _declare(self, spec):
+        """Declare one parameter from its table entry; return its checked value."""
+        descriptor = _descriptor(spec)
+        parameter_type = _PARAMETER_TYPES[spec.value_type]
+        empty_default = spec.value_type == 'double_array' and not spec.default
+        try:
+            if empty_default:
+                # An empty list has no inferable type: declare the type, then the value.
+                self.declare_parameter(spec.name, parameter_type, descriptor)
+            else:
+                self.declare_parameter(spec.name, spec.default, descriptor)
+        except InvalidParameterTypeException:
+            # e.g. W: [30, 30, 30, 5] (integers) in a params file: take it as doubles.
+            override = getattr(self, '_parameter_overrides', {}).get(spec.name)
+            value = coerce_parameter(spec.name, None if override is None else override.value)
+            if spec.value_type == 'double_array' and not value:
+                self.declare_parameter(spec.name, parameter_type, _descriptor(spec),
+                                       ignore_override=True)
+                self.set_parameters([Parameter(spec.name, parameter_type, [])])
+            else:
+                self.declare_parameter(spec.name, value, _descriptor(spec), ignore_override=True)
+        parameter = self.get_parameter_or(spec.name)
+        if parameter.type_ == Parameter.Type.NOT_SET:
+            self.set_parameters([Parameter(spec.name, parameter_type, list(spec.default))])
+            parameter = self.get_parameter(spec.name)
+        return check_parameter(spec.name, parameter.value)
+
+    def _load_model(self):
+        tip_link = self._values['tip_link'] or None
+        description = self._values['robot_description']
+        if description.strip():
+            return RobotModel.from_urdf(description, tip_link=tip_link)
+        urdf = resolve_path(self._values['urdf_path'], 'urdf', field='urdf_path')
+        return RobotModel.from_urdf(urdf,
+                                    tip_link=tip_link)
+
+    def _install_servo(self, config):
+        """Make a new Servo current; its reference starts from the y of the next state."""
+        servo = Servo(self.model, config)
+        names = list(servo.names)
+        if names != list(self._task_state.name):
+            m = len(names)
+            self._task_state.name = names
+            self._task_position = _shared_field(self._task_state, 'position', m)
+            self._task_velocity = _shared_field(self._task_state, 'velocity', m)
+            self._reference.name = list(names)
+            self._reference_position = _shared_field(self._reference, 'position', m)
+            self._reference_velocity = _shared_field(self._reference, 'velocity', m)
+            self._reference_acceleration = _shared_field(self._reference, 'effort', m)
+        self._needs = servo.task.needs_measurements
+        self._measured_velocity = config.velocity_source == 'measured'
+        if self._needs and self._crank_subscription is None:
+            self._crank_subscription = self.create_subscription(
+                JointState, 'crank/joint_states', self._on_crank_state, self._state_qos)
+        self.servo = servo
+
+    def _start_timers(self):
+        if self._watchdog_timer is not None:
+            self.destroy_timer(self._watchdog_timer)
+            self._watchdog_timer = None
+        if self._diagnostics_timer is not None:
+            self.destroy_timer(self._diagnostics_timer)
+        timeout_s = self._values['watchdog_timeout_s']
+        if timeout_s > 0.0:
+            # Node clock (sim time under use_sim_time), checked 5 times per timeout.
+            self._watchdog_timer = self.create_timer(min(max(timeout_s / 5.0, 1e-3), 0.1),
+                                                     self._check_watchdog)
+        self._diagnostics_timer = self.create_timer(self._values['diagnostics_period_s'],
+                                                    self._publish_diagnostics,
+                                                    clock=self._steady_clock)
+
+    # -- the cycle -------------------------------------------------------------------------
+
+    def _map_names(self, names):
+        positions = {}
+        for index, name in enumerate(names):
+            positions.setdefault(name, index)
+        missing = [name for name in self.joint_names if name not in positions]
+        if missing:
+            raise InputError('joint_states.name', list(names), f'missing joint(s) {missing}')
+        return np.array([positions[name] for name in self.joint_names], dtype=np.intp)
+
+    def _read_state(self, msg):
+        names = msg.name
+        if names != self._state_names:
+            self._index = self._map_names(names)
+            self._state_names = list(names)
+        position = msg.position
+        if len(position) != len(names):
+            raise InputError('joint_states.position', len(position),
+                             f'expected {len(names)} entries, one per name')
+        q = np.asarray(position, dtype=np.float64)[self._index]
+        q_dot = None
+        velocity = msg.velocity
+        if self._measured_velocity and len(velocity):
+            if len(velocity) != len(names):
+                raise InputError('joint_states.velocity', len(velocity),
+                                 f'expected 0 or {len(names)} entries, one per name')
+            q_dot = np.asarray(velocity, dtype=np.float64)[self._index]
+        return q, q_dot
+
+    def _on_joint_state(self, msg):
+        started_ns = time.perf_counter_ns()
+        servo = self.servo
+        stamp = msg.header.stamp
+        try:
+            q, q_dot = self._read_state(msg)
+            measured = None
+            if self._needs:
+                missing = [name for name in self._needs if name not in self._measured]
+                if missing:
+                    raise InputError('crank/joint_states', None,
+                                     f'no reading yet for {missing}')
+                measured = self._measured
+            torque, record = servo.step(stamp.sec + stamp.nanosec * 1e-9, q, q_dot, measured)
+        except InputError as error:
+            self._reject(error.field, str(error))
+            return
+        except Exception as error:  # noqa: B902 - the loop must survive anything
+            self._reject('internal', f'{type(error).__name__}: {error}')
+            return
+        self._command.header.stamp = stamp
+        self._command_effort[:] = torque
+        self._command_publisher.publish(self._command)
+        self._effort_data[:] = torque
+        self._effort_publisher.publish(self._effort)
+        self._task_state.header.stamp = stamp
+        self._task_position[:] = record.y
+        self._task_velocity[:] = record.y_dot
+        self._task_publisher.publish(self._task_state)
+        self._reference.header.stamp = stamp
+        self._reference_position[:] = record.y_ref
+        self._reference_velocity[:] = record.y_ref_dot
+        self._reference_acceleration[:] = record.y_ref_ddot
+        self._reference_publisher.publish(self._reference)
+
+        now_ns = self.get_clock().now().nanoseconds
+        self._last_q = q
+        self._last_valid_ns = now_ns
+        if self._watchdog_tripped:
+            self._watchdog_tripped = False
+            self.get_logger().info('watchdog: valid states again, servo resumed')
+        stats = self._stats
+        stats.cycles += 1
+        latency_ns = now_ns - (stamp.sec * 1_000_000_000 + stamp.nanosec)
+        stats.latency_sum_ns += latency_ns
+        if latency_ns > stats.latency_max_ns:
+            stats.latency_max_ns = latency_ns
+        if record.saturated.any():
+            stats.saturated += 1
+        compute_ns = time.perf_counter_ns() - started_ns
+        stats.compute_sum_ns += compute_ns
+        if compute_ns > stats.compute_max_ns:
+            stats.compute_max_ns = compute_ns
+
+    def _reject(self, field, reason):
+        stats = self._stats
+        stats.rejected += 1
+        stats.rejected_total += 1
+        stats.rejected_by_field[field] = stats.rejected_by_field.get(field, 0) + 1
+        stats.last_rejection = reason
+        self.get_logger().warning(f'rejected input: {reason}', throttle_duration_sec=1.0)
+
+    def _on_crank_state(self, msg):
+        names = list(msg.name)
+        for component in self._needs:
+            if component in names:
+                index = names.index(component)
+            elif _CRANK_JOINT in names:
+                index = names.index(_CRANK_JOINT)
+            elif len(names) == 1:
+                index = 0
+            else:
+                self._reject('crank/joint_states.name',
+                             f'crank/joint_states.name: no joint {component!r} or '
+                             f'{_CRANK_JOINT!r} (got {names})')
+                return
+            if index >= len(msg.position) or not math.isfinite(msg.position[index]):
+                self._reject('crank/joint_states.position',
+                             'crank/joint_states.position: expected a finite reading for '
+                             f'{names[index]!r}')
+                return
+            self._measured[component] = float(msg.position[index])
+
+    def _on_target(self, msg):
+        try:
+            self.servo.set_target(msg.data)
+        except InputError as error:
+            self._reject('servo/target', str(error))
+            return
+        self.get_logger().info(f'new target {list(msg.data)} for {list(self.servo.names)}')
+
+    def safe_command(self):
+        """The watchdog's command: u = g(x_last) within the effort limits (zero task force).
+
+        Returns:
+            np.ndarray or None: Joint torques, or None before the first valid state.
+        """
+        if self._last_q is None:
+            return None
+        limits = self.servo.effort_limits
+        return np.clip(self.model.gravity(self._last_q), -limits, limits)
+
+    def _check_watchdog(self):
+        if self._last_valid_ns is None:
+            return
+        age_s = (self.get_clock().now().nanoseconds - self._last_valid_ns) * 1e-9
+        if age_s <= self._values['watchdog_timeout_s']:
+            return
+        if not self._watchdog_tripped:
+            self._watchdog_tripped = True
+            self.get_logger().error(
+                f'watchdog: no valid joint state for {age_s:.3f} s; holding g(x_last)')
+            self._publish_diagnostics(reset=False)
+        torque = self.safe_command()
+        self._command.header.stamp = self.get_clock().now().to_msg()
+        self._command_effort[:] = torque
+        self._command_publisher.publish(self._command)
+        self._effort_data[:] = torque
+        self._effort_publisher.publish(self._effort)
+
+    # -- diagnostics -----------------------------------------------------------------------
+
+    def watchdog_state(self):
+        """str: ``off`` | ``waiting`` (no state yet) | ``ok`` | ``tripped``."""
+        if self._values['watchdog_timeout_s'] <= 0.0:
+            return 'off'
+        if self._last_valid_ns is None:
+            return 'waiting'
+        return 'tripped' if self._watchdog_tripped else 'ok'
+
+    def diagnostic_status(self):
+        """The node's DiagnosticStatus for the current window (cycles since the last one)."""
+        stats = self._stats
+        watchdog = self.watchdog_state()
+        status = DiagnosticStatus()
+        status.name = f'{self.get_fully_qualified_name()}: servo'
+        status.hardware_id = self.model.base_link
+        if watchdog == 'tripped':
+            status.level = DiagnosticStatus.ERROR
+            status.message = 'watchdog tripped: holding gravity compensation at the last position'
+        elif stats.rejected or stats.saturated or self._last_valid_ns is None:
+            status.level = DiagnosticStatus.WARN
+            problems = []
+            if self._last_valid_ns is None:
+                problems.append('waiting for the first valid joint state')
+            if stats.rejected:
+                problems.append(f'{stats.rejected} input(s) rejected: {stats.last_rejection}')
+            if stats.saturated:
+                problems.append(f'effort saturated in {stats.saturated} cycle(s)')
+            status.message = '; '.join(problems)
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = f'{stats.cycles} cycle(s)'
+        cycles = stats.cycles
+        mean = (lambda total: total / cycles * 1e-6 if cycles else 0.0)
+        values = {
+            'watchdog': watchdog,
+            'cycles': stats.cycles,
+            'cycles_total': stats.cycles_total + stats.cycles,
+            'cycle_compute_time_mean_ms': f'{mean(stats.compute_sum_ns):.4f}',
+            'cycle_compute_time_max_ms': f'{stats.compute_max_ns * 1e-6:.4f}',
+            'latency_mean_ms': f'{mean(stats.latency_sum_ns):.4f}',
+            'latency_max_ms': (f'{stats.latency_max_ns * 1e-6:.4f}' if cycles else 'nan'),
+            'saturated_cycles': stats.saturated,
+            'saturated_cycles_total': stats.saturated_total + stats.saturated,
+            'rejected_inputs': stats.rejected,
+            'rejected_inputs_total': stats.rejected_total,
+            'last_rejection': stats.last_rejection,
+            'servo_system': ', '.join(self.servo.names),
+        }
+        for field, count in sorted(stats.rejected_by_field.items()):
+            values[f'rejected.{field}'] = count
+        status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
+        return status
+
+    def _publish_diagnostics(self, reset=True):
+        message = DiagnosticArray()
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.status = [self.diagnostic_status()]
+        self._diagnostics_publisher.publish(message)
+        if reset:
+            stats = self._stats
+            stats.cycles_total += stats.cycles
+            stats.saturated_total += stats.saturated
+            stats.reset_window()
+
+    # -- parameters ------------------------------------------------------------------------
+
+    def _coerce_parameters(self, parameters):
+        """Pre-set: integers for doubles and empty or integer lists for double arrays."""
+        result = []
+        for parameter in parameters:
+            spec = SPECS.get(parameter.name)
+            if (spec is not None and parameter.type_ != Parameter.Type.NOT_SET
+                    and parameter.type_ != _PARAMETER_TYPES[spec.value_type]):
+                try:
+                    parameter = Parameter(parameter.name, _PARAMETER_TYPES[spec.value_type],
+                                          coerce_parameter(spec.name, parameter.value))
+                except TakegakiError:
+                    pass  # rclpy rejects the wrong type with its own reason
+            result.append(parameter)
+        return result
+
+    def _validate_parameters(self, parameters):
+        """On-set: validate the whole resulting configuration; reason names the parameter."""
+        changes = {}
+        for parameter in parameters:
+            if parameter.name not in SPECS:
+                continue
+            try:
+                changes[parameter.name] = check_parameter(parameter.name, parameter.value)
+            except TakegakiError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        candidate = dict(self._values)
+        candidate.update(changes)
+        changed = {name for name, value in changes.items() if value != self._values[name]}
+        config = None
+        if any(SPECS[name].apply != 'node' for name in changed):
+            try:
+                config = config_from_parameters(candidate, self.model)
+            except TakegakiError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        self._pending = ([parameter.name for parameter in parameters], candidate, changed,
+                         config)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters):
+        """Post-set: apply what the on-set callback validated."""
+        pending, self._pending = self._pending, None
+        if pending is None or pending[0] != [parameter.name for parameter in parameters]:
+            return
+        _, candidate, changed, config = pending
+        self._values = candidate
+        kinds = {SPECS[name].apply for name in changed}
+        servo = self.servo
+        try:
+            if 'rebuild' in kinds or ('target' in kinds and not candidate['target']):
+                self._install_servo(config)
+                self.get_logger().info(
+                    f'servo rebuilt ({", ".join(sorted(changed))}): task '
+                    f'{list(self.servo.names)}, reference from the current y')
+            else:
+                gains = {name: getattr(config.gains, name) for name in changed
+                         if SPECS[name].apply == 'gains'}
+                if gains:
+                    servo.update_gains(gains)
+                if 'adaptive' in kinds and servo.adaptive is not None:
+                    self._update_adaptive(servo, config.adaptive, changed)
+                if 'target' in kinds:
+                    servo.set_target(config.reference.target)
+            if 'node' in kinds:
+                self._start_timers()
+        except TakegakiError as error:  # validated above; report rather than crash
+            self.get_logger().error(f'parameter change not applied: {error}')
+
+    @staticmethod
+    def _update_adaptive(servo, adaptive, changed):
+        """Adaptive rates take effect next cycle; K1..k set the current (adapting) values."""
+        compensator = servo.adaptive
+        for name in ('K1', 'K2', 'K3', 'k'):
+            if name in changed:
+                setattr(compensator, name, getattr(adaptive, name).copy())
+        compensator.config = adaptive
+        servo.config = replace(servo.config, adaptive=adaptive)
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM set a flag the spin loop checks (rclpy's handlers are not installed)."""
+
+    def __init__(self):
+        self.requested = False
+        for name in ('SIGINT', 'SIGTERM'):
+            signal.signal(getattr(signal, name), self._handle)
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+
+def main(args=None):
+    """Run the servo node until SIGINT or SIGTERM.
+
+    Args:
+        args: Command-line arguments for rclpy (default ``sys.argv``).
+
+    Returns:
+        0 on a clean stop, 2 on an invalid configuration.
+    """
+    stop = _StopRequest()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = ServoNode()
+    except (TakegakiError, ParameterException) as error:
+        rclpy.logging.get_logger('servo').error(f'not starting: {error}')
+        rclpy.try_shutdown()
+        return EXIT_CONFIG_ERROR
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,275 @@
+"""End-to-end tests of takegaki_control.recorder_node: a recorder process and a publisher node.
+
+Each test runs the recorder as a subprocess on its own ``ROS_DOMAIN_ID``
+(141-149) with localhost discovery; the publishers live in a private rclpy
+context of the test process. Every wait has a timeout; no test asserts a
+wall-clock duration.
+"""
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
+from takegaki_control.bag import bag_info, read_bag, recover_bag  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+STATE_TOPIC = '/joint_states'
+COMMAND_TOPIC = '/effort_controller/commands'
+BEST_EFFORT_TOPIC = '/servo/task_state'
+COUNT = 40
+MATCH_TIMEOUT_S = 15.0
+EXIT_TIMEOUT_S = 20.0
+
+
+def recorder_env(domain_id):
+    """Environment of a recorder process: private domain, localhost discovery."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (REPO, env.get('PYTHONPATH')) if p)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def start_recorder(tmp_path, domain_id, *params):
+    """Start ``python -m takegaki_control.recorder_node`` with ``-p`` overrides."""
+    stderr = open(tmp_path / f'recorder_{domain_id}.stderr', 'w+')
+    command = [sys.executable, '-m', 'takegaki_control.recorder_node', '--ros-args']
+    for param in params:
+        command += ['-p', param]
+    process = subprocess.Popen(command, cwd=REPO, env=recorder_env(domain_id),
+                               stdout=subprocess.DEVNULL, stderr=stderr)
+    process.stderr_file = stderr
+    return process
+
+
+def finish(process):
+    """Wait for the recorder to exit; return (exit code, its stderr)."""
+    try:
+        code = process.wait(timeout=EXIT_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise
+    process.stderr_file.seek(0)
+    text = process.stderr_file.read()
+    process.stderr_file.close()
+    return code, text
+
+
+@contextlib.contextmanager
+def ros_context(domain_id):
+    """A private rclpy context on ``domain_id`` holding one node."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'recorder_test_{domain_id}', context=context)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def wait_matched(node, publishers, process):
+    """Wait until the recorder's subscription matched every publisher (graph and DDS)."""
+    deadline = time.monotonic() + MATCH_TIMEOUT_S
+    while not all(node.count_subscribers(p.topic_name) >= 1 and p.get_subscription_count() >= 1
+                  for p in publishers):
+        assert process.poll() is None, 'recorder exited early'
+        assert time.monotonic() < deadline, 'recorder never subscribed'
+        time.sleep(0.02)
+
+
+def joint_state(i):
+    """A JointState whose content encodes ``i``."""
+    message = JointState(name=['j1', 'j2'], position=[0.1 * i, -0.2 * i],
+                         velocity=[float(i), 0.5], effort=[1e-3 * i, -1e-3 * i])
+    message.header.stamp.sec = i
+    message.header.stamp.nanosec = 1000 * i
+    message.header.frame_id = f'frame{i}'
+    return message
+
+
+def command(i):
+    """A Float64MultiArray whose content encodes ``i``."""
+    message = Float64MultiArray(data=[float(i), i + 0.25, -i * 1e6])
+    message.layout.dim = [MultiArrayDimension(label='joint', size=3, stride=3)]
+    message.layout.data_offset = i % 7
+    return message
+
+
+def state_key(message):
+    """Everything a JointState carries, from an rclpy or a decoded message."""
+    return (message.header.stamp.sec, message.header.stamp.nanosec, message.header.frame_id,
+            list(message.name), list(message.position), list(message.velocity),
+            list(message.effort))
+
+
+def command_key(message):
+    """Everything a Float64MultiArray carries, from an rclpy or a decoded message."""
+    return ([(d.label, d.size, d.stride) for d in message.layout.dim],
+            message.layout.data_offset, list(message.data))
+
+
+def recorded(bag_dir):
+    """Return {topic: [key of each message in bag order]} for the two reliable topics."""
+    keys = {STATE_TOPIC: [], COMMAND_TOPIC: [], BEST_EFFORT_TOPIC: []}
+    for topic, _, message in read_bag(bag_dir, topics=list(keys)):
+        keys[topic].append(state_key(message) if topic != COMMAND_TOPIC
+                           else command_key(message))
+    return keys
+
+
+def make_publishers(node, depth=2 * COUNT):
+    """RELIABLE publishers of the state and command topics, deep enough to lose nothing."""
+    qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+    return (node.create_publisher(JointState, STATE_TOPIC, qos),
+            node.create_publisher(Float64MultiArray, COMMAND_TOPIC, qos))
+
+
+def publish_batch(state_publisher, command_publisher, indices):
+    """Publish ``joint_state(i)`` and ``command(i)`` for each index."""
+    for i in indices:
+        state_publisher.publish(joint_state(i))
+        command_publisher.publish(command(i))
+
+
+def all_acked(*publishers):
+    """True once every matched reader acknowledged everything published."""
+    return all(p.wait_for_all_acked(Duration(seconds=10)) for p in publishers)
+
+
+@pytest.mark.parametrize('signal_number, domain_id',
+                         [(signal.SIGINT, 141), (signal.SIGTERM, 142)], ids=['SIGINT', 'SIGTERM'])
+def test_signal_finalises_bag_with_every_message(tmp_path, signal_number, domain_id):
+    """SIGINT/SIGTERM: exit 0, no traceback, metadata counts = published, content round-trips.
+
+    Also: a BEST_EFFORT publisher is matched (the subscription adapts to the
+    offered QoS) and ``offered_qos_profiles`` records what each publisher offered.
+    """
+    bag_dir = tmp_path / 'bag'
+    process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}')
+    try:
+        with ros_context(domain_id) as node:
+            states, commands = make_publishers(node)
+            best_effort = node.create_publisher(
+                JointState, BEST_EFFORT_TOPIC,
+                QoSProfile(depth=COUNT, reliability=ReliabilityPolicy.BEST_EFFORT))
+            wait_matched(node, [states, commands, best_effort], process)
+            publish_batch(states, commands, range(COUNT))
+            for i in range(COUNT):
+                best_effort.publish(joint_state(1000 + i))
+            assert all_acked(states, commands)
+            process.send_signal(signal_number)
+            code, stderr = finish(process)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+    assert code == 0, stderr
+    assert 'Traceback' not in stderr
+    info = bag_info(bag_dir)
+    counts = {t.name: t.message_count for t in info.topics}
+    assert counts[STATE_TOPIC] == COUNT
+    assert counts[COMMAND_TOPIC] == COUNT
+    assert info.message_count == sum(counts.values())
+    qos = {t.name: t.offered_qos_profiles for t in info.topics}
+    assert [(p.reliability, p.durability) for p in qos[STATE_TOPIC]] == [('reliable', 'volatile')]
+    assert [p.reliability for p in qos[BEST_EFFORT_TOPIC]] == ['best_effort']
+    assert {t.name: t.type_name for t in info.topics}[COMMAND_TOPIC] == \
+        'std_msgs/msg/Float64MultiArray'
+
+    keys = recorded(bag_dir)
+    assert keys[STATE_TOPIC] == [state_key(joint_state(i)) for i in range(COUNT)]
+    assert keys[COMMAND_TOPIC] == [command_key(command(i)) for i in range(COUNT)]
+    sent_best_effort = [state_key(joint_state(1000 + i)) for i in range(COUNT)]
+    assert all(key in sent_best_effort for key in keys[BEST_EFFORT_TOPIC])
+    assert counts[BEST_EFFORT_TOPIC] == len(keys[BEST_EFFORT_TOPIC])
+
+
+def test_sigkill_bag_recovers_everything_flushed(tmp_path):
+    """SIGKILL: recover_bag keeps every message received a flush period before the kill.
+
+    The first batch reaches the file with no later write and no shutdown (only
+    the flush timer can put it there); a second batch published right before
+    the kill may be lost, but only as a suffix, and the recovered bag is valid.
+    """
+    bag_dir = tmp_path / 'bag'
+    domain_id = 143
+    process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}',
+                             'flush_period_s:=0.5')
+    try:
+        with ros_context(domain_id) as node:
+            states, commands = make_publishers(node, depth=4 * COUNT)
+            wait_matched(node, [states, commands], process)
+            publish_batch(states, commands, range(COUNT))
+            assert all_acked(states, commands)
+            deadline = time.monotonic() + 15.0
+            while True:  # read the live file as a crash would leave it
+                keys = recorded(bag_dir)
+                if len(keys[STATE_TOPIC]) == COUNT and len(keys[COMMAND_TOPIC]) == COUNT:
+                    break
+                assert process.poll() is None, 'recorder exited early'
+                assert time.monotonic() < deadline, f'first batch never flushed: {keys}'
+                time.sleep(0.05)
+            publish_batch(states, commands, range(COUNT, 2 * COUNT))
+            process.send_signal(signal.SIGKILL)
+            code, _ = finish(process)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+    assert code == -signal.SIGKILL
+    assert not (bag_dir / 'metadata.yaml').exists()
+    kept = recover_bag(bag_dir)
+    info = bag_info(bag_dir)
+    assert info.message_count == kept
+    keys = recorded(bag_dir)
+    sent_states = [state_key(joint_state(i)) for i in range(2 * COUNT)]
+    sent_commands = [command_key(command(i)) for i in range(2 * COUNT)]
+    assert COUNT <= len(keys[STATE_TOPIC]) and keys[STATE_TOPIC] == \
+        sent_states[:len(keys[STATE_TOPIC])]
+    assert COUNT <= len(keys[COMMAND_TOPIC]) and keys[COMMAND_TOPIC] == \
+        sent_commands[:len(keys[COMMAND_TOPIC])]
+    counts = {t.name: t.message_count for t in info.topics}
+    assert counts[STATE_TOPIC] == len(keys[STATE_TOPIC])
+    assert counts[COMMAND_TOPIC] == len(keys[COMMAND_TOPIC])
+
+
+def test_existing_output_dir_is_refused(tmp_path):
+    """A non-empty output_dir: exit 2, an error naming output_dir, the directory untouched."""
+    bag_dir = tmp_path / 'old_bag'
+    bag_dir.mkdir()
+    (bag_dir / 'keep.txt').write_text('previous run')
+    process = start_recorder(tmp_path, 144, f'output_dir:={bag_dir}')
+    code, stderr = finish(process)
+    assert code == 2, stderr
+    assert 'output_dir' in stderr and str(bag_dir) in stderr
+    assert 'Traceback' not in stderr
+    assert sorted(os.listdir(bag_dir)) == ['keep.txt']
+    assert (bag_dir / 'keep.txt').read_text() == 'previous run'
+
+
+def test_missing_output_dir_is_refused(tmp_path):
+    """No output_dir parameter: exit 2 with an error naming output_dir, nothing written."""
+    process = start_recorder(tmp_path, 145, 'flush_period_s:=1')
+    code, stderr = finish(process)
+    assert code == 2, stderr
+    assert 'output_dir' in stderr
+    assert 'Traceback' not in stderr
