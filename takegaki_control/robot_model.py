@@ -8,6 +8,7 @@ quantity a servo cycle needs.
 
 import numpy as np
 
+from takegaki_control.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
 from takegaki_control.errors import ModelError
 from takegaki_control.kinematics import Kinematics
 from takegaki_control.urdf import parse_urdf
@@ -138,12 +139,7 @@ class RobotModel:
         self._axis = np.array([joint.axis for joint in movable])
         self.is_revolute = np.array([joint.kind != 'prismatic' for joint in movable])
         self._prismatic_index = np.flatnonzero(~self.is_revolute)
-        skews = np.array([_skew(a) for a in self._axis])
-        revolute = self.is_revolute[:, None, None]
-        self._rotation_sin = np.where(revolute, self._fixed_rotation @ skews, 0.0)
-        self._rotation_versine = np.where(revolute, self._fixed_rotation @ skews @ skews, 0.0)
-        self._slide = np.where(self.is_revolute[:, None], 0.0,
-                               np.einsum('nij,nj->ni', self._fixed_rotation, self._axis))
+        self._revolute = self.is_revolute.astype(float)
         self._tip = tip
         self._gravity_skew = _skew(self.gravity_world)
 
@@ -174,7 +170,12 @@ class RobotModel:
         self.body_inertia_com_body = inertias_origin - masses[:, None, None] * (
             np.einsum('ni,ni->n', com, com)[:, None, None] * np.eye(3)
             - np.einsum('ni,nj->nij', com, com))
-        self._subtree_mass = np.cumsum(masses[::-1])[::-1].copy()
+        self._subtree_mass = np.ascontiguousarray(np.cumsum(masses[::-1])[::-1])
+
+        self._chain = pack_chain(self._fixed_rotation, self._fixed_position, self._axis,
+                                 self._revolute, masses, self.body_com_body, self._subtree_mass)
+        self._extra = pack_extra(self._tip, self.gravity_world)
+        self._layout = output_layout(n)[0]
 
         self.lower_limits = np.array([j.lower for j in movable])
         self.upper_limits = np.array([j.upper for j in movable])
@@ -182,8 +183,6 @@ class RobotModel:
         self.velocity_limits = np.array([j.velocity for j in movable])
         self.joint_damping = np.array([j.damping for j in movable])
         self.joint_friction = np.array([j.friction for j in movable])
-        self._local = np.zeros((n, 4, 4))
-        self._local[:, 3, 3] = 1.0
 
     @property
     def dof(self):
@@ -199,20 +198,10 @@ class RobotModel:
         Returns:
             Kinematics: frames, axes, centres of mass and hand pose at ``q``.
         """
-        q = np.asarray(q, dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
         if q.shape != (self.dof,):
             raise ModelError('q', q.shape, f'expected shape ({self.dof},)')
-        sin = np.sin(q)
-        versine = 1.0 - np.cos(q)
-        local = self._local
-        np.add(self._fixed_rotation, sin[:, None, None] * self._rotation_sin, out=local[:, :3, :3])
-        local[:, :3, :3] += versine[:, None, None] * self._rotation_versine
-        np.add(self._fixed_position, q[:, None] * self._slide, out=local[:, :3, 3])
-        frames = np.empty_like(local)
-        frames[0] = local[0]
-        for k in range(1, self.dof):
-            np.matmul(frames[k - 1], local[k], out=frames[k])
-        return Kinematics(self, q, frames, frames[-1] @ self._tip)
+        return Kinematics(self, q, forward_pass(q, self._chain, self._extra))
 
     def gravity(self, q):
         """Gravity torque g(x) = (dV/dx)^T at ``q``, the torque that holds the arm still."""

@@ -4,8 +4,8 @@ import re
 
 import numpy as np
 
+from takegaki_control.chain_kernel import HAND_AXIS
 from takegaki_control.errors import ConfigError
-from takegaki_control.kinematics import cross_rows
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 COMPONENT_PATTERN = re.compile(r'^e([123])([xyz])$')
@@ -37,12 +37,12 @@ class HandOrientation(TaskCoordinate):
         self._axis_index = np.array([axis for axis, _ in picks])
         self._component = np.array([component for _, component in picks])
 
+    def _plan(self, linear_rows):
+        return [(HAND_AXIS, int(axis), int(component))
+                for axis, component in zip(self._axis_index, self._component)]
+
     def _value(self, kinematics, measured):
         return kinematics.hand_rotation[self._component, self._axis_index]
 
     def _jacobian(self, kinematics, measured):
-        axes = kinematics.joint_axes_world * self.model.is_revolute[:, None]
-        hand_axes = kinematics.hand_rotation[:, self._axis_index].T
-        # row r, column k: ((a_k x e_i) component c) for the r-th (i, c) pick (B-5).
-        turned = cross_rows(axes[None, :, :], hand_axes[:, None, :])
-        return turned[np.arange(self.dimension), :, self._component]
+        return kinematics.hand_axis_rates()[self._axis_index, self._component]  # (B-5)

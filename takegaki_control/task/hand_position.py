@@ -1,5 +1,6 @@
 """Cartesian hand position components (x, y, z) of the hand reference point."""
 
+from takegaki_control.chain_kernel import HAND_POSITION
 from takegaki_control.errors import ConfigError
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
@@ -20,6 +21,9 @@ class HandPosition(TaskCoordinate):
             raise ConfigError('servo_system', axes, "expected distinct axes from 'xyz'")
         super().__init__(model, list(axes))
         self._rows = [AXES.index(axis) for axis in axes]
+
+    def _plan(self, linear_rows):
+        return [(HAND_POSITION, row, 0) for row in self._rows]
 
     def _value(self, kinematics, measured):
         return kinematics.hand_position[self._rows]

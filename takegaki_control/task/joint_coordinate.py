@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from takegaki_control.chain_kernel import LINEAR
 from takegaki_control.errors import ConfigError
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
@@ -23,6 +24,10 @@ class JointCoordinate(TaskCoordinate):
         self.index = model.joint_names.index(joint_name)
         self._row = np.zeros((1, model.dof))
         self._row[0, self.index] = 1.0
+
+    def _plan(self, linear_rows):
+        linear_rows.append(self._row[0])
+        return [(LINEAR, len(linear_rows) - 1, 0)]
 
     def _value(self, kinematics, measured):
         return kinematics.q[self.index:self.index + 1].copy()

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from takegaki_control.chain_kernel import LINEAR
 from takegaki_control.errors import ConfigError
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
@@ -43,6 +44,13 @@ class LinearJointMap(TaskCoordinate):
                                   f'not a joint of the chain {list(model.joint_names)}')
             row[model.joint_names.index(joint_name)] = float(weight)
         return cls(model, [name], row[None, :])
+
+    def _plan(self, linear_rows):
+        plan = []
+        for row in self.matrix:
+            linear_rows.append(row)
+            plan.append((LINEAR, len(linear_rows) - 1, 0))
+        return plan
 
     def _value(self, kinematics, measured):
         return self.matrix @ kinematics.q

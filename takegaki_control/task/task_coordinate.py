@@ -4,6 +4,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from takegaki_control.chain_kernel import PYTHON
 from takegaki_control.kinematics import Kinematics
 
 
@@ -42,6 +43,15 @@ class TaskCoordinate(ABC):
     def jacobian(self, q, measured=None):
         """Jacobian dy/dx (dimension x dof) at ``q`` (positions or forward pass)."""
         return self._jacobian(self._kinematics(q), measured)
+
+    def _plan(self, linear_rows):
+        """Rows of this coordinate for the compiled gather (``chain_kernel.gather_task``).
+
+        Coordinates that read straight from the forward pass return
+        ``(kind, a, b)`` per row (appending linear rows to ``linear_rows``);
+        the default, PYTHON, makes the task space call ``_value``/``_jacobian``.
+        """
+        return [(PYTHON, 0, 0)] * self.dimension
 
     @abstractmethod
     def _value(self, kinematics, measured):

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from takegaki_control.chain_kernel import gather_task, PYTHON
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.task.cylindrical import COMPONENTS as CYLINDRICAL_COMPONENTS
 from takegaki_control.task.cylindrical import Cylindrical
@@ -108,11 +109,15 @@ class TaskSpace:
         duplicates = sorted({n for n in self.names if self.names.count(n) > 1})
         if duplicates:
             raise ConfigError('servo_system', duplicates, 'component names must be unique')
-        self._slices = []
-        start = 0
+        linear_rows, plan, self._python = [], [], []
         for coordinate in self.coordinates:
-            self._slices.append(slice(start, start + coordinate.dimension))
-            start += coordinate.dimension
+            rows = slice(len(plan), len(plan) + coordinate.dimension)
+            coordinate_plan = coordinate._plan(linear_rows)
+            if any(kind == PYTHON for kind, _, _ in coordinate_plan):
+                self._python.append((coordinate, rows))
+            plan.extend(coordinate_plan)
+        self._plan = np.array(plan, dtype=np.int64)
+        self._linear = np.array(linear_rows or [np.zeros(model.dof)], dtype=float)
 
     @classmethod
     def from_spec(cls, model, spec, cylinder_centre=(0.0, 0.0, 0.0)):
@@ -150,9 +155,10 @@ class TaskSpace:
             tuple: y (m,), J (m x dof).
         """
         kinematics = self.coordinates[0]._kinematics(q)
-        value = np.empty(self.dimension)
-        jacobian = np.empty((self.dimension, self.model.dof))
-        for coordinate, rows in zip(self.coordinates, self._slices):
+        m, n = self.dimension, self.model.dof
+        stacked = gather_task(kinematics._buffer, kinematics.q, self._plan, self._linear)
+        value, jacobian = stacked[:m], stacked[m:].reshape(m, n)
+        for coordinate, rows in self._python:
             value[rows] = coordinate._value(kinematics, measured)
             jacobian[rows] = coordinate._jacobian(kinematics, measured)
         return value, jacobian

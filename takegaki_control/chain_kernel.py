@@ -1,0 +1,251 @@
+"""Compiled forward pass of a serial chain: frames, gravity and Jacobians in one call.
+
+A servo cycle needs the gravity torque, the hand pose, the hand Jacobian and
+the rates of the hand frame's axes. Done with numpy, each is a handful of
+small-array calls whose fixed per-call cost dominates (tens of microseconds
+for 6 joints). Here one loop over the chain computes all of them; with numba
+installed (it is pinned in requirements.txt) the loop is compiled once and
+cached on disk, without it the same code runs as plain Python.
+"""
+
+import math
+
+import numpy as np
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a pinned dependency
+    def njit(*args, **kwargs):
+        """Stand-in decorator: run the kernel as plain Python."""
+        if args and callable(args[0]):
+            return args[0]
+        return lambda function: function
+
+
+# Columns of the packed chain constants, one row per joint.
+FIXED_ROTATION, FIXED_POSITION, AXIS, REVOLUTE, MASS, COM, SUBTREE_MASS = (
+    slice(0, 9), slice(9, 12), slice(12, 15), 15, 16, slice(17, 20), 20)
+CHAIN_COLUMNS = 21
+
+
+def pack_chain(fixed_rotation, fixed_position, axis, revolute, body_mass, body_com,
+               subtree_mass):
+    """Pack the per-joint constants into the (n, 21) array ``forward_pass`` reads."""
+    n = len(axis)
+    chain = np.empty((n, CHAIN_COLUMNS))
+    chain[:, FIXED_ROTATION] = np.reshape(fixed_rotation, (n, 9))
+    chain[:, FIXED_POSITION] = fixed_position
+    chain[:, AXIS] = axis
+    chain[:, REVOLUTE] = revolute
+    chain[:, MASS] = body_mass
+    chain[:, COM] = body_com
+    chain[:, SUBTREE_MASS] = subtree_mass
+    return chain
+
+
+def pack_extra(tip, gravity):
+    """Pack the hand frame (4, 4) and gravity (3,) into the (19,) array ``forward_pass`` reads."""
+    return np.concatenate([np.reshape(tip, 16), gravity])
+
+
+@njit(cache=True)
+def _offsets(n):  # pragma: no cover - compiled
+    # Start of each output in the buffer of forward_pass, and its total size.
+    return (0, 9 * n, 12 * n, 15 * n, 18 * n, 18 * n + 3, 18 * n + 12, 19 * n + 12,
+            25 * n + 12, 28 * n + 12, 37 * n + 12)
+
+
+OUTPUTS = (('rotations', (3, 3), 'n'), ('origins', (3,), 'n'), ('axes', (3,), 'n'),
+           ('coms', (3,), 'n'), ('hand_position', (3,), ''), ('hand_rotation', (3, 3), ''),
+           ('torque', (), 'n'), ('jacobian', (6,), 'n'), ('arms', (3,), 'n'),
+           ('axis_rates', (3, 3), 'n'))
+
+
+def output_layout(n):
+    """Where each output of ``forward_pass`` sits in its buffer: name -> (slice, shape)."""
+    offsets = _offsets(n)
+    layout = {}
+    for index, (name, shape, per_joint) in enumerate(OUTPUTS):
+        if per_joint and name in ('jacobian', 'axis_rates'):
+            shape = shape + (n,)
+        elif per_joint:
+            shape = (n,) + shape
+        layout[name] = (slice(offsets[index], offsets[index + 1]), shape)
+    return layout, offsets[-1]
+
+
+# Row kinds of a task plan for gather_task.
+HAND_POSITION, HAND_AXIS, LINEAR, PYTHON = 0, 1, 2, 3
+
+
+@njit(cache=True, nogil=True)
+def gather_task(buffer, q, plan, linear):  # pragma: no cover - compiled
+    """Stack task values and Jacobian rows read from a forward-pass buffer.
+
+    Args:
+        buffer: Output of ``forward_pass`` at ``q``.
+        q: (n,) joint positions.
+        plan: (m, 3) int rows (kind, a, b): HAND_POSITION (component a),
+            HAND_AXIS (axis a, component b), LINEAR (row a of ``linear``), or
+            PYTHON (left for the caller to fill).
+        linear: (L, n) rows of linear joint maps.
+
+    Returns:
+        np.ndarray: (m + m n,) buffer: y, then J row-major.
+    """
+    n = q.shape[0]
+    m = plan.shape[0]
+    offsets = _offsets(n)
+    hand_position, hand_rotation, jacobian, rates = offsets[4], offsets[5], offsets[7], offsets[9]
+    out = np.zeros(m + m * n)
+    for r in range(m):
+        kind, a, b = plan[r, 0], plan[r, 1], plan[r, 2]
+        row = m + r * n
+        if kind == 0:
+            out[r] = buffer[hand_position + a]
+            for k in range(n):
+                out[row + k] = buffer[jacobian + a * n + k]
+        elif kind == 1:
+            out[r] = buffer[hand_rotation + b * 3 + a]
+            for k in range(n):
+                out[row + k] = buffer[rates + (a * 3 + b) * n + k]
+        elif kind == 2:
+            value = 0.0
+            for k in range(n):
+                value += linear[a, k] * q[k]
+                out[row + k] = linear[a, k]
+            out[r] = value
+    return out
+
+
+@njit(cache=True, nogil=True)
+def forward_pass(q, chain, extra):  # pragma: no cover - compiled
+    """One pass base to tip, into one buffer (one array crosses the boundary).
+
+    Args:
+        q: (n,) joint positions.
+        chain: (n, 21) constants from ``pack_chain``: per joint the pose of its
+            frame (before its motion) in the previous body frame, its unit axis
+            in its own frame, 1.0 for revolute (0.0 prismatic), the mass and
+            centre of mass of its body (in the body frame), and the mass it
+            carries (suffix sum).
+        extra: (19,) from ``pack_extra``: the hand frame in the last body frame
+            (4 x 4, row-major) and gravity in the base frame, m/s^2.
+
+    Returns:
+        np.ndarray: buffer laid out as ``output_layout(n)``: joint rotations,
+        origins, axes, body centres of mass (base frame); hand position and
+        rotation; gravity torque; hand Jacobian (6, n); moment arms
+        d_j = sum_{i>=j} m_i (p_ci - o_j); hand axis rates, [i, c, k] =
+        d(e_i)_c / dq_k.
+    """
+    n = q.shape[0]
+    o = _offsets(n)
+    buffer = np.empty(o[10])
+    rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
+    origins = buffer[o[1]:o[2]].reshape((n, 3))
+    axes = buffer[o[2]:o[3]].reshape((n, 3))
+    coms = buffer[o[3]:o[4]].reshape((n, 3))
+    hand_position = buffer[o[4]:o[5]]
+    hand_rotation = buffer[o[5]:o[6]].reshape((3, 3))
+    torque = buffer[o[6]:o[7]]
+    jacobian = buffer[o[7]:o[8]].reshape((6, n))
+    arms = buffer[o[8]:o[9]].reshape((n, 3))
+    axis_rates = buffer[o[9]:o[10]].reshape((3, 3, n))
+    jacobian[:, :] = 0.0
+    axis_rates[:, :, :] = 0.0
+    fixed_rotation = chain[:, 0:9].copy().reshape((n, 3, 3))
+    fixed_position = chain[:, 9:12]
+    axis = chain[:, 12:15]
+    revolute = chain[:, 15]
+    body_mass = chain[:, 16]
+    body_com = chain[:, 17:20]
+    subtree_mass = chain[:, 20]
+    tip = extra[0:16].copy().reshape((4, 4))
+    gravity = extra[16:19]
+    local = np.empty((3, 3))
+    turn = np.empty((3, 3))
+    rotation = np.eye(3)
+    position = np.zeros(3)
+    for k in range(n):
+        ax, ay, az = axis[k, 0], axis[k, 1], axis[k, 2]
+        angle = q[k] * revolute[k]
+        s, v = math.sin(angle), 1.0 - math.cos(angle)
+        # Rodrigues: I + s K + (1 - c) K^2 about the joint axis.
+        turn[0, 0] = 1.0 - v * (ay * ay + az * az)
+        turn[0, 1] = -s * az + v * ax * ay
+        turn[0, 2] = s * ay + v * ax * az
+        turn[1, 0] = s * az + v * ax * ay
+        turn[1, 1] = 1.0 - v * (ax * ax + az * az)
+        turn[1, 2] = -s * ax + v * ay * az
+        turn[2, 0] = -s * ay + v * ax * az
+        turn[2, 1] = s * ax + v * ay * az
+        turn[2, 2] = 1.0 - v * (ax * ax + ay * ay)
+        for i in range(3):
+            for j in range(3):
+                local[i, j] = (fixed_rotation[k, i, 0] * turn[0, j]
+                               + fixed_rotation[k, i, 1] * turn[1, j]
+                               + fixed_rotation[k, i, 2] * turn[2, j])
+        for i in range(3):
+            position_i = position[i]
+            for j in range(3):
+                position_i += rotation[i, j] * fixed_position[k, j]
+            origins[k, i] = position_i
+        for i in range(3):
+            for j in range(3):
+                rotations[k, i, j] = (rotation[i, 0] * local[0, j] + rotation[i, 1] * local[1, j]
+                                      + rotation[i, 2] * local[2, j])
+        for i in range(3):
+            axes[k, i] = (rotations[k, i, 0] * ax + rotations[k, i, 1] * ay
+                          + rotations[k, i, 2] * az)
+        if revolute[k] == 0.0:
+            for i in range(3):
+                origins[k, i] += axes[k, i] * q[k]
+        for i in range(3):
+            rotation[i, 0] = rotations[k, i, 0]
+            rotation[i, 1] = rotations[k, i, 1]
+            rotation[i, 2] = rotations[k, i, 2]
+            position[i] = origins[k, i]
+        for i in range(3):
+            coms[k, i] = position[i] + (rotation[i, 0] * body_com[k, 0]
+                                        + rotation[i, 1] * body_com[k, 1]
+                                        + rotation[i, 2] * body_com[k, 2])
+
+    for i in range(3):
+        for j in range(3):
+            hand_rotation[i, j] = (rotation[i, 0] * tip[0, j] + rotation[i, 1] * tip[1, j]
+                                   + rotation[i, 2] * tip[2, j])
+        hand_position[i] = position[i] + (rotation[i, 0] * tip[0, 3] + rotation[i, 1] * tip[1, 3]
+                                          + rotation[i, 2] * tip[2, 3])
+
+    carried = np.zeros(3)
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    for k in range(n - 1, -1, -1):
+        ax, ay, az = axes[k, 0], axes[k, 1], axes[k, 2]
+        for i in range(3):
+            carried[i] += body_mass[k] * coms[k, i]
+            arms[k, i] = carried[i] - subtree_mass[k] * origins[k, i]
+        if revolute[k] != 0.0:
+            # dV/dq_k = -d_k . (g x a_k)
+            torque[k] = -(arms[k, 0] * (gy * az - gz * ay) + arms[k, 1] * (gz * ax - gx * az)
+                          + arms[k, 2] * (gx * ay - gy * ax))
+            rx = hand_position[0] - origins[k, 0]
+            ry = hand_position[1] - origins[k, 1]
+            rz = hand_position[2] - origins[k, 2]
+            jacobian[0, k] = ay * rz - az * ry
+            jacobian[1, k] = az * rx - ax * rz
+            jacobian[2, k] = ax * ry - ay * rx
+            jacobian[3, k] = ax
+            jacobian[4, k] = ay
+            jacobian[5, k] = az
+            for i in range(3):
+                ex, ey, ez = hand_rotation[0, i], hand_rotation[1, i], hand_rotation[2, i]
+                axis_rates[i, 0, k] = ay * ez - az * ey
+                axis_rates[i, 1, k] = az * ex - ax * ez
+                axis_rates[i, 2, k] = ax * ey - ay * ex
+        else:
+            torque[k] = -subtree_mass[k] * (ax * gx + ay * gy + az * gz)
+            jacobian[0, k] = ax
+            jacobian[1, k] = ay
+            jacobian[2, k] = az
+    return buffer
