@@ -10,6 +10,7 @@ EXECUTABLES = {
     'takegaki': 'takegaki_control.cli:main',
     'servo': 'takegaki_control.servo_node:main',
     'recorder': 'takegaki_control.recorder_node:main',
+    'bridge': 'sim_bridge.bridge_node:main',
 }
 
 

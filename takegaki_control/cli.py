@@ -7,6 +7,7 @@ import sys
 import numpy as np
 
 from takegaki_control.errors import TakegakiError
+from takegaki_control.gain_certificates import add_check_gains_subcommand
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 
@@ -46,6 +47,7 @@ def build_parser():
     model.add_argument('--q', type=float, nargs='+', default=None, help='joint positions, rad')
     model.add_argument('--json', action='store_true', help='print JSON')
     model.set_defaults(handler=_model_command)
+    add_check_gains_subcommand(commands)
     return parser
 
 

@@ -12,6 +12,7 @@ PACKAGE = 'takegaki_control'
 NODE_CHECKS = {
     'servo': (['-p', 'urdf_path:=/no/such/arm.urdf'], 'urdf_path'),
     'recorder': ([], 'output_dir'),
+    'bridge': (['-p', 'period_s:=-1.0'], 'period_s'),
 }
 
 

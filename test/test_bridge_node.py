@@ -1,0 +1,516 @@
+"""Tests of sim_bridge.bridge_node: the bridge in a subprocess, a servo stand-in in-process.
+
+Each end-to-end test runs ``python -m sim_bridge.bridge_node`` on its own
+``ROS_DOMAIN_ID`` (150-169) with localhost discovery; the test node lives in
+a private rclpy context of the test process and answers each state with the
+gravity torque of :class:`takegaki_control.RobotModel` (which holds the arm
+still), stamped with the state's stamp. Every wait has a timeout; no test
+asserts a wall-clock duration. The command and configuration checks at the
+top need no ROS graph.
+"""
+
+import contextlib
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from sim_bridge.bridge_node import (BridgeConfig, CommandParser, stamp_ns,  # noqa: E402
+                                    time_message)
+from takegaki_control import RobotModel  # noqa: E402
+from takegaki_control.errors import ConfigError, ConfigTypeError  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SI_URDF = os.path.join(REPO, 'config', 'urdf', 'si_4dof.urdf')
+JOINTS = ['joint1', 'joint2', 'joint3', 'joint4']
+Q0 = [0.3, 0.4, -0.5, 0.6]
+PERIOD_NS = 1_000_000
+RESOLUTION_RAD = math.pi / 2048
+START_TIMEOUT_S = 20.0
+RUN_TIMEOUT_S = 30.0
+EXIT_TIMEOUT_S = 20.0
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+ERROR = diagnostic_msgs.DiagnosticStatus.ERROR
+
+
+# -- without ROS ---------------------------------------------------------------------------
+
+def test_command_parser_maps_efforts_by_name():
+    """Efforts are taken by joint name, in any order, into URDF order."""
+    parser = CommandParser(JOINTS)
+    torque, reason = parser.parse(list(reversed(JOINTS)), [4.0, 3.0, 2.0, 1.0])
+    assert reason is None
+    assert torque.tolist() == [1.0, 2.0, 3.0, 4.0]
+    torque, reason = parser.parse(JOINTS, [1.0, 2.0, 3.0, 4.0])
+    assert reason is None and torque.tolist() == [1.0, 2.0, 3.0, 4.0]
+
+
+@pytest.mark.parametrize('names, efforts, phrase', [
+    (['joint1', 'joint2', 'joint3', 'jointX'], [0.0] * 4, 'unknown joint'),
+    (JOINTS, [0.0, math.nan, 0.0, 0.0], 'non-finite'),
+    (JOINTS, [0.0, math.inf, 0.0, 0.0], 'non-finite'),
+    (JOINTS, [0.0] * 3, 'expected one effort per name'),
+    (JOINTS[:3], [0.0] * 3, 'partial'),
+    (['joint1', 'joint1', 'joint2', 'joint3'], [0.0] * 4, 'twice'),
+])
+def test_command_parser_rejects_bad_commands(names, efforts, phrase):
+    """Unknown names, non-finite efforts, length mismatches and partial commands are rejected."""
+    torque, reason = CommandParser(JOINTS).parse(names, efforts)
+    assert torque is None and phrase in reason
+
+
+def test_stamps_round_trip_in_integer_nanoseconds():
+    """Sim time t_k = k·P goes to a message stamp and back exactly."""
+    for k in (0, 1, 999, 1000, 123456789):
+        assert stamp_ns(time_message(k * PERIOD_NS)) == k * PERIOD_NS
+
+
+@pytest.mark.parametrize('values, field', [
+    ({'period_s': 0.0}, 'period_s'),
+    ({'period_s': 1e-10}, 'period_s'),
+    ({'lockstep': 1}, 'lockstep'),
+    ({'missing_command_policy': 'pray'}, 'missing_command_policy'),
+    ({'urdf_path': 'no_such.urdf'}, 'urdf_path'),
+    ({'devices': '{a: [1, 2'}, 'devices'),
+    ({'crank_centre_world': [0.0, 1.0]}, 'crank_centre_world'),
+    ({'initial_positions': [0.0, 'x']}, 'initial_positions[1]'),
+])
+def test_config_names_the_bad_parameter(values, field):
+    """An invalid parameter raises an error whose field is the parameter's name."""
+    with pytest.raises((ConfigError, ConfigTypeError)) as caught:
+        BridgeConfig.from_parameters(values)
+    assert caught.value.field == field
+
+
+# -- end to end ----------------------------------------------------------------------------
+
+def bridge_env(domain_id):
+    """Environment of a bridge process: private domain, localhost discovery."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (REPO, env.get('PYTHONPATH')) if p)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def start_bridge(tmp_path, domain_id, *params):
+    """Start ``python -m sim_bridge.bridge_node`` with ``-p`` overrides."""
+    stderr = open(tmp_path / f'bridge_{domain_id}.stderr', 'w+')
+    command = [sys.executable, '-m', 'sim_bridge.bridge_node', '--ros-args']
+    for param in params:
+        command += ['-p', param]
+    process = subprocess.Popen(command, cwd=REPO, env=bridge_env(domain_id),
+                               stdout=subprocess.DEVNULL, stderr=stderr)
+    process.stderr_file = stderr
+    return process
+
+
+def finish(process):
+    """Wait for the bridge to exit; return (exit code, its stderr)."""
+    try:
+        code = process.wait(timeout=EXIT_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise
+    process.stderr_file.seek(0)
+    text = process.stderr_file.read()
+    process.stderr_file.close()
+    return code, text
+
+
+class ServoStandIn:
+    """Records the bridge's topics and answers each state with gravity compensation.
+
+    Args:
+        node: The rclpy node to use.
+        answer: If False, never publish a command (the publisher still exists).
+        tamper: Optional ``tamper(k, state, command)`` returning the list of
+            messages to publish for state k instead of the gravity command.
+    """
+
+    def __init__(self, node, answer=True, tamper=None):
+        self.node = node
+        self.answer = answer
+        self.tamper = tamper
+        self.model = RobotModel.from_urdf(SI_URDF)
+        self.states, self.clocks, self.cranks, self.diagnostics = [], [], [], []
+        self.publisher = node.create_publisher(JointState, '/joint_commands', QOS)
+        node.create_subscription(JointState, '/joint_states', self._on_state, QOS)
+        node.create_subscription(JointState, '/crank/joint_states', self.cranks.append, QOS)
+        node.create_subscription(Clock, '/clock', lambda m: self.clocks.append(
+            stamp_ns(m.clock)), QOS)
+        node.create_subscription(diagnostic_msgs.DiagnosticArray, '/diagnostics',
+                                 self.diagnostics.append, QOS)
+
+    def gravity_command(self, message):
+        """The gravity torque at the message's positions, by name in reversed order, its stamp."""
+        index = {name: i for i, name in enumerate(message.name)}
+        q = np.array([message.position[index[name]] for name in self.model.joint_names])
+        torque = self.model.gravity(q)
+        names = list(reversed(self.model.joint_names))
+        command = JointState(name=names, effort=[float(torque[self.model.joint_names.index(n)])
+                                                 for n in names])
+        command.header.stamp = message.header.stamp
+        return command
+
+    def _on_state(self, message):
+        self.states.append(message)
+        if not self.answer:
+            return
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while self.publisher.get_subscription_count() < 1:
+            assert time.monotonic() < deadline, 'bridge never subscribed to /joint_commands'
+            time.sleep(0.005)
+        k = stamp_ns(message.header.stamp) // PERIOD_NS
+        commands = [self.gravity_command(message)]
+        if self.tamper is not None:
+            commands = self.tamper(k, message, commands[0])
+        for command in commands:
+            self.publisher.publish(command)
+
+    def positions(self):
+        """Published positions, one list per state."""
+        return [list(m.position) for m in self.states]
+
+    def last_values(self):
+        """Key/values of the last diagnostics report."""
+        status = self.diagnostics[-1].status[0]
+        return {kv.key: kv.value for kv in status.values}
+
+
+@contextlib.contextmanager
+def ros_node(domain_id):
+    """A private rclpy context on ``domain_id`` with one node and an executor."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'bridge_test_{domain_id}', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def spin_until(executor, condition, process, timeout_s, what):
+    """Spin until ``condition()``; fail if the bridge exits first or the timeout passes."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if process.poll() is not None:
+            raise AssertionError(f'bridge exited ({process.returncode}) before {what}: '
+                                 f'{finish(process)[1]}')
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        executor.spin_once(timeout_sec=0.02)
+
+
+def run_many(tmp_path, runs):
+    """Run bridges with a finite ``duration_s`` side by side to their ends.
+
+    Args:
+        tmp_path: Directory for the bridges' stderr.
+        runs: List of (domain id, parameters, stand-in keyword arguments).
+
+    Returns:
+        list: (stand-in, exit code, stderr) per run.
+    """
+    processes = [start_bridge(tmp_path, domain_id, *params) for domain_id, params, _ in runs]
+    results = []
+    stop = threading.Event()
+    try:
+        with contextlib.ExitStack() as stack:
+            nodes = [stack.enter_context(ros_node(domain_id)) for domain_id, _, _ in runs]
+            servos = [ServoStandIn(node, **kwargs) for (node, _), (_, _, kwargs)
+                      in zip(nodes, runs)]
+            threads = [threading.Thread(target=spin_while, args=(executor, stop), daemon=True)
+                       for _, executor in nodes]
+            for thread in threads:
+                thread.start()
+            stack.callback(join_all, threads, stop)
+            deadline = time.monotonic() + RUN_TIMEOUT_S
+            while any(process.poll() is None for process in processes):
+                assert time.monotonic() < deadline, 'a bridge did not finish its duration'
+                time.sleep(0.02)
+            idle_until = time.monotonic() + 0.3
+            counts = None
+            while time.monotonic() < idle_until:  # let the spinners take what is still queued
+                time.sleep(0.02)
+                now = [(len(s.states), len(s.clocks), len(s.diagnostics)) for s in servos]
+                if now != counts:
+                    counts, idle_until = now, time.monotonic() + 0.3
+    finally:
+        for process in processes:
+            results.append(finish(process))
+    return [(servo, code, stderr) for servo, (code, stderr) in zip(servos, results)]
+
+
+def spin_while(executor, stop):
+    """Spin ``executor`` until ``stop`` is set (a spinner thread)."""
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.02)
+
+
+def join_all(threads, stop):
+    """Stop and join the spinner threads."""
+    stop.set()
+    for thread in threads:
+        thread.join(timeout=EXIT_TIMEOUT_S)
+
+
+def run_to_end(tmp_path, domain_id, params, **kwargs):
+    """Run one bridge with a finite ``duration_s`` to its end; return (stand-in, code, stderr)."""
+    return run_many(tmp_path, [(domain_id, params, kwargs)])[0]
+
+
+def lockstep_params(duration_s, *extra):
+    """Parameters of a lock-stepped S.I run from Q0."""
+    return ['initial_positions:=' + str(Q0), f'duration_s:={duration_s}',
+            'lockstep:=true', *extra]
+
+
+STALE_STEP = 50
+REJECTED_STEP = 60
+
+
+def tamper_stale_and_rejected(k, message, command):
+    """At STALE_STEP a huge command stamped for step k - 1 first; at REJECTED_STEP only junk."""
+    if k == STALE_STEP:
+        stale = JointState(name=list(command.name), effort=[100.0] * len(command.name))
+        stale.header.stamp = time_message((k - 1) * PERIOD_NS)
+        return [stale, command]
+    if k == REJECTED_STEP:
+        junk = JointState(name=['no_such_joint'] + list(command.name[1:]),
+                          effort=list(command.effort))
+        junk.header.stamp = command.header.stamp
+        return [junk]
+    return [command]
+
+
+@pytest.fixture(scope='module')
+def held_runs(tmp_path_factory):
+    """Two identical 200-step lock-step runs, ideal devices, gravity-compensating servo."""
+    tmp_path = tmp_path_factory.mktemp('held')
+    params = lockstep_params(0.2, 'lockstep_timeout_s:=10.0', 'diagnostics_period_s:=0.01')
+    return run_many(tmp_path, [(domain, params, {'tamper': tamper_stale_and_rejected})
+                               for domain in (150, 151)])
+
+
+def test_lockstep_holds_the_arm_still(held_runs):
+    """Lock-step with gravity compensation: the arm drifts < 1e-6 rad over 200 steps, exit 0."""
+    servo, code, stderr = held_runs[0]
+    assert code == 0, stderr
+    positions = np.array(servo.positions())
+    assert len(positions) >= 200
+    assert np.max(np.abs(positions - np.array(Q0))) < 1e-6
+    values = servo.last_values()
+    assert values['missing_commands'] == '0'
+    assert int(values['commands_applied']) == 199  # 200 periods, one answered by junk
+
+
+def test_lockstep_is_deterministic(held_runs):
+    """Two lock-step runs publish bit-identical positions (ideal potentiometers)."""
+    first, second = held_runs[0][0], held_runs[1][0]
+    count = min(len(first.states), len(second.states))
+    assert count >= 200
+    assert first.positions()[:count] == second.positions()[:count]
+
+
+def test_clock_advances_by_exactly_one_period_per_step(held_runs):
+    """/clock and state stamps are k·P exactly, consecutive from 0."""
+    servo = held_runs[0][0]
+    assert servo.clocks[:200] == [k * PERIOD_NS for k in range(200)]
+    stamps = [stamp_ns(m.header.stamp) for m in servo.states]
+    assert stamps[:200] == [k * PERIOD_NS for k in range(200)]
+    assert list(servo.states[0].name) == JOINTS
+    assert list(servo.states[0].velocity) == []  # publish_velocity defaults to false
+
+
+def test_stale_command_is_counted_and_not_applied(held_runs):
+    """A command stamped for the previous step is counted stale and never reaches the arm."""
+    servo = held_runs[0][0]
+    positions = np.array(servo.positions())
+    assert np.max(np.abs(positions[STALE_STEP:] - np.array(Q0))) < 1e-6  # 100 N·m not applied
+    assert servo.last_values()['stale_commands'] == '1'
+
+
+def test_rejected_command_is_counted_and_previous_command_held(held_runs):
+    """A command naming an unknown joint is rejected, counted, and the previous command held."""
+    servo = held_runs[0][0]
+    values = servo.last_values()
+    assert values['rejected_commands'] == '1'
+    assert 'no_such_joint' in values['last_rejection']
+    positions = np.array(servo.positions())
+    assert np.max(np.abs(positions[REJECTED_STEP:] - np.array(Q0))) < 1e-6
+
+
+def test_potentiometer_quantisation_and_crank_topic(tmp_path):
+    """π/2048 potentiometers give readings on that grid; the crank publishes joint `crank`."""
+    devices = ('devices:="{potentiometer: {resolution_rad: %r}, '
+               'crank_potentiometer: {resolution_rad: %r}}"' % (RESOLUTION_RAD, RESOLUTION_RAD))
+    servo, code, stderr = run_to_end(tmp_path, 152, lockstep_params(
+        0.02, devices, 'crank_enabled:=true', 'publish_velocity:=true'))
+    assert code == 0, stderr
+    assert len(servo.states) >= 20
+    positions = np.array(servo.positions())
+    steps = positions / RESOLUTION_RAD
+    assert np.max(np.abs(steps - np.round(steps))) < 1e-9
+    assert not np.array_equal(positions[0], np.array(Q0))
+    assert np.max(np.abs(positions[0] - np.array(Q0))) <= RESOLUTION_RAD / 2
+    assert all(len(m.velocity) == len(JOINTS) for m in servo.states)
+    assert len(servo.cranks) >= 20
+    crank = servo.cranks[0]
+    assert list(crank.name) == ['crank'] and len(crank.velocity) == 1
+    crank_steps = np.array([m.position[0] for m in servo.cranks]) / RESOLUTION_RAD
+    assert np.max(np.abs(crank_steps - np.round(crank_steps))) < 1e-9
+    state_stamps = {stamp_ns(m.header.stamp) for m in servo.states}
+    assert {stamp_ns(m.header.stamp) for m in servo.cranks} <= state_stamps
+
+
+@pytest.fixture(scope='module')
+def side_runs(tmp_path_factory):
+    """Side by side: lock-step without commands ('gravity', 'zero'); real time with a servo.
+
+    The 'zero' run uses the SingleThreadedExecutor, the others the EventsExecutor.
+    """
+    tmp_path = tmp_path_factory.mktemp('side')
+    missing = [(domain_id, lockstep_params(
+        0.005, 'lockstep_timeout_s:=0.05', f'missing_command_policy:={policy}',
+        'diagnostics_period_s:=1.0', f'executor:={executor}'), {'answer': False})
+        for domain_id, policy, executor in ((153, 'gravity', 'events'), (154, 'zero', 'single'))]
+    realtime = (162, ['initial_positions:=' + str(Q0), 'duration_s:=0.3', 'lockstep:=false',
+                      'watchdog_timeout_s:=1.0'], {})
+    results = run_many(tmp_path, missing + [realtime])
+    return {'gravity': results[0], 'zero': results[1], 'realtime': results[2]}
+
+
+@pytest.mark.parametrize('policy', ['gravity', 'zero'])
+def test_missing_command_applies_the_policy_and_is_counted(side_runs, policy):
+    """No command within lockstep_timeout_s: the policy acts and each miss is counted."""
+    servo, code, stderr = side_runs[policy]
+    assert code == 0, stderr
+    values = servo.last_values()
+    assert values['missing_commands'] == '5' and values['policy_steps'] == '5'
+    assert values['commands_applied'] == '0'
+    drift = np.max(np.abs(np.array(servo.positions()[-1]) - np.array(Q0)))
+    if policy == 'gravity':
+        assert drift < 1e-9  # gravity hold at rest: the safe state
+    else:
+        assert drift > 1e-6  # zero torque: the arm falls
+
+
+def test_realtime_holds_the_latest_command(side_runs):
+    """Real time with a gravity-compensating servo: its commands are applied, the arm holds."""
+    servo, code, stderr = side_runs['realtime']
+    assert code == 0, stderr
+    values = servo.last_values()
+    assert values['mode'] == 'realtime' and int(values['commands_applied']) > 0
+    assert 'sim_lag_s' in values
+    stamps = [stamp_ns(m.header.stamp) for m in servo.states]
+    assert stamps == sorted(set(stamps)) and stamps[-1] == 300 * PERIOD_NS
+    positions = np.array(servo.positions())
+    assert np.max(np.abs(positions - np.array(Q0))) < 1e-6
+
+
+def start_realtime(tmp_path, domain_id, *extra):
+    """A real-time bridge that does not wait for a servo."""
+    return start_bridge(tmp_path, domain_id, 'initial_positions:=' + str(Q0),
+                        'lockstep:=false', 'wait_for_servo:=false', *extra)
+
+
+def test_realtime_watchdog_reports_error_and_holds_the_arm(tmp_path):
+    """Real time without commands: the watchdog trips, /diagnostics says ERROR, gravity holds."""
+    process = start_realtime(tmp_path, 155, 'watchdog_timeout_s:=0.05')
+    try:
+        with ros_node(155) as (node, executor):
+            servo = ServoStandIn(node, answer=False)
+            spin_until(executor, lambda: any(
+                d.status[0].level == ERROR for d in servo.diagnostics),
+                process, START_TIMEOUT_S, 'a watchdog ERROR')
+            spin_until(executor, lambda: len(servo.states) > 0, process, START_TIMEOUT_S,
+                       'a state')
+            error = next(d for d in servo.diagnostics if d.status[0].level == ERROR)
+            values = {kv.key: kv.value for kv in error.status[0].values}
+            assert values['watchdog'] == 'tripped' and values['watchdog_trips'] == '1'
+            drift = np.max(np.abs(np.array(servo.positions()[-1]) - np.array(Q0)))
+            assert drift < 1e-9
+    finally:
+        process.send_signal(signal.SIGTERM)
+        code, stderr = finish(process)
+    assert code == 0, stderr
+
+
+SIGNALS = {'SIGINT': (156, signal.SIGINT), 'SIGTERM': (157, signal.SIGTERM)}
+
+
+@pytest.fixture(scope='module')
+def signalled(tmp_path_factory):
+    """Two stepping real-time bridges, one stopped by SIGINT, one by SIGTERM."""
+    tmp_path = tmp_path_factory.mktemp('signals')
+    processes = {name: start_realtime(tmp_path, domain_id)
+                 for name, (domain_id, _) in SIGNALS.items()}
+    try:
+        for name, (domain_id, _) in SIGNALS.items():
+            with ros_node(domain_id) as (node, executor):
+                servo = ServoStandIn(node, answer=False)
+                spin_until(executor, lambda: len(servo.clocks) >= 10, processes[name],
+                           START_TIMEOUT_S, 'the bridge to step')
+    finally:
+        for name, (_, signum) in SIGNALS.items():
+            processes[name].send_signal(signum)
+        results = {name: finish(process) for name, process in processes.items()}
+    return results
+
+
+@pytest.mark.parametrize('name', list(SIGNALS))
+def test_signal_stops_cleanly(signalled, name):
+    """SIGINT or SIGTERM while stepping: exit status 0 and no traceback."""
+    code, stderr = signalled[name]
+    assert code == 0, stderr
+    assert 'Traceback' not in stderr
+
+
+BAD_PARAMETERS = [
+    (158, 'period_s:=-0.001', 'period_s'),
+    (159, 'missing_command_policy:=explode', 'missing_command_policy'),
+    (160, 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
+     'devices.potentiometer.resolution_rad'),
+    (161, 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
+]
+
+
+@pytest.fixture(scope='module')
+def bad_parameter_runs(tmp_path_factory):
+    """Bridges started side by side, each with one invalid parameter."""
+    tmp_path = tmp_path_factory.mktemp('bad')
+    processes = [start_bridge(tmp_path, domain_id, param)
+                 for domain_id, param, _ in BAD_PARAMETERS]
+    return [finish(process) for process in processes]
+
+
+@pytest.mark.parametrize('index', range(len(BAD_PARAMETERS)),
+                         ids=[name for _, _, name in BAD_PARAMETERS])
+def test_bad_parameter_exits_2_naming_it(bad_parameter_runs, index):
+    """An invalid parameter: exit status 2, the parameter's name in stderr, no traceback."""
+    code, stderr = bad_parameter_runs[index]
+    assert code == 2, stderr
+    assert BAD_PARAMETERS[index][2] in stderr
+    assert 'Traceback' not in stderr

@@ -1,0 +1,423 @@
+"""Gain certificates: (3-40) proven on boxes, mu of 3.5, (4-20), (4-13), check-gains."""
+
+import argparse
+import json
+import math
+
+from conftest import ARM6_URDF, SI_URDF
+import numpy as np
+import pytest
+from takegaki_control import ConfigError, RobotModel
+from takegaki_control.gain_certificates import (add_check_gains_subcommand, check_gains,
+                                                format_report, integral_gain_condition,
+                                                joint_pd_certificate, region_of_attraction,
+                                                tracking_optimality_conditions)
+from takegaki_control.gain_conditions import task_dynamics
+from takegaki_control.trig_potential import TrigPotential
+import yaml
+
+ABSOLUTE = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 1, 1, 0], [0, 1, 1, 1]], dtype=float)
+G2 = (2.0 * 0.3 + 2.5 * 0.6) * 9.8     # 20.58 N m: S.I d2V/dtheta2^2 = G2 cos(theta2)
+G3 = (1.5 * 0.25 + 0.5) * 9.8          # 8.575 N m
+G4 = 0.15 * 9.8                        # 1.47 N m
+G1_W = [0.0, 10.5, 9.5, 5.7]           # thesis (G.1), Fig. 6-2
+G1_Q = [0.0, 9.0, 6.0, 3.5]            # thesis (G.2)
+THETA_TARGET = [0.0, 0.52, 0.52, 0.52]
+ABSOLUTE_SYSTEM = [{'name': 'theta1', 'weights': {'joint1': 1}},
+                   {'name': 'theta2', 'weights': {'joint2': 1}},
+                   {'name': 'theta3', 'weights': {'joint2': 1, 'joint3': 1}},
+                   {'name': 'theta4', 'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}]
+PENDULUM_MASS, PENDULUM_ARM, PENDULUM_INERTIA = 2.0, 0.5, 0.02
+PENDULUM = f"""<robot name="pendulum"><link name="base"/>
+  <joint name="swing" type="continuous"><parent link="base"/><child link="bob"/>
+    <axis xyz="0 1 0"/></joint>
+  <link name="bob"><inertial><origin xyz="0 0 -{PENDULUM_ARM}"/>
+    <mass value="{PENDULUM_MASS}"/>
+    <inertia ixx="0.01" iyy="{PENDULUM_INERTIA}" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link></robot>"""
+MGL = PENDULUM_MASS * 9.8 * PENDULUM_ARM
+
+
+@pytest.fixture(scope='module')
+def si():
+    """The S.I model."""
+    return RobotModel.from_urdf(SI_URDF)
+
+
+@pytest.fixture(scope='module')
+def arm():
+    """The 6-DOF arm."""
+    return RobotModel.from_urdf(ARM6_URDF)
+
+
+@pytest.fixture(scope='module')
+def pendulum():
+    """A 1-DOF pendulum: V = -m g l cos x, inertia I_c + m l^2 about the pivot."""
+    return RobotModel.from_urdf(PENDULUM)
+
+
+@pytest.fixture(scope='module')
+def g1_certificate(si):
+    """(3-40) for the thesis's (G.1) gains on S.I's absolute angles."""
+    return joint_pd_certificate(si, G1_W, joint_map=ABSOLUTE)
+
+
+def _smallest_eigenvalues(model, stiffness, points, joints):
+    hessian = np.array([model.gravity_hessian(q) for q in points])
+    matrices = stiffness[None] + hessian
+    return np.linalg.eigvalsh(matrices[:, joints][:, :, joints])[:, 0]
+
+
+def _sample_boxes(boxes, count, rng):
+    chosen = boxes[rng.integers(0, len(boxes), count)]
+    fraction = rng.uniform(0.0, 1.0, chosen[:, 0].shape)
+    fraction[: count // 4] = np.round(fraction[: count // 4])  # corners and edges too
+    return chosen[:, 0] + fraction * (chosen[:, 1] - chosen[:, 0])
+
+
+@pytest.mark.parametrize('urdf', [SI_URDF, ARM6_URDF], ids=['si_4dof', 'arm_6dof'])
+def test_trig_potential_is_the_model_potential(urdf):
+    """V, g and d2V/dx2 of the trigonometric polynomial equal the model's at random q."""
+    model = RobotModel.from_urdf(urdf)
+    potential = TrigPotential(model)
+    points = np.random.default_rng(1).uniform(-3.0, 3.0, size=(30, model.dof))
+    np.testing.assert_allclose(potential.potential(points),
+                               [model.potential(q) for q in points], atol=1e-12)
+    np.testing.assert_allclose(potential.gradient(points),
+                               [model.gravity(q) for q in points], atol=1e-12)
+    np.testing.assert_allclose(potential.hessian(points),
+                               [model.gravity_hessian(q) for q in points], atol=1e-12)
+
+
+def test_azimuth_does_not_enter_the_potential(si):
+    """S.I's joint1 (vertical axis) is found absent from V: only joints 2-4 are active."""
+    assert TrigPotential(si).active.tolist() == [1, 2, 3]
+
+
+@pytest.mark.parametrize('urdf', [SI_URDF, ARM6_URDF], ids=['si_4dof', 'arm_6dof'])
+def test_box_bounds_hold_on_samples(urdf):
+    """Basis-product variation/remainder bounds, entry bounds and chain bounds hold on samples."""
+    model = RobotModel.from_urdf(urdf)
+    potential = TrigPotential(model)
+    rng = np.random.default_rng(2)
+    centres = rng.uniform(-3.0, 3.0, size=(15, model.dof))
+    halves = rng.uniform(0.0, 0.8, size=(15, model.dof))
+    variation, remainder = potential.box_bounds(centres, halves)
+    entries = potential.hessian_entry_bound(centres, halves)
+    active = potential.active
+    for c, h, var, rem, entry in zip(centres, halves, variation, remainder, entries):
+        points = c + h * rng.uniform(-1.0, 1.0, size=(300, model.dof))
+        tables, centre_tables = potential.tables(points, 1), potential.tables(c[None], 1)
+        phi = potential.products(tables, potential.hessian_index)
+        phi_c = potential.products(centre_tables, potential.hessian_index)
+        gradient = np.stack([potential.products(centre_tables, potential.hessian_index,
+                                                [int(k == p) for k in range(len(active))])[0]
+                             for p in range(len(active))])
+        linear = phi_c + (points - c)[:, active] @ gradient
+        assert np.all(np.abs(phi - phi_c) <= var + 1e-12)
+        assert np.all(np.abs(phi - linear) <= rem + 1e-12)
+        assert np.all(np.abs(potential.hessian(points)) <= entry + 1e-9)
+    points = rng.uniform(-3.0, 3.0, size=(2000, model.dof))
+    by_largest_index = np.diag(potential.derivative_bound)
+    index = np.arange(model.dof)
+    for position, joint in enumerate(active):
+        largest = np.maximum(np.maximum.outer(index, index), joint)
+        for order in (1, 2):   # third and fourth derivatives of V
+            sampled = np.abs(potential.hessian_derivative(points, position, order)).max(axis=0)
+            assert np.all(sampled <= by_largest_index[largest] + 1e-9)
+
+
+def test_g1_gains_are_not_certified(g1_certificate):
+    """(G.1), W = diag(0, 10.5, 9.5, 5.7) on theta, is flagged: W2 < g2 = 20.58 N m.
+
+    The smallest eigenvalue of W + d2V/dtheta2 is W2 - g2 at theta2 = pi, joint1
+    is free (W1 = 0, no gravity), and the certified box around the target is
+    |q2| < arccos(-W2/g2) = 2.1065 rad (q3, q4 anything), to the search resolution.
+    """
+    certificate = g1_certificate
+    assert not certificate.certified_globally
+    assert certificate.verdict == 'violated'
+    assert certificate.min_eigenvalue == pytest.approx(10.5 - G2, abs=1e-6)
+    assert certificate.free_joints == ['joint1']
+    bound = math.acos(-10.5 / G2)
+    low, high = certificate.region[:, 1]
+    assert -bound <= low < -bound + 0.03 and bound - 0.03 < high <= bound
+    np.testing.assert_allclose(certificate.region[:, [0, 2, 3]],
+                               [[-np.pi] * 3, [np.pi] * 3])
+    assert certificate.is_certified([0.0, 2.0, 3.0, -3.0])
+    assert not certificate.is_certified([0.0, 2.2, 0.0, 0.0])
+    assert 0.5 < certificate.certified_fraction < bound / np.pi
+
+
+def test_twice_the_gravity_bound_is_certified(si):
+    """W_i = 2 g_i on S.I's absolute angles is proven for every configuration (torus)."""
+    certificate = joint_pd_certificate(si, [0.0, 2 * G2, 2 * G3, 2 * G4], joint_map=ABSOLUTE)
+    assert certificate.certified_globally and certificate.complete
+    assert certificate.min_eigenvalue == pytest.approx(G4, abs=1e-6)  # min_i W_i - g_i
+    assert certificate.is_certified([0.3, -3.1, 3.1, 1.0])
+
+
+def test_offered_stiffness_certifies(arm):
+    """The reported scale factor and diagonal-dominance stiffness both certify the 6-DOF arm."""
+    thesis = [116, 52, 12, 311, 8, 50.5]       # Fig. 7-2 joint gains
+    first = joint_pd_certificate(arm, thesis, max_boxes=200)
+    assert first.verdict == 'undecided'        # sampled min > 0 but not proven in budget
+    assert first.min_eigenvalue > 0.0
+    scaled = joint_pd_certificate(arm, np.array(thesis) * first.certifying_scale * 1.001)
+    assert scaled.certified_globally
+    dominant = joint_pd_certificate(arm, first.sufficient_stiffness * 1.001, max_boxes=1)
+    assert dominant.certified_globally
+
+
+@pytest.mark.parametrize('case', ['g1', 'tight', 'relative', 'arm'])
+def test_certified_boxes_are_sound(si, arm, g1_certificate, case):
+    """Sampling lambda_min(K + d2V/dx2) inside certified boxes never finds a value <= 0.
+
+    And sampling inside boxes reported violated never finds a positive one.
+    """
+    rng = np.random.default_rng(7)
+    if case == 'g1':
+        model, stiffness, certificate = si, ABSOLUTE.T @ np.diag(G1_W) @ ABSOLUTE, g1_certificate
+    elif case == 'tight':      # W3 - g3 = 0.025: a hair's margin
+        W = [0.0, 20.0, G3 + 0.025, 2.0]
+        model, stiffness = si, ABSOLUTE.T @ np.diag(W) @ ABSOLUTE
+        certificate = joint_pd_certificate(si, W, joint_map=ABSOLUTE, max_boxes=6000)
+    elif case == 'relative':   # W on the relative angles, joint1 stiff: nothing free
+        W = [1.0, 10.5, 9.5, 5.7]
+        model, stiffness = si, np.diag(W)
+        certificate = joint_pd_certificate(si, W, max_boxes=6000)
+    else:
+        W = [116, 52, 4, 311, 8, 50.5]
+        model, stiffness = arm, np.diag(W)
+        certificate = joint_pd_certificate(arm, W, max_boxes=1500)
+    joints = certificate._active
+    assert len(certificate.certified_boxes)
+    points = _sample_boxes(certificate.certified_boxes, 3000, rng)
+    assert _smallest_eigenvalues(model, stiffness, points, joints).min() > 0.0
+    if len(certificate.violated_boxes):
+        points = _sample_boxes(certificate.violated_boxes, 1000, rng)
+        assert _smallest_eigenvalues(model, stiffness, points, joints).max() < 0.0
+    if certificate.region is not None:
+        points = certificate.region[0] + rng.uniform(0.0, 1.0, (2000, model.dof)) * (
+            certificate.region[1] - certificate.region[0])
+        assert _smallest_eigenvalues(model, stiffness, points, joints).min() > 0.0
+
+
+def _v0(model, W, matrix, target, q):
+    """(3-34) by hand in y = M q."""
+    inverse = np.linalg.inv(matrix)
+    x_ref = inverse @ target
+    y = matrix @ q
+    return (model.potential(q) - model.potential(x_ref) - model.gravity(x_ref) @ (q - x_ref)
+            + 0.5 * (y - target) @ np.diag(W) @ (y - target))
+
+
+def test_mu_is_a_lower_bound_on_the_boundary(si):
+    """The mu of (G.1) is below V0 at every sampled boundary point and within tolerance of it."""
+    region = region_of_attraction(si, G1_W, THETA_TARGET, joint_map=ABSOLUTE)
+    rng = np.random.default_rng(11)
+    target = np.array(THETA_TARGET)
+    values = []
+    for _ in range(3000):
+        y = target + rng.uniform(-np.pi, np.pi, 4)
+        face = rng.integers(1, 4)                      # theta1 is free: not a face
+        y[face] = target[face] + rng.choice([-np.pi, np.pi])
+        values.append(_v0(si, G1_W, ABSOLUTE, target, np.linalg.solve(ABSOLUTE, y)))
+    assert region.mu <= min(values)
+    assert region.mu <= region.mu_sampled <= region.mu + 1e-3 * region.mu
+    assert region.mu_sampled == pytest.approx(region.potential(region.mu_at), abs=1e-9)
+    assert region.controlled.tolist() == [1, 2, 3]
+    assert region.convex == 'violated'                # W2 < g2: V0 not convex
+    assert region.contains(np.linalg.solve(ABSOLUTE, target))
+    assert not region.contains(np.linalg.solve(ABSOLUTE, target + [0, 2.5, 0, 0]))
+
+
+@pytest.mark.parametrize('target, W', [(0.5, 15.0), (-2.0, 12.0), (1.0, 3.0)])
+def test_pendulum_mu_is_analytic(pendulum, target, W):
+    """1-DOF: mu = min of V0 at x_ref +- pi = 2 mgl cos x_ref - pi mgl |sin x_ref| + W pi^2 / 2."""
+    region = region_of_attraction(pendulum, [W], [target])
+    expected = (2 * MGL * math.cos(target) - math.pi * MGL * abs(math.sin(target))
+                + 0.5 * W * math.pi ** 2)
+    assert region.mu == pytest.approx(expected, abs=1e-9)
+    assert region.mu_sampled == pytest.approx(expected, abs=1e-9)
+    assert region.convex == ('certified' if W > MGL else 'violated')
+
+
+def test_starts_with_v0_below_mu_stay_and_converge(pendulum):
+    """Simulated (3-36) on the pendulum from rest where V0 < mu: stays in A, reaches the target."""
+    W, Q, target = 15.0, 3.0, 0.5
+    region = region_of_attraction(pendulum, [W], [target])
+    start = target - 2.4                          # V0 < mu here, but far from the target
+    assert region.contains([start]) and not region.contains([target - 3.0])
+    inertia = PENDULUM_INERTIA + PENDULUM_MASS * PENDULUM_ARM ** 2
+    bias = MGL * math.sin(target)
+
+    def acceleration(x, v):
+        return (bias - W * (x - target) - Q * v - MGL * math.sin(x)) / inertia
+
+    x, v, step, worst = start, 0.0, 1e-3, 0.0
+    for _ in range(20000):                       # 20 s of RK4
+        k1 = (v, acceleration(x, v))
+        k2 = (v + 0.5 * step * k1[1], acceleration(x + 0.5 * step * k1[0], v + 0.5 * step * k1[1]))
+        k3 = (v + 0.5 * step * k2[1], acceleration(x + 0.5 * step * k2[0], v + 0.5 * step * k2[1]))
+        k4 = (v + step * k3[1], acceleration(x + step * k3[0], v + step * k3[1]))
+        x += step / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v += step / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        worst = max(worst, abs(x - target))
+    assert worst < math.pi
+    assert abs(x - target) < 1e-6
+
+
+def test_integral_condition_by_hand(pendulum):
+    """(4-20) on the pendulum: q_m (g_m + w_m) = Q (mgl cos x + W), s_M / c_m = S (I + m l^2)."""
+    W, Q, S, x = 10.0, 3.0, 20.0, 0.4
+    result = integral_gain_condition(pendulum, 'joint', [W], [Q], [S], [x])
+    inertia = PENDULUM_INERTIA + PENDULUM_MASS * PENDULUM_ARM ** 2
+    assert result['g_bar_m'] == pytest.approx(MGL * math.cos(x))
+    assert result['c_m'] == pytest.approx(1.0 / inertia)
+    assert result['lhs'] == pytest.approx(Q * (MGL * math.cos(x) + W))
+    assert result['rhs'] == pytest.approx(S * inertia)
+    assert result['holds']
+    roots = np.roots([inertia, Q, MGL * math.cos(x) + W, S])      # (4-17)
+    assert result['max_real_part'] == pytest.approx(roots.real.max())
+    big = integral_gain_condition(pendulum, 'joint', [W], [Q], [300.0], [x])
+    assert not big['holds'] and not big['linearised_stable']   # S too large: unstable
+
+
+def test_integral_condition_on_absolute_angles(si):
+    """On S.I's theta: G_bar = diag(0, g2 cos th2, g3 cos th3, g4 cos th4), C = M R^-1 M^T."""
+    theta = np.array([0.3, 0.52, 0.9, -0.4])
+    q = np.linalg.solve(ABSOLUTE, theta)
+    result = integral_gain_condition(si, ABSOLUTE_SYSTEM, [1, 13, 12.5, 8], [1, 13.5, 8.5, 3],
+                                     [1, 2, 2, 1], q)
+    expected = np.diag([0.0, G2 * math.cos(theta[1]), G3 * math.cos(theta[2]),
+                        G4 * math.cos(theta[3])])
+    np.testing.assert_allclose(result['G_bar'], expected, atol=1e-12)
+    c_matrix = ABSOLUTE @ np.linalg.solve(si.mass_matrix(q), ABSOLUTE.T)
+    np.testing.assert_allclose(result['C'], c_matrix, rtol=1e-12, atol=1e-14)
+    assert result['c_m'] == pytest.approx(np.linalg.eigvalsh(c_matrix)[0])
+    assert result['lhs'] == pytest.approx(1.0 * (np.diag(expected).min() + 1.0))
+    assert result['rhs'] == pytest.approx(2.0 / result['c_m'])
+
+
+def test_task_hessian_is_d2v_dy2(si):
+    """G of a Cartesian task equals the second derivative of V along y (through exact IK)."""
+    system = ['x', 'y', 'z', ABSOLUTE_SYSTEM[3]]
+    q = np.array([0.1, -0.3, 1.5, 0.37])
+    dynamics = task_dynamics(si, system, q)
+    from takegaki_control import TaskSpace
+    space = TaskSpace.from_spec(si, system)
+    y0 = space.value(q)
+
+    def potential_at(y):
+        x = q.copy()
+        for _ in range(50):
+            value, jacobian = space.evaluate(x)
+            x = x + np.linalg.solve(jacobian, y - value)
+        return si.potential(x)
+
+    step = 1e-4
+    numeric = np.empty((4, 4))
+    for i in range(4):
+        for j in range(4):
+            ei, ej = step * np.eye(4)[i], step * np.eye(4)[j]
+            numeric[i, j] = (potential_at(y0 + ei + ej) - potential_at(y0 + ei - ej)
+                             - potential_at(y0 - ei + ej) + potential_at(y0 - ei - ej)) / (
+                4 * step * step)
+    np.testing.assert_allclose(dynamics['G'], numeric, atol=2e-4)
+
+
+def test_tracking_optimality_conditions(pendulum):
+    """(4-13) on the pendulum: weights that make (W, Q) LQ-optimal, and the thesis's gap.
+
+    At the hanging pose the conditions hold, X solves the Riccati equation (4-9)
+    and S^-1 B^T X returns (K2, K1) = (W, Q). Inverted (G = -mgl), a K2 with
+    -G < K2 < -2G satisfies (4-13) but needs T11 < 0: not a proper LQ problem.
+    """
+    W, Q = 14.0, 30.0
+    hanging = tracking_optimality_conditions(pendulum, 'joint', [W], [Q], [0.0])
+    assert hanging['thesis_conditions'] and hanging['lq_optimal']
+    assert hanging['riccati_residual'] < 1e-9
+    inertia = PENDULUM_INERTIA + PENDULUM_MASS * PENDULUM_ARM ** 2
+    assert hanging['T22_min_eigenvalue'] == pytest.approx(Q - 2 * inertia * W / Q)
+    t11, x12 = np.array(hanging['weights']['T11']), W / Q * inertia
+    assert t11[0, 0] == pytest.approx((2 * MGL * W + W * W) / Q)
+    gain = np.array(hanging['weights']['S']) ** -1 / inertia * np.array([x12, inertia])
+    np.testing.assert_allclose(gain.ravel(), [W, Q])
+    inverted = tracking_optimality_conditions(pendulum, 'joint', [W], [Q], [math.pi])
+    assert -(-MGL) < W < -2 * (-MGL)
+    assert inverted['thesis_conditions'] and not inverted['lq_optimal']
+    assert inverted['T11_min_eigenvalue'] < 0.0
+    weak = tracking_optimality_conditions(pendulum, 'joint', [W], [1.0], [0.0])
+    assert not weak['thesis_conditions']            # T22 = 1 - 2 R W < 0
+
+
+FLAT_G1 = {'urdf': 'si_4dof.urdf', 'servo_system': ABSOLUTE_SYSTEM,
+           'gains': {'W': G1_W, 'Q2': G1_Q}, 'target': THETA_TARGET}
+SCENARIO_G1 = {'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0, 0, 0, 0]},
+               'servo': {'system': ABSOLUTE_SYSTEM, 'gains': {'W': G1_W, 'Q2': G1_Q},
+                         'reference': {'kind': 'step', 'target': THETA_TARGET},
+                         'gravity_bias': 'target'}}
+
+
+@pytest.mark.parametrize('config', [FLAT_G1, SCENARIO_G1], ids=['flat', 'scenario'])
+def test_check_gains_flags_g1(config):
+    """check-gains flags (G.1) as not certified, with a certified region and mu, as JSON."""
+    result = check_gains(config)
+    json.dumps(result)
+    pd = result['checks']['(3-40)']
+    assert pd['verdict'] == 'violated' and not pd['certified_globally']
+    assert pd['min_eigenvalue'] == pytest.approx(10.5 - G2, abs=1e-6)
+    assert 2.07 < pd['region']['joint2'][1] <= math.acos(-10.5 / G2)
+    assert result['checks']['(3-34)']['mu'] > 0.0
+    assert result['checks']['(4-20)'] == {'skipped': 'no integral gain S'}
+    assert not result['passed']
+    text = format_report(result)
+    assert 'NOT certified: violated' in text and 'joint2 in [-2.' in text
+
+
+def test_check_gains_certifies_large_gains_and_cartesian():
+    """Twice the gravity bound passes (3-40); a Cartesian servo skips (3-40) and runs (4-13)."""
+    config = dict(FLAT_G1, gains={'W': [0.0, 2 * G2, 2 * G3, 2 * G4], 'Q': [0, 20, 10, 5]})
+    assert check_gains(config)['checks']['(3-40)']['certified_globally']
+    cartesian = {'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0.0, -0.3, 1.2, 1.57],
+                         'initial_positions_frame': 'absolute'},
+                 'servo': {'system': ['x', 'y', 'z', ABSOLUTE_SYSTEM[3]],
+                           'gains': {'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5],
+                                     'S': [1, 1, 1, 0.1]},
+                           'reference': {'delta': [0.4, 0.3, 0.2, 0.0]}}}
+    result = check_gains(cartesian)
+    assert 'skipped' in result['checks']['(3-40)']
+    space_target = np.array(result['target'])
+    assert space_target[3] == pytest.approx(1.57)
+    assert result['checks']['(4-13)']['thesis_conditions']
+    assert 'holds' in result['checks']['(4-20)']
+
+
+def test_check_gains_cli(tmp_path):
+    """The check-gains subcommand reads a YAML file, prints JSON and exits 1 for (G.1)."""
+    path = tmp_path / 'g1.yaml'
+    path.write_text(yaml.safe_dump(dict(FLAT_G1, max_boxes=3000)))
+    parser = argparse.ArgumentParser()
+    add_check_gains_subcommand(parser.add_subparsers(dest='command'))
+    arguments = parser.parse_args(['check-gains', str(path), '--json'])
+    assert arguments.handler(arguments) == 1
+
+
+def test_configuration_errors(si):
+    """Bad inputs are ConfigErrors naming the field."""
+    with pytest.raises(ConfigError) as error:
+        joint_pd_certificate(si, [1.0, 2.0])
+    assert error.value.field == 'W'
+    with pytest.raises(ConfigError) as error:
+        joint_pd_certificate(si, [1.0] * 4, lower=[0.0] * 4, upper=[-1.0] * 4)
+    assert error.value.field == 'lower'
+    with pytest.raises(ConfigError) as error:
+        region_of_attraction(si, [1.0], [0.0], joint_map=[[0, 1, 0, 0]])
+    assert error.value.field == 'joint_map'
+    with pytest.raises(ConfigError) as error:
+        check_gains({'servo_system': 'joint', 'gains': {'W': 1.0}})
+    assert error.value.field == 'urdf'
+    with pytest.raises(ConfigError) as error:
+        check_gains(dict(FLAT_G1, gains={'Q2': G1_Q}))
+    assert error.value.field == 'gains.W'
