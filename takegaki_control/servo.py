@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from takegaki_control.adaptation import AdaptiveCompensator
-from takegaki_control.errors import InputError
+from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.integral_action import IntegralAction
 from takegaki_control.servo_config import joint_space_map
 from takegaki_control.task import TaskSpace
@@ -77,6 +77,7 @@ class Servo:
         self.effort_limits = (model.effort_limits if config.effort_limits is None
                               else config.effort_limits)
         self._joint_map = joint_space_map(self.task)
+        self._periodic = self.task.periodic if self.task.periodic.any() else None
         self._velocity = VelocityEstimator(model.dof, config.velocity_cutoff_hz)
         self.integral = IntegralAction(config.integral, self.task.dimension)
         self.adaptive = (None if config.adaptive is None
@@ -102,6 +103,22 @@ class Servo:
         """
         self.gains = self.gains.updated(changes)
         self.config = replace(self.config, gains=self.gains)
+
+    def update_adaptive(self, adaptive, reset_gains=()):
+        """Take new adaptation settings (rates, Lambda, cut-off) from the next cycle.
+
+        Args:
+            adaptive: A validated ``AdaptiveConfig`` of the same task size.
+            reset_gains: Names among ``K1``, ``K2``, ``K3``, ``k`` whose current
+                (adapting) value is set to the new configuration's; the others
+                keep adapting from where they are.
+        """
+        if self.adaptive is None:
+            raise ConfigError('adaptive', None, 'this servo was built without adaptation')
+        for name in reset_gains:
+            setattr(self.adaptive, name, getattr(adaptive, name).copy())
+        self.adaptive.config = adaptive
+        self.config = replace(self.config, adaptive=adaptive)
 
     def set_target(self, target, t_s=None):
         """A new final target; the reference restarts from the current y_ref.
@@ -192,6 +209,9 @@ class Servo:
 
         gains = self.gains
         error = y - sample.position
+        if self._periodic is not None:
+            error[self._periodic] = np.remainder(error[self._periodic] + math.pi,
+                                                 2.0 * math.pi) - math.pi
         error_rate = y_dot - sample.velocity if self.config.velocity_feedforward else y_dot
         reference = self.reference
         integral_on = self.integral.active(t_s, reference.start_time_s, reference.duration_s)

@@ -214,7 +214,10 @@ class ServoConfig:
         velocity_cutoff_hz: Low-pass cut-off of the differenced velocity, or None.
         velocity_feedforward: Damp y_dot - y_ref_dot (4-3) rather than y_dot.
         integral: ``IntegralConfig``.
-        adaptive: ``AdaptiveConfig`` or None.
+        adaptive: ``AdaptiveConfig`` or None. With it the law is (5-4): K2 and K1
+            take the place of W and Q2, which are then not used (so adaptation
+            can be switched on and off without re-entering the fixed gains);
+            Q1 and S still act.
         effort_limits: (n,) torque limits overriding the URDF's, or None.
     """
 

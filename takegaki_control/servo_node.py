@@ -27,7 +27,6 @@ Run: ``servo --ros-args --params-file config/params/cacs_si.yaml`` (see
 """
 
 import array
-from dataclasses import replace
 import math
 import signal
 import sys
@@ -577,23 +576,15 @@ class ServoNode(Node):
                 if gains:
                     servo.update_gains(gains)
                 if 'adaptive' in kinds and servo.adaptive is not None:
-                    self._update_adaptive(servo, config.adaptive, changed)
+                    servo.update_adaptive(config.adaptive,
+                                          [name for name in ('K1', 'K2', 'K3', 'k')
+                                           if name in changed])
                 if 'target' in kinds:
                     servo.set_target(config.reference.target)
             if 'node' in kinds:
                 self._start_timers()
         except TakegakiError as error:  # validated above; report rather than crash
             self.get_logger().error(f'parameter change not applied: {error}')
-
-    @staticmethod
-    def _update_adaptive(servo, adaptive, changed):
-        """Adaptive rates take effect next cycle; K1..k set the current (adapting) values."""
-        compensator = servo.adaptive
-        for name in ('K1', 'K2', 'K3', 'k'):
-            if name in changed:
-                setattr(compensator, name, getattr(adaptive, name).copy())
-        compensator.config = adaptive
-        servo.config = replace(servo.config, adaptive=adaptive)
 
 
 class _StopRequest:

@@ -296,3 +296,34 @@ def test_config_errors_name_the_field(model, servo_section, field):
     with pytest.raises(ConfigError) as error:
         ServoConfig.from_dict(servo_section, model)
     assert error.value.field == field
+
+
+def test_update_adaptive_takes_new_rates_and_keeps_adapted_gains(model):
+    """update_adaptive swaps the rates at once; only the named gains are reset."""
+    section = {'system': 'joint', 'reference': {'kind': 'step', 'target': [0, .1, .2, .3]},
+               'adaptive': {'K2': 2.0, 'gamma': [0, 30, 0, 0], 'alpha': 1, 'beta': 1}}
+    servo = _servo(model, **section)
+    servo.step(0.0, np.zeros(4), np.zeros(4))
+    _, record = servo.step(0.01, np.zeros(4), np.zeros(4))
+    adapted = record.adaptive['K2']
+    assert not np.array_equal(adapted, 2 * np.eye(4))
+    section['adaptive'] = {'K2': 5.0, 'k': [1.0] * 4, 'gamma': [0, 0, 0, 0]}
+    new = ServoConfig.from_dict(section, model).adaptive
+    servo.update_adaptive(new, reset_gains=['k'])
+    _, record = servo.step(0.02, np.zeros(4), np.zeros(4))
+    np.testing.assert_array_equal(record.adaptive['K2'], adapted)
+    np.testing.assert_array_equal(record.adaptive['k'], [1.0] * 4)
+    with pytest.raises(ConfigError):
+        _servo(model, system='joint').update_adaptive(new)
+
+
+def test_periodic_error_is_taken_on_the_circle(model):
+    """A phi reference past +pi gives the short-way error, not a 2 pi jump."""
+    q = np.array([0.0, 0.5, 0.3, 0.2])
+    position, _ = model.hand_pose(q)
+    centre = position + np.array([0.2, 0.0, 0.0])  # hand at phi = pi about the centre
+    servo = _servo(model, system=['r', 'phi', 'z'], cylinder_centre=centre.tolist(),
+                   gains={'W': [0, 1, 0]}, reference={'kind': 'step', 'target': [0.2, -3.0, 0]})
+    _, record = servo.step(0.0, q, np.zeros(4))
+    assert record.y[1] == pytest.approx(math.pi)
+    assert record.error[1] == pytest.approx(math.pi + 3.0 - 2 * math.pi)

@@ -18,7 +18,9 @@ class Cylindrical(TaskCoordinate):
     towards +y), z = d_z. Rows: dr = (d_x J_x + d_y J_y)/r,
     dphi = (d_x J_y - d_y J_x)/r^2, dz = J_z. On the axis itself (r = 0) the
     angle is undefined; r is floored at ``MIN_RADIUS_M`` so the rows stay
-    finite, and any gain on phi there acts on an arbitrary direction.
+    finite, and any gain on phi there acts on an arbitrary direction. phi is
+    periodic: atan2 jumps by 2 pi behind the axis, and the servo takes the phi
+    error modulo 2 pi, so a reference may turn any number of times.
 
     Args:
         model: The robot model.
@@ -34,7 +36,7 @@ class Cylindrical(TaskCoordinate):
         centre = np.asarray(centre_world, dtype=float)
         if centre.shape != (3,) or not np.all(np.isfinite(centre)):
             raise ConfigError('cylinder_centre', centre_world, 'expected 3 finite numbers')
-        super().__init__(model, names)
+        super().__init__(model, names, [name == 'phi' for name in names])
         self.centre_world = centre
 
     def _polar(self, kinematics):

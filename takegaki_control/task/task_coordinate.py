@@ -19,12 +19,15 @@ class TaskCoordinate(ABC):
     Attributes:
         model: The ``RobotModel`` the coordinate is computed on.
         names: Names of the components, one per row.
+        periodic: Per component, whether it is an angle defined modulo 2 pi
+            (the servo then takes its error on the circle, in (-pi, pi]).
     """
 
-    def __init__(self, model, names):
-        """Set the model and the component names."""
+    def __init__(self, model, names, periodic=None):
+        """Set the model, the component names and which components are periodic."""
         self.model = model
         self.names = tuple(names)
+        self.periodic = tuple(periodic) if periodic is not None else (False,) * len(self.names)
 
     @property
     def dimension(self):

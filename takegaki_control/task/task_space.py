@@ -94,6 +94,7 @@ class TaskSpace:
 
     Attributes:
         names: All component names in order.
+        periodic: (m,) bool, components that are angles modulo 2 pi.
     """
 
     def __init__(self, model, coordinates):
@@ -106,6 +107,7 @@ class TaskSpace:
             if not isinstance(coordinate, TaskCoordinate):
                 raise ConfigTypeError('servo_system[]', coordinate, 'a TaskCoordinate')
         self.names = tuple(name for c in self.coordinates for name in c.names)
+        self.periodic = np.array([flag for c in self.coordinates for flag in c.periodic])
         duplicates = sorted({n for n in self.names if self.names.count(n) > 1})
         if duplicates:
             raise ConfigError('servo_system', duplicates, 'component names must be unique')

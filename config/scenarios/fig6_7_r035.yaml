@@ -1,0 +1,33 @@
+# Variant of fig6_7.yaml (thesis Figs. 6-7, 6-8: "the same for r = 15 ... 35 cm")
+# with a circle of r = 0.35 m: the axis moved to x_hand(0) + 0.35 m, everything
+# else as fig6_7.yaml (read its comments).
+name: fig6_7_r035
+description: >-
+  Figs. 6-7, 6-8: (4-3) in cylindrical coordinates (r, phi, z, theta4), one turn
+  of a 0.35 m circle in 10 s; r held exactly, z within 2 mm.
+arm:
+  urdf: si_4dof.urdf
+  initial_positions: [0.0, -0.7, 1.5, 1.57]   # absolute link angles theta
+  initial_positions_frame: absolute
+servo:
+  system:
+    - r
+    - phi
+    - z
+    - {name: theta4, weights: {joint2: 1, joint3: 1, joint4: 1}}
+  cylinder_centre: [0.7622167858, 0.0, 0.0]   # x_hand(0) + 0.35 m
+  gains:
+    W: [200, 5, 15, 3]      # (G.8)
+    Q2: [200, 5, 15, 3]     # (G.9)
+  reference: {kind: circle, delta: [0.0, 0.0, 0.0, 0.0], angle_index: 1, period_s: 10.0,
+              turns: 1.0}
+  gravity_bias: current
+period_s: 0.001
+physics_step_s: 0.001
+duration_s: 10.0
+analysis:
+  tolerance: {r: 0.001, phi: 0.01, z: 0.001, theta4: 0.01}
+pass_criteria:
+  r.max_error: {max: 0.0035}     # 1 % of r; thesis: "held exactly"
+  z.max_error: {max: 0.0025}
+  phi.max_error: {max: 0.05}
