@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -35,6 +36,31 @@ def _model_command(arguments):
     return 0
 
 
+def _print_run_summary(metrics, out_dir):
+    print(f"scenario {metrics['scenario']['name']}: outputs in {os.path.abspath(out_dir)}")
+    if os.path.isdir(os.path.join(out_dir, 'bag')):
+        print(f"  bag: {os.path.abspath(os.path.join(out_dir, 'bag'))}")
+    for name, component in metrics['components'].items():
+        print(f"  {name:>8}: final error {component['final_error']:.3g}, "
+              f"max error {component['max_error']:.3g}, rms {component['rms_error']:.3g}")
+    for key, result in metrics['pass']['criteria'].items():
+        verdict = 'pass' if result['passed'] else 'FAIL'
+        bounds = ', '.join(f'{b} {result[b]}' for b in ('min', 'max') if b in result)
+        print(f"  [{verdict}] {key} = {result['value']} ({bounds})")
+    return 0 if metrics['pass']['passed'] else 1
+
+
+def _run_command(arguments):
+    path = resolve_path(arguments.scenario, 'scenarios', field='scenario')
+    if arguments.transport == 'inprocess':
+        from takegaki_control.inprocess_runner import run_scenario_inprocess
+        metrics = run_scenario_inprocess(path, arguments.out)
+    else:
+        from takegaki_control.ros_runner import run_scenario_ros
+        metrics = run_scenario_ros(path, arguments.out, realtime=arguments.realtime)
+    return _print_run_summary(metrics, arguments.out)
+
+
 def build_parser():
     """The argument parser of ``takegaki`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -47,6 +73,16 @@ def build_parser():
     model.add_argument('--q', type=float, nargs='+', default=None, help='joint positions, rad')
     model.add_argument('--json', action='store_true', help='print JSON')
     model.set_defaults(handler=_model_command)
+    run = commands.add_parser(
+        'run', help='run a scenario, leaving metrics.json, figures (and a bag over ROS)')
+    run.add_argument('scenario', help='scenario YAML, or the name of a shipped one (fig6_5.yaml)')
+    run.add_argument('--out', required=True, help='output directory')
+    run.add_argument('--transport', choices=('ros', 'inprocess'), default='ros',
+                     help='ros: bridge, servo and recorder as separate processes (default); '
+                     'inprocess: the same core objects stepped directly, no ROS')
+    run.add_argument('--realtime', action='store_true',
+                     help='ros transport: wall-clock physics instead of lock-step')
+    run.set_defaults(handler=_run_command)
     add_check_gains_subcommand(commands)
     return parser
 
