@@ -23,6 +23,7 @@ class AdaptiveCompensator:
     def __init__(self, config):
         """Start from the configured initial gains."""
         self.config = config
+        self._coefficients = None
         self.reset()
 
     def reset(self):
@@ -47,20 +48,19 @@ class AdaptiveCompensator:
     def adapt(self, error, error_rate, reference_acceleration, period_s, acceleration_on=True):
         """Advance K1, K2, K3, k by one servo period (5-11)."""
         config = self.config
-        ratio = config.lambda1 / config.lambda2
-        for law, gamma_alpha, gamma_beta in zip(range(4), config.gamma_alpha, config.gamma_beta):
-            if gamma_alpha == 0.0 and gamma_beta == 0.0:
-                continue
-            if law == 2 and not acceleration_on:
-                continue
-            gamma_f = (gamma_beta * ratio * error
-                       + (gamma_alpha + gamma_beta / config.lambda2) * error_rate)  # (5-15)
-            step = gamma_f * period_s
-            if law == 0:
-                self.K1 += np.outer(step, error_rate)
-            elif law == 1:
-                self.K2 += np.outer(step, error)
-            elif law == 2:
-                self.K3 -= np.outer(step, reference_acceleration)
-            else:
-                self.k -= step
+        if self._coefficients is None or self._coefficients[0] is not config:
+            ratio = config.lambda1 / config.lambda2
+            on_error = config.gamma_beta[:, None] * ratio[None, :]
+            on_rate = config.gamma_alpha[:, None] + config.gamma_beta[:, None] / config.lambda2
+            active = (config.gamma_alpha != 0.0) | (config.gamma_beta != 0.0)
+            self._coefficients = (config, on_error, on_rate, active)
+        _, on_error, on_rate, active = self._coefficients
+        step = (on_error * error + on_rate * error_rate) * period_s  # gamma_L f dt, f of (5-15)
+        if active[0]:
+            self.K1 += step[0][:, None] * error_rate[None, :]
+        if active[1]:
+            self.K2 += step[1][:, None] * error[None, :]
+        if active[2] and acceleration_on:
+            self.K3 -= step[2][:, None] * reference_acceleration[None, :]
+        if active[3]:
+            self.k -= step[3]

@@ -76,6 +76,7 @@ class Servo:
         self.gains = config.gains
         self.effort_limits = (model.effort_limits if config.effort_limits is None
                               else config.effort_limits)
+        self._negative_limits = -self.effort_limits
         self._joint_map = joint_space_map(self.task)
         self._periodic = self.task.periodic if self.task.periodic.any() else None
         self._velocity = VelocityEstimator(model.dof, config.velocity_cutoff_hz)
@@ -147,10 +148,11 @@ class Servo:
     def _joint_velocity(self, t_s, q, q_dot):
         if self.config.velocity_source == 'measured' and q_dot is not None:
             q_dot = np.asarray(q_dot, dtype=float)
-            if q_dot.shape != q.shape or not np.all(np.isfinite(q_dot)):
+            if q_dot.shape != q.shape or not np.isfinite(q_dot).all():
                 raise InputError('velocity', q_dot.tolist(),
                                  f'expected {self.model.dof} finite values')
-            self._velocity.update(t_s, q)
+            # A later state without velocity starts differencing afresh (zeros first).
+            self._velocity.reset()
             return q_dot
         return self._velocity.update(t_s, q)
 
@@ -194,7 +196,7 @@ class Servo:
                 the servo's state is unchanged, so the caller can hold a safe command.
         """
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.dof,) or not np.all(np.isfinite(q)):
+        if q.shape != (self.model.dof,) or not np.isfinite(q).all():
             raise InputError('position', np.asarray(q).tolist(),
                              f'expected {self.model.dof} finite joint positions')
         if self._last_t_s is not None and not t_s > self._last_t_s:
@@ -228,14 +230,15 @@ class Servo:
             task_force = task_force + gains.S @ self.integral.value  # (4-15)
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
                             - gains.Q1 @ joint_velocity)
-        torque = np.clip(torque_unclamped, -self.effort_limits, self.effort_limits)
+        torque = np.minimum(np.maximum(torque_unclamped, self._negative_limits),
+                            self.effort_limits)
         saturated = torque != torque_unclamped
 
         if integral_on and period_s > 0.0:
             # Freeze components whose growth would push a saturated joint further.
             push = -(jacobian.T @ gains.S) * (error * period_s)[None, :]
             direction = np.sign(torque_unclamped)[:, None]
-            frozen = np.any((push * direction > 0.0) & saturated[:, None], axis=0)
+            frozen = ((push * direction > 0.0) & saturated[:, None]).any(axis=0)
             self.integral.accumulate(error, period_s, gains.S, frozen)
         adaptive_state = None
         if self.adaptive is not None:
