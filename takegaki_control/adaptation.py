@@ -1,6 +1,5 @@
 """Adaptive acceleration and disturbance compensation: (5-4), (5-11), (5-15)."""
 
-import numpy as np
 
 
 class AdaptiveCompensator:
