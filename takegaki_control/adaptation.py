@@ -1,7 +1,6 @@
 """Adaptive acceleration and disturbance compensation: (5-4), (5-11), (5-15)."""
 
 
-
 class AdaptiveCompensator:
     """State and update of the adaptive gains K1, K2, K3 and k.
 
