@@ -182,6 +182,27 @@ def test_fig6_7_circle_holds_r_and_z(runs, name):
     assert np.max(np.abs(distance - radius)) < 0.01 * radius
 
 
+@pytest.mark.parametrize('name,bound_m', [
+    ('fig6_7_r015', 0.0005), ('fig6_7', 0.0007), ('fig6_7_r035', 0.0015)])
+def test_fig6_7_integral_action_holds_r_better_than_the_thesis(runs, name, bound_m):
+    """Beyond the thesis: (4-15) on r (S_r = 3000) cancels the centripetal offset of (4-3).
+
+    The centripetal force along r is nearly constant in cylindrical
+    coordinates, so the thesis's own integral action removes most of it:
+    r stays within 0.35 mm (r = 0.15 m) and 0.53 mm (0.20 m), within 1 mm as
+    a "held exactly" reading asks, and at 0.35 m within 1.3 mm where the
+    task inertia changes most around the circle; at least 2x better than
+    (4-3) alone in every case, with z unchanged (within 2.1 mm).
+    """
+    scenario, metrics, _, _ = runs.get(name)
+    improved = Runs.run(scenario.variant({'servo': {'gains': {'S': [3000, 0, 0, 0]},
+                                                    'integral': {'start': 'always'}}}))[1]
+    r_error = _component(improved, 'r')['max_error']
+    assert r_error < bound_m
+    assert r_error < 0.5 * _component(metrics, 'r')['max_error']
+    assert _component(improved, 'z')['max_error'] < 0.0021
+
+
 def test_fig6_10_adaptive_tracks_far_better_than_fixed(runs):
     """Fig. 6-10: fixed/adaptive rms error >= 2 (whole run) and >= 3.5 after T; K1, K2 ~ fixed.
 
