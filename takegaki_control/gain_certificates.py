@@ -237,8 +237,10 @@ def check_gains(config, max_boxes=None, resolution_rad=None):
     configuration = flat.get('configuration')
     configuration = (float_vector('configuration', configuration, model.dof)
                      if configuration is not None else joint_target)
-    max_boxes = flat.get('max_boxes', max_boxes)
-    resolution_rad = flat.get('resolution_rad', resolution_rad) or DEFAULT_RESOLUTION_RAD
+    # Command-line values win over the file's.
+    max_boxes = max_boxes if max_boxes is not None else flat.get('max_boxes')
+    resolution_rad = (resolution_rad if resolution_rad is not None
+                      else flat.get('resolution_rad')) or DEFAULT_RESOLUTION_RAD
     box = flat.get('box') or {}
     timings, checks = {}, {}
     potential = TrigPotential(model)

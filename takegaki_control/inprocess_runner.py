@@ -117,6 +117,7 @@ def _metadata(scenario, servo):
         'adaptive': scenario.servo.adaptive is not None,
         'component_units': component_units(task),
         'urdf': scenario.urdf_path,
+        'periodic_components': [n for n, p in zip(task.names, task.periodic) if p],
     }
     names = task.names
     centre = None

@@ -6,12 +6,15 @@ import numpy as np
 
 
 class IntegralAction:
-    """The running integral of the task error and when it acts.
+    """The running integral of the task error and when it accumulates.
 
     The experiments switch the integral on once the reference has reached its
-    final value (t >= T). Anti-windup is conditional integration: a component
-    whose torque contribution pushes into a saturated joint stops integrating,
-    and |S integral| is bounded per component by ``limit`` when one is given.
+    final value (t >= T). Once started, S times the integral acts every
+    cycle, also while a new reference (a new target) pauses the
+    accumulation, so a retarget never makes the integral torque jump.
+    Anti-windup is conditional integration: a component whose torque
+    contribution pushes into a saturated joint stops integrating, and
+    |S integral| is bounded per component by ``limit`` when one is given.
 
     Args:
         config: ``IntegralConfig``.
@@ -22,10 +25,12 @@ class IntegralAction:
         """Start with a zero integral."""
         self.config = config
         self.value = np.zeros(task_size)
+        self.started = False
 
     def reset(self):
         """Zero the integral."""
         self.value[:] = 0.0
+        self.started = False
 
     def active(self, t_s, reference_start_s, reference_duration_s):
         """Whether the integral acts at ``t_s``."""
@@ -46,6 +51,7 @@ class IntegralAction:
             gain: Integral gain matrix S (for the bound on |S integral|).
             frozen: Components that must not integrate this cycle.
         """
+        self.started = True
         self.value += np.where(frozen, 0.0, error * period_s)
         limit = self.config.limit
         if limit is not None:

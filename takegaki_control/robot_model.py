@@ -228,15 +228,6 @@ class RobotModel:
         """Joint-space inertia matrix R(x) (for analysis only, never in a law)."""
         return self.kinematics(q).mass_matrix()
 
-    def clamp_effort(self, effort):
-        """Clamp an effort vector to the URDF effort limits.
-
-        Returns:
-            tuple: (clamped effort, boolean mask of clamped joints).
-        """
-        clamped = np.clip(effort, -self.effort_limits, self.effort_limits)
-        return clamped, clamped != effort
-
     def __repr__(self):
         """Summarise the chain."""
         return (f'RobotModel({self.base_link} -> {self.tip_link}, '

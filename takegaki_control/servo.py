@@ -78,7 +78,10 @@ class Servo:
                               else config.effort_limits)
         self._negative_limits = -self.effort_limits
         self._joint_map = joint_space_map(self.task)
-        self._periodic = self.task.periodic if self.task.periodic.any() else None
+        if config.gravity_bias != 'current' and self._joint_map is None:
+            raise ConfigError('gravity_bias', config.gravity_bias,
+                              "'target' and 'reference' need a joint servo system")
+        self._periodic = np.flatnonzero(self.task.periodic) if self.task.periodic.any() else None
         self._velocity = VelocityEstimator(model.dof, config.velocity_cutoff_hz)
         self.integral = IntegralAction(config.integral, self.task.dimension)
         self.adaptive = (None if config.adaptive is None
@@ -116,23 +119,29 @@ class Servo:
         """
         if self.adaptive is None:
             raise ConfigError('adaptive', None, 'this servo was built without adaptation')
+        unknown = sorted(set(reset_gains) - {'K1', 'K2', 'K3', 'k'})
+        if unknown:
+            raise ConfigError('adaptive.reset_gains', unknown, 'names are K1, K2, K3, k')
+        m = self.task.dimension
+        if adaptive.K1.shape != (m, m) or adaptive.k.shape != (m,):
+            raise ConfigError('adaptive', adaptive.K1.shape,
+                              f'expected gains for {m} task components')
         for name in reset_gains:
             setattr(self.adaptive, name, getattr(adaptive, name).copy())
         self.adaptive.config = adaptive
         self.config = replace(self.config, adaptive=adaptive)
 
-    def set_target(self, target, t_s=None):
-        """A new final target; the reference restarts from the current y_ref.
+    def set_target(self, target):
+        """A new final target; from the next cycle the reference restarts from y_ref there.
 
         Args:
             target: Final value in task coordinates.
-            t_s: Time of the change; default the time of the next cycle.
         """
         target = np.asarray(target, dtype=float)
-        if target.shape != (self.task.dimension,) or not np.all(np.isfinite(target)):
+        if target.shape != (self.task.dimension,) or not np.isfinite(target).all():
             raise InputError('target', target.tolist(),
                              f'expected {self.task.dimension} finite values {list(self.names)}')
-        self._pending_target = (target, t_s)
+        self._pending_target = target
 
     def reset(self):
         """Forget the reference, integral, adaptation and velocity history."""
@@ -151,8 +160,8 @@ class Servo:
             if q_dot.shape != q.shape or not np.isfinite(q_dot).all():
                 raise InputError('velocity', q_dot.tolist(),
                                  f'expected {self.model.dof} finite values')
-            # A later state without velocity starts differencing afresh (zeros first).
-            self._velocity.reset()
+            # Keep the estimator warm: a later state without velocity differences from here.
+            self._velocity.observe(t_s, q, q_dot)
             return q_dot
         return self._velocity.update(t_s, q)
 
@@ -160,23 +169,19 @@ class Servo:
         bias = self.config.gravity_bias
         if bias == 'current':
             return kinematics.gravity()  # (3-19)
-        joint_ref = self.reference.target if bias == 'target' else sample.position
-        if bias == 'target' and self._bias_cache is not None and np.array_equal(
-                self._bias_cache[0], joint_ref):
-            return self._bias_cache[1]
-        gravity = self.model.gravity(np.linalg.solve(self._joint_map, joint_ref))  # (3-36)
         if bias == 'target':
-            self._bias_cache = (joint_ref.copy(), gravity)
-        return gravity
+            if self._bias_cache is None or self._bias_cache[0] is not self.reference:
+                q_target = np.linalg.solve(self._joint_map, self.reference.target)
+                self._bias_cache = (self.reference, self.model.gravity(q_target))  # (3-36)
+            return self._bias_cache[1]
+        return self.model.gravity(np.linalg.solve(self._joint_map, sample.position))
 
     def _reference_sample(self, t_s, y):
         if self.reference is None:
             self.reference = self.config.reference.build(y, t_s)
         if self._pending_target is not None:
-            target, at = self._pending_target
+            self.reference = self.reference.restarted(t_s, self._pending_target, measured=y)
             self._pending_target = None
-            self.reference = self.reference.restarted(t_s if at is None else at, target,
-                                                      measured=y)
         return self.reference.sample(t_s, measured=y)
 
     def step(self, t_s, q, q_dot=None, measured=None):
@@ -195,6 +200,8 @@ class Servo:
             InputError: Non-finite or mis-shaped state, or time not increasing;
                 the servo's state is unchanged, so the caller can hold a safe command.
         """
+        if not math.isfinite(t_s):
+            raise InputError('stamp', t_s, 'must be a finite time in s')
         q = np.asarray(q, dtype=float)
         if q.shape != (self.model.dof,) or not np.isfinite(q).all():
             raise InputError('position', np.asarray(q).tolist(),
@@ -226,7 +233,7 @@ class Servo:
             task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
                                                   acceleration_on)  # (5-4)
             stiffness = self.adaptive.K2
-        if integral_on:
+        if self.integral.started:
             task_force = task_force + gains.S @ self.integral.value  # (4-15)
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
                             - gains.Q1 @ joint_velocity)

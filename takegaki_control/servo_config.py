@@ -5,6 +5,7 @@ same mistake gets the same message everywhere. Every error names the field.
 """
 
 from dataclasses import dataclass, field, replace
+import math
 import numbers
 
 import numpy as np
@@ -281,6 +282,11 @@ class ServoConfig:
             effort_limits=None if effort_limits is None else float_vector(
                 f'{prefix}.effort_limits', effort_limits, n, minimum=0.0),
         )
+        if (np.any(config.gains.S) and config.integral.start == 'after_reference'
+                and not math.isfinite(config.reference.build(np.zeros(m), 0.0).duration_s)):
+            raise ConfigError(f'{prefix}.integral.start', 'after_reference',
+                              f'a {config.reference.kind} reference never reaches its final '
+                              "value; give a start time in s or 'always'")
         if config.gravity_bias != 'current' and joint_space_map(task) is None:
             raise ConfigError(f'{prefix}.gravity_bias', config.gravity_bias,
                               "'target' and 'reference' need a joint servo system "

@@ -71,6 +71,16 @@ class VelocityEstimator:
         self._last_stamp_s = None
         self._velocity.fill(0.0)
 
+    def observe(self, t_s, position, velocity):
+        """Record a state whose velocity was measured, so a later ``update`` differences from it.
+
+        The inputs are trusted (the servo has validated them); the filter
+        state takes the measured velocity.
+        """
+        self._last_stamp_s = t_s
+        self._last_position[:] = position
+        self._velocity[:] = velocity
+
     def update(self, t_s, position):
         """Add a position reading and return the velocity estimate.
 

@@ -235,10 +235,7 @@ def test_branching_tree_needs_tip_link():
         RobotModel.from_urdf(_pybullet_data('franka_panda', 'panda.urdf'))
 
 
-def test_effort_limits_and_clamp():
-    """Effort limits come from the URDF; clamp_effort clips and reports the clipped joints."""
+def test_effort_limits_from_urdf():
+    """Effort limits come from the URDF, in chain order."""
     model = RobotModel.from_urdf(ARM6_URDF)
     np.testing.assert_array_equal(model.effort_limits, [60, 60, 20, 20, 5, 5])
-    clamped, mask = model.clamp_effort(np.array([100.0, -1.0, 0.0, -30.0, 4.0, 6.0]))
-    np.testing.assert_array_equal(clamped, [60, -1, 0, -20, 4, 5])
-    np.testing.assert_array_equal(mask, [True, False, False, True, False, True])

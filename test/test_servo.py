@@ -327,3 +327,72 @@ def test_periodic_error_is_taken_on_the_circle(model):
     _, record = servo.step(0.0, q, np.zeros(4))
     assert record.y[1] == pytest.approx(math.pi)
     assert record.error[1] == pytest.approx(math.pi + 3.0 - 2 * math.pi)
+
+
+def test_retarget_keeps_the_integral_torque(model):
+    """A new target pauses the integral's accumulation but its torque keeps acting (no jump)."""
+    def make():
+        return _servo(model, system='joint', gains={'W': 10.0, 'S': 20.0},
+                      reference={'kind': 'cubic', 'target': [0, 0.1, 0, 0], 'duration_s': 1.0},
+                      integral={'start': 'after_reference'})
+    retargeted, unchanged = make(), make()
+    q = np.zeros(4)
+    for k in range(300):
+        for servo in (retargeted, unchanged):
+            servo.step(k * 0.01, q, np.zeros(4))
+    retargeted.set_target([0, 0.1, 0, 0])
+    after, record = retargeted.step(3.0, q, np.zeros(4))
+    expected, _ = unchanged.step(3.0, q, np.zeros(4))
+    np.testing.assert_allclose(after, expected, atol=1e-12)
+    assert record.integral[1] != 0.0 and not record.integral_active
+
+
+def test_velocity_dropout_differences_from_the_last_measured_state(model):
+    """A state without velocity after measured ones uses the difference from the last state."""
+    servo = _servo(model, system='joint', gains={'Q1': 1.0},
+                   reference={'kind': 'step', 'delta': [0, 0, 0, 0]})
+    servo.step(0.0, np.zeros(4), np.ones(4))
+    _, record = servo.step(0.01, Q_DOT * 0.01)
+    np.testing.assert_allclose(record.joint_velocity, Q_DOT)
+
+
+def test_non_finite_stamp_is_an_input_error_and_keeps_state(model):
+    """NaN or inf stamps raise InputError (field stamp) and leave a pending target in place."""
+    servo = _servo(model, system='joint', gains={'W': 1.0},
+                   reference={'kind': 'step', 'delta': [0, 0, 0, 0]})
+    for stamp in (math.nan, math.inf):
+        with pytest.raises(InputError) as error:
+            servo.step(stamp, np.zeros(4), np.zeros(4))
+        assert error.value.field == 'stamp'
+    servo.step(0.0, np.zeros(4), np.zeros(4))
+    servo.set_target([0, 0.2, 0, 0])
+    with pytest.raises(InputError):
+        servo.step(math.inf, np.zeros(4), np.zeros(4))
+    _, record = servo.step(0.1, np.zeros(4), np.zeros(4))
+    assert record.y_ref[1] == pytest.approx(0.2)
+
+
+def test_update_adaptive_validates_before_changing(model):
+    """Unknown gain names or a wrong size are rejected with nothing changed."""
+    section = {'system': 'joint', 'reference': {'kind': 'step', 'delta': [0] * 4},
+               'adaptive': {'K1': 1.0}}
+    servo = _servo(model, **section)
+    good = ServoConfig.from_dict(dict(section, adaptive={'K1': 5.0}), model).adaptive
+    with pytest.raises(ConfigError):
+        servo.update_adaptive(good, reset_gains=['K1', 'bogus'])
+    np.testing.assert_array_equal(servo.adaptive.K1, np.eye(4))
+    small = ServoConfig.from_dict({'system': ['joint1', 'joint2'],
+                                   'reference': {'kind': 'step', 'delta': [0, 0]},
+                                   'adaptive': {'K1': 1.0}}, model).adaptive
+    with pytest.raises(ConfigError):
+        servo.update_adaptive(small)
+
+
+def test_integral_after_a_never_ending_reference_is_rejected(model):
+    """S with start 'after_reference' on a crank carrot (never final) is a config error."""
+    with pytest.raises(ConfigError) as error:
+        ServoConfig.from_dict({'system': 'joint', 'gains': {'S': 1.0},
+                               'reference': {'kind': 'crank_carrot', 'delta': [0, 1, 0, 0],
+                                             'angle_index': 1, 'lead_rad': 0.1},
+                               'integral': {'start': 'after_reference'}}, model)
+    assert error.value.field == 'servo.integral.start'

@@ -93,3 +93,14 @@ def test_builder_rejects_rows_without_time():
     builder.append({'t_s': 0.0})
     with pytest.raises(InputError):
         builder.build()['nothing']
+
+
+def test_task_error_wraps_periodic_components_without_an_error_column():
+    """Without an error column, periodic components' y - y_ref is taken modulo 2 pi."""
+    import math
+    series = TimeSeries.from_rows(
+        [{'t_s': 0.0, 'y': [3.1, 1.0], 'y_ref': [-3.1, 0.5]}], ['phi', 'x'],
+        metadata={'periodic_components': ['phi']})
+    error = series.task_error()
+    assert error[0, 0] == pytest.approx(6.2 - 2 * math.pi)
+    assert error[0, 1] == pytest.approx(0.5)

@@ -51,12 +51,15 @@ def plot_response(series, path, compare=None, labels=('run', 'compare')):
     figure = _figure(7.0, 1.9 * len(names) + 0.8)
     axes = figure.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
     t_s = series.t_s
+    # y drawn as y_ref + error, so a periodic component (phi) follows its unwrapped reference.
+    response = series['y_ref'] + series.task_error()
     for i, (name, axis) in enumerate(zip(names, axes)):
         axis.plot(t_s, series['y_ref'][:, i], 'k--', linewidth=1.0, label='reference')
         if compare is not None:
-            axis.plot(compare.t_s, compare['y'][:, compare.component_index(name)],
+            j = compare.component_index(name)
+            axis.plot(compare.t_s, compare['y_ref'][:, j] + compare.task_error()[:, j],
                       color='0.35', linewidth=2.6, label=labels[1])
-        axis.plot(t_s, series['y'][:, i], color='C0', linewidth=1.1, label=labels[0])
+        axis.plot(t_s, response[:, i], color='C0', linewidth=1.1, label=labels[0])
         axis.set_ylabel(_label(series, name))
         axis.grid(True, linewidth=0.3)
     axes[0].legend(loc='best', fontsize='small')

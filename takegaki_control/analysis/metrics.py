@@ -98,7 +98,7 @@ def component_metrics(series, name, tolerance=DEFAULT_TOLERANCE, mask=None):
     i = series.component_index(name)
     y = series['y'][:, i]
     y_ref = series['y_ref'][:, i]
-    error = series['error'][:, i] if 'error' in series else y - y_ref
+    error = series.task_error()[:, i]
     delta = y_ref[-1] - y[0]
     t_s = series.t_s
     if mask is not None:

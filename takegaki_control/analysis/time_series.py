@@ -175,6 +175,20 @@ class TimeSeries:
             raise InputError('component', name,
                              f'expected one of {list(self.component_names)}') from None
 
+    def task_error(self):
+        """(samples, m) task error: the ``error`` column, else y - y_ref.
+
+        Components listed in ``metadata['periodic_components']`` (angles such
+        as a cylindrical phi) take the difference modulo 2 pi, as the servo does.
+        """
+        if 'error' in self:
+            return self['error']
+        error = self['y'] - self['y_ref']
+        for name in self.metadata.get('periodic_components', ()):
+            i = self.component_index(name)
+            error[:, i] = np.remainder(error[:, i] + math.pi, 2.0 * math.pi) - math.pi
+        return error
+
     def window(self, start_s=-math.inf, end_s=math.inf):
         """Return the samples with ``start_s <= t_s <= end_s`` as a new series."""
         mask = (self.t_s >= start_s) & (self.t_s <= end_s)

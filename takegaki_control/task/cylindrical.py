@@ -45,16 +45,24 @@ class Cylindrical(TaskCoordinate):
         return offset, radius
 
     def _value(self, kinematics, measured):
-        offset, radius = self._polar(kinematics)
-        values = {'r': radius, 'phi': math.atan2(offset[1], offset[0]), 'z': offset[2]}
-        return np.array([values[name] for name in self.names])
+        return self._evaluate(kinematics, measured)[0]
 
     def _jacobian(self, kinematics, measured):
+        return self._evaluate(kinematics, measured)[1]
+
+    def _evaluate(self, kinematics, measured):
         offset, radius = self._polar(kinematics)
         linear = kinematics.jacobian()[:3]
-        rows = {
-            'r': (offset[0] * linear[0] + offset[1] * linear[1]) / radius,
-            'phi': (offset[0] * linear[1] - offset[1] * linear[0]) / radius ** 2,
-            'z': linear[2],
-        }
-        return np.array([rows[name] for name in self.names])
+        value = np.empty(self.dimension)
+        rows = np.empty((self.dimension, linear.shape[1]))
+        for i, name in enumerate(self.names):
+            if name == 'r':
+                value[i] = radius
+                rows[i] = (offset[0] * linear[0] + offset[1] * linear[1]) / radius
+            elif name == 'phi':
+                value[i] = math.atan2(offset[1], offset[0])
+                rows[i] = (offset[0] * linear[1] - offset[1] * linear[0]) / radius ** 2
+            else:
+                value[i] = offset[2]
+                rows[i] = linear[2]
+        return value, rows

@@ -56,6 +56,10 @@ class TaskCoordinate(ABC):
         """
         return [(PYTHON, 0, 0)] * self.dimension
 
+    def _evaluate(self, kinematics, measured):
+        """Value and Jacobian together; override where they share work."""
+        return self._value(kinematics, measured), self._jacobian(kinematics, measured)
+
     @abstractmethod
     def _value(self, kinematics, measured):
         """Return y from a forward pass."""

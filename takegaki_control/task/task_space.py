@@ -72,7 +72,8 @@ def _component(model, spec, cylinder_centre):
 
 
 def _merged(coordinates):
-    # Adjacent hand-position or hand-orientation components share one evaluation.
+    # Adjacent components of one kind (hand position, orientation, cylindrical)
+    # share one evaluation.
     merged = []
     for coordinate in coordinates:
         previous = merged[-1] if merged else None
@@ -80,6 +81,10 @@ def _merged(coordinates):
             merged[-1] = HandPosition(coordinate.model, ''.join(previous.names + coordinate.names))
         elif type(coordinate) is type(previous) and isinstance(coordinate, HandOrientation):
             merged[-1] = HandOrientation(coordinate.model, previous.names + coordinate.names)
+        elif (type(coordinate) is type(previous) and isinstance(coordinate, Cylindrical)
+              and np.array_equal(coordinate.centre_world, previous.centre_world)):
+            merged[-1] = Cylindrical(coordinate.model, previous.names + coordinate.names,
+                                     coordinate.centre_world)
         else:
             merged.append(coordinate)
     return merged
@@ -129,8 +134,9 @@ class TaskSpace:
             model: The robot model.
             spec: ``'joint'``, ``'cartesian'``, ``'cylindrical'``, or a list of
                 components: joint names, ``x``/``y``/``z``, ``e1x``..``e3z``,
-                ``r``/``phi`` (about ``cylinder_centre``), ``crank`` (measured),
-                or mappings ``{name, weights: {joint: w}}`` (linear) and
+                ``r``/``phi`` (about ``cylinder_centre``; the cylindrical z is
+                the hand ``z``, same rows), ``crank`` (measured), or mappings
+                ``{name, weights: {joint: w}}`` (linear) and
                 ``{name, type: measured_crank, radius_m, zero_angle_rad}``.
             cylinder_centre: Axis point of cylindrical components, m.
         """
@@ -161,8 +167,7 @@ class TaskSpace:
         stacked = gather_task(kinematics._buffer, kinematics.q, self._plan, self._linear)
         value, jacobian = stacked[:m], stacked[m:].reshape(m, n)
         for coordinate, rows in self._python:
-            value[rows] = coordinate._value(kinematics, measured)
-            jacobian[rows] = coordinate._jacobian(kinematics, measured)
+            value[rows], jacobian[rows] = coordinate._evaluate(kinematics, measured)
         return value, jacobian
 
     def value(self, q, measured=None):
