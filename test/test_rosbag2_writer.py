@@ -239,7 +239,7 @@ def _joint_state_layout(data):
 def _rclpy_round_trip(cases):
     try:
         result = subprocess.run([sys.executable, '-c', RCLPY_SCRIPT], input=json.dumps(cases),
-                                capture_output=True, text=True, env=ros_env(173), timeout=120)
+                                capture_output=True, text=True, env=ros_env(110), timeout=120)
     except (OSError, subprocess.TimeoutExpired) as exc:
         pytest.skip(f'cannot run rclpy subprocess: {exc}')
     if result.returncode != 0:
@@ -597,5 +597,5 @@ def test_bag_package_imports_without_rclpy():
             'list(bag.read_bag(d))\n'
             'assert "rclpy" not in sys.modules, "rclpy imported"\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            env=ros_env(174), timeout=120)
+                            env=ros_env(111), timeout=120)
     assert result.returncode == 0, result.stderr
