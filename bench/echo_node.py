@@ -1,0 +1,100 @@
+"""Benchmark peer: a bare rclpy echo of ``/joint_states`` to ``/joint_commands``.
+
+The least a servo node can do: each JointState is answered by a JointState
+with the same names, ``effort`` = zeros and the state's ``header.stamp``. It
+uses the servo node's QoS profiles (imported from
+``takegaki_control.servo_node``, so the two cannot drift) and its executor
+loop (a ``SingleThreadedExecutor`` spun once at a time, signals setting a
+flag), so the servo node's extra round trip is its own work.
+
+Run (started by ``bench/bench_servo_roundtrip.py``)::
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=231 \
+        .venv/bin/python bench/echo_node.py [--lockstep]
+"""
+
+import argparse
+import array
+import os
+import signal
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import rclpy  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from takegaki_control.servo_node import (LOCKSTEP_QOS, REALTIME_OUTPUT_QOS,  # noqa: E402
+                                         REALTIME_STATE_QOS)
+
+#: As the servo node's spin loop.
+SPIN_TIMEOUT_S = 0.1
+
+
+class EchoNode(Node):
+    """Answers every ``joint_states`` message with zero efforts on ``joint_commands``.
+
+    Args:
+        lockstep: The servo node's lock-step QoS (reliable, depth 10) rather than
+            its real-time one (best-effort state, reliable keep-last-1 output).
+    """
+
+    def __init__(self, lockstep=False):
+        super().__init__('echo')
+        state_qos = LOCKSTEP_QOS if lockstep else REALTIME_STATE_QOS
+        output_qos = LOCKSTEP_QOS if lockstep else REALTIME_OUTPUT_QOS
+        self._answer = JointState()
+        self._names = None
+        self._publisher = self.create_publisher(JointState, 'joint_commands', output_qos)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state, state_qos)
+
+    def _on_joint_state(self, msg):
+        answer = self._answer
+        if msg.name != self._names:
+            self._names = list(msg.name)
+            answer.name = self._names
+            answer.effort = array.array('d', bytes(8 * len(self._names)))
+        answer.header.stamp = msg.header.stamp
+        self._publisher.publish(answer)
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM set a flag the spin loop checks (as in the servo node)."""
+
+    def __init__(self):
+        self.requested = False
+        for name in ('SIGINT', 'SIGTERM'):
+            signal.signal(getattr(signal, name), self._handle)
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+
+def main(args=None):
+    """Run the echo until SIGINT or SIGTERM; return 0."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--lockstep', action='store_true',
+                        help="the servo node's lock-step QoS (reliable, depth 10)")
+    arguments, ros_args = parser.parse_known_args(args)
+    stop = _StopRequest()
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    node = EchoNode(lockstep=arguments.lockstep)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
