@@ -357,7 +357,7 @@ def test_velocity_dropout_differences_from_the_last_measured_state(model):
 
 
 def test_non_finite_stamp_is_an_input_error_and_keeps_state(model):
-    """NaN or inf stamps raise InputError (field stamp) and leave a pending target in place."""
+    """Non-finite stamps raise InputError (field stamp) and leave a pending target in place."""
     servo = _servo(model, system='joint', gains={'W': 1.0},
                    reference={'kind': 'step', 'delta': [0, 0, 0, 0]})
     for stamp in (math.nan, math.inf):
