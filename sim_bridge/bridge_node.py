@@ -80,6 +80,9 @@ EXIT_RUNTIME_ERROR = 1
 MISSING_COMMAND_POLICIES = ('hold', 'zero', 'gravity')
 EXECUTORS = ('events', 'single')
 CRANK_GRIPS = ('point', 'fixed')
+#: Keys of the ``crank_options`` mapping (further ``sim_bridge.Crank`` keywords).
+CRANK_OPTIONS = ('max_grip_offset_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg',
+                 'damping_nm_s_per_rad', 'initial_angle_rad')
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
 #: States, commands, clock and diagnostics: reliable keep-last, so a lock-stepped
@@ -114,10 +117,16 @@ PARAMETERS = {
                                 'the arm in the safe state (gravity hold); 0 = off'),
     'wait_for_servo': (True, 'start stepping only once a node publishing /joint_commands '
                              'and subscribing /joint_states is matched'),
+    'wait_for_subscribers': (1, 'with wait_for_servo: also wait until /joint_states has this '
+                                'many matched subscriptions (2: the servo and a recorder)'),
+    'start_delay_s': (0.0, 'wall time to wait, once the start conditions hold, before the '
+                           'first state (late discovery matches, e.g. of a recorder, settle), s'),
     'computation_delay_cycles': (0, 'the command answering state k acts over '
                                     '[t_(k+d), t_(k+d) + P); 1 = the thesis hardware'),
     'publish_velocity': (False, 'also publish the TRUE joint velocities (the potentiometers '
                                 'measure none)'),
+    'publish_true_state': (False, 'also publish the true joint positions and velocities on '
+                                  'bridge/true_joint_states (ground truth for analysis)'),
     'devices': ('', 'YAML mapping of the emulated devices (sim_bridge.DeviceConfig); '
                     'empty: ideal'),
     'crank_enabled': (False, 'put a crank in the hand and publish /crank/joint_states'),
@@ -127,6 +136,9 @@ PARAMETERS = {
                                      '(ignored when crank_centre_world is given)'),
     'crank_grip': ('point', 'hand-handle joint: point | fixed'),
     'crank_hand_link': ('hand', 'the arm link that holds the handle'),
+    'crank_options': ('', 'YAML mapping of further sim_bridge.Crank keywords: '
+                          'max_grip_offset_m, max_force_n, arm_mass_kg, handle_mass_kg, '
+                          'damping_nm_s_per_rad, initial_angle_rad (with crank_centre_world)'),
     'events': ('', 'YAML list of payload / disturbance events (sim_bridge.EventSchedule)'),
     'duration_s': (0.0, 'sim time after which the node stops stepping and exits, s; '
                         '0 = run until shut down'),
@@ -187,6 +199,19 @@ def _whole_nanoseconds(field, seconds):
     return nanoseconds
 
 
+def _crank_options(text):
+    options = _yaml('crank_options', text)
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ConfigTypeError('crank_options', text, 'a YAML mapping')
+    unknown = sorted(set(options) - set(CRANK_OPTIONS))
+    if unknown:
+        raise ConfigError(f'crank_options.{unknown[0]}', options[unknown[0]],
+                          f'unknown key; expected one of {list(CRANK_OPTIONS)}')
+    return {key: as_real(f'crank_options.{key}', value) for key, value in options.items()}
+
+
 @dataclass(frozen=True)
 class BridgeConfig:
     """The validated bridge parameters (see :data:`PARAMETERS`).
@@ -207,8 +232,11 @@ class BridgeConfig:
     missing_command_policy: str
     watchdog_timeout_s: float
     wait_for_servo: bool
+    wait_for_subscribers: int
+    start_delay_s: float
     computation_delay_cycles: int
     publish_velocity: bool
+    publish_true_state: bool
     devices: object
     crank_enabled: bool
     crank_radius_m: float
@@ -216,6 +244,7 @@ class BridgeConfig:
     crank_initial_angle_rad: float
     crank_grip: str
     crank_hand_link: str
+    crank_options: dict
     events: object
     duration_s: float
     duration_ns: int
@@ -266,9 +295,12 @@ class BridgeConfig:
                                            MISSING_COMMAND_POLICIES),
             watchdog_timeout_s=as_real('watchdog_timeout_s', v['watchdog_timeout_s'], 0.0),
             wait_for_servo=as_bool('wait_for_servo', v['wait_for_servo']),
+            wait_for_subscribers=as_int('wait_for_subscribers', v['wait_for_subscribers'], 1),
+            start_delay_s=as_real('start_delay_s', v['start_delay_s'], 0.0),
             computation_delay_cycles=as_int('computation_delay_cycles',
                                             v['computation_delay_cycles'], 0),
             publish_velocity=as_bool('publish_velocity', v['publish_velocity']),
+            publish_true_state=as_bool('publish_true_state', v['publish_true_state']),
             devices=_yaml('devices', v['devices']),
             crank_enabled=as_bool('crank_enabled', v['crank_enabled']),
             crank_radius_m=as_real('crank_radius_m', v['crank_radius_m'], 0.0, strict=True),
@@ -277,6 +309,7 @@ class BridgeConfig:
                                             v['crank_initial_angle_rad']),
             crank_grip=_choice('crank_grip', v['crank_grip'], CRANK_GRIPS),
             crank_hand_link=_string('crank_hand_link', v['crank_hand_link']),
+            crank_options=_crank_options(v['crank_options']),
             events=_yaml('events', v['events']),
             duration_s=duration_s,
             duration_ns=round(duration_s * NANOSECONDS_PER_SECOND),
@@ -316,10 +349,12 @@ class BridgeConfig:
             raise ConfigError('crank_hand_link', self.crank_hand_link,
                               f'unknown link; expected one of {list(plant.link_names)}')
         centre = self.crank_centre_world
+        options = dict(self.crank_options)
+        options.setdefault('initial_angle_rad',
+                           self.crank_initial_angle_rad if centre is None else None)
         try:
             return Crank(plant, radius_m=self.crank_radius_m, centre_world=centre,
-                         initial_angle_rad=self.crank_initial_angle_rad if centre is None
-                         else None, grip=self.crank_grip, hand_link=self.crank_hand_link)
+                         grip=self.crank_grip, hand_link=self.crank_hand_link, **options)
         except ConfigError as error:
             raise ConfigError(error.field.replace('crank.', 'crank_', 1), error.value,
                               error.reason) from None
@@ -417,6 +452,10 @@ class BridgeNode(Node):
         self._clock_publisher = self.create_publisher(ClockMessage, '/clock', STREAM_QOS)
         self._state_publisher = self.create_publisher(JointState, 'joint_states', STREAM_QOS)
         self._crank_publisher = None
+        self._true_state_publisher = None
+        if config.publish_true_state:
+            self._true_state_publisher = self.create_publisher(
+                JointState, 'bridge/true_joint_states', STREAM_QOS)
         if self._crank is not None:
             self._crank_publisher = self.create_publisher(JointState, 'crank/joint_states',
                                                           STREAM_QOS)
@@ -428,6 +467,7 @@ class BridgeNode(Node):
 
         self._state = JointState(name=list(self._joint_names))
         self._crank_state = JointState(name=['crank'])
+        self._true_state = JointState(name=list(self._joint_names))
         self._clock_message = ClockMessage()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step = 0
@@ -453,6 +493,8 @@ class BridgeNode(Node):
         self._start_wall = None
         self._last_tick_wall = None
         self._waiting_reported = -math.inf
+        self._ready_since = None
+        self._amplifier_saturated = []
         self._timeout_timer = None
         self._tick_timer = None
         self._start_timer = self.create_timer(_START_POLL_PERIOD_S, self._try_start,
@@ -498,17 +540,36 @@ class BridgeNode(Node):
                      self.get_subscriptions_info_by_topic(self._state_publisher.topic_name)}
         return bool(commanders & listeners)
 
+    def _start_conditions(self):
+        """None once stepping may start, else what is still awaited."""
+        if not self.config.wait_for_servo:
+            return None
+        if not self._servo_present():
+            return (f'a servo (a node publishing {self._command_subscription.topic_name} and '
+                    f'subscribing {self._state_publisher.topic_name})')
+        wanted = self.config.wait_for_subscribers
+        matched = self._state_publisher.get_subscription_count()
+        if matched < wanted:
+            return (f'{wanted} subscriptions of {self._state_publisher.topic_name} '
+                    f'({matched} matched)')
+        return None
+
     def _try_start(self):
         if self._started or self.finished:
             return
-        if self.config.wait_for_servo and not self._servo_present():
-            now = time.monotonic()
+        awaited = self._start_conditions()
+        now = time.monotonic()
+        if awaited is None and self.config.start_delay_s > 0.0:
+            if self._ready_since is None:
+                self._ready_since = now
+                self.get_logger().info(f'ready: starting in {self.config.start_delay_s} s')
+            if now - self._ready_since < self.config.start_delay_s:
+                return
+        if awaited is not None:
+            self._ready_since = None
             if now - self._waiting_reported >= _WAITING_REPORT_PERIOD_S:
                 self._waiting_reported = now
-                self.get_logger().info(
-                    f'waiting for a servo (a node publishing '
-                    f'{self._command_subscription.topic_name} and subscribing '
-                    f'{self._state_publisher.topic_name})')
+                self.get_logger().info(f'waiting for {awaited}')
                 self._publish_diagnostics(waiting=True)
             return
         self._start_timer.cancel()
@@ -550,6 +611,12 @@ class BridgeNode(Node):
             if self.config.publish_velocity:
                 crank_state.velocity = [float(self._crank.velocity)]
             self._crank_publisher.publish(crank_state)
+        if self._true_state_publisher is not None:
+            true_state = self._true_state
+            true_state.header.stamp = stamp
+            true_state.position = self._plant.positions.tolist()
+            true_state.velocity = self._plant.velocities.tolist()
+            self._true_state_publisher.publish(true_state)
         self._remember_publish(t_ns)
         if self._step % self._diagnostics_every == 0:
             self._publish_diagnostics()
@@ -563,7 +630,8 @@ class BridgeNode(Node):
     def _record_latency(self, t_ns):
         published = self._publish_wall.get(t_ns)
         if published is not None:
-            self._latencies_s.append(time.monotonic() - published)
+            self._latencies_s.append((t_ns // self.config.period_ns,
+                                      time.monotonic() - published))
 
     def _publish_diagnostics(self, waiting=False):
         counts = self._counts
@@ -576,14 +644,22 @@ class BridgeNode(Node):
         values.append(('watchdog', watchdog))
         values.append(('last_rejection', self._last_rejection))
         if self._latencies_s:
-            latencies = np.array(self._latencies_s)
+            latencies = np.array([latency for _, latency in self._latencies_s])
             values += [('latency_p50_ms', f'{1e3 * np.percentile(latencies, 50):.4f}'),
                        ('latency_p99_ms', f'{1e3 * np.percentile(latencies, 99):.4f}'),
-                       ('latency_max_ms', f'{1e3 * latencies.max():.4f}')]
+                       ('latency_max_ms', f'{1e3 * latencies.max():.4f}'),
+                       ('latency_samples_us', ' '.join(
+                           f'{step}:{1e6 * latency:.1f}' for step, latency in self._latencies_s))]
             self._latencies_s = []
-        if not self.config.lockstep and self._start_wall is not None:
-            lag = (time.monotonic() - self._start_wall) - self._time_ns() / NANOSECONDS_PER_SECOND
-            values.append(('sim_lag_s', f'{lag:.6f}'))
+        if self._amplifier_saturated:
+            values.append(('amplifier_saturated_steps', ' '.join(self._amplifier_saturated)))
+            self._amplifier_saturated = []
+        if self._start_wall is not None:
+            wall_s = time.monotonic() - self._start_wall
+            values.append(('wall_time_s', f'{wall_s:.6f}'))
+            if not self.config.lockstep:
+                lag = wall_s - self._time_ns() / NANOSECONDS_PER_SECOND
+                values.append(('sim_lag_s', f'{lag:.6f}'))
         increased = [name for name in counts
                      if counts[name] > self._reported_counts[name]
                      and name not in ('commands_applied', 'saturated_steps')]
@@ -721,6 +797,8 @@ class BridgeNode(Node):
         applied = self._arm.apply(command, self.config.period_s)
         if applied.saturated.any():
             self._counts['saturated_steps'] += 1
+            self._amplifier_saturated.append(
+                f"{self._step}:{''.join('1' if flag else '0' for flag in applied.saturated)}")
         self._step += 1
         self._publish_state()
         if self._finish_if_done():
@@ -747,7 +825,7 @@ class BridgeNode(Node):
         """Wait (at most ``timeout_s`` in all) until matched readers acknowledged everything."""
         deadline = time.monotonic() + timeout_s
         for publisher in (self._clock_publisher, self._state_publisher, self._crank_publisher,
-                          self._diagnostics_publisher):
+                          self._true_state_publisher, self._diagnostics_publisher):
             remaining = deadline - time.monotonic()
             if publisher is None or remaining <= 0.0:
                 continue

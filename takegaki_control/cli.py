@@ -40,6 +40,13 @@ def _print_run_summary(metrics, out_dir):
     print(f"scenario {metrics['scenario']['name']}: outputs in {os.path.abspath(out_dir)}")
     if os.path.isdir(os.path.join(out_dir, 'bag')):
         print(f"  bag: {os.path.abspath(os.path.join(out_dir, 'bag'))}")
+    print(f"  metrics: {os.path.abspath(os.path.join(out_dir, 'metrics.json'))}")
+    if metrics.get('figures'):
+        print(f"  figures: {', '.join(metrics['figures'])}")
+    ros = metrics.get('ros') or {}
+    if ros.get('real_time_factor') is not None:
+        print(f"  {ros['mode']} over ROS: {ros['real_time_factor']:.3g} x real time "
+              f"({ros['cycles_recorded']} cycles in {ros['wall_time_s']:.3g} s)")
     for name, component in metrics['components'].items():
         print(f"  {name:>8}: final error {component['final_error']:.3g}, "
               f"max error {component['max_error']:.3g}, rms {component['rms_error']:.3g}")
@@ -57,8 +64,23 @@ def _run_command(arguments):
         metrics = run_scenario_inprocess(path, arguments.out)
     else:
         from takegaki_control.ros_runner import run_scenario_ros
-        metrics = run_scenario_ros(path, arguments.out, realtime=arguments.realtime)
+        try:
+            metrics = run_scenario_ros(path, arguments.out, realtime=arguments.realtime,
+                                       domain_id=arguments.domain_id)
+        except KeyboardInterrupt:
+            print(f'takegaki run: interrupted; nodes stopped, bag finalised in '
+                  f"{os.path.abspath(os.path.join(arguments.out, 'bag'))}", file=sys.stderr)
+            return 130
     return _print_run_summary(metrics, arguments.out)
+
+
+def _analyze_command(arguments):
+    from takegaki_control.bag_replay import write_bag_outputs
+    bag = os.path.abspath(arguments.bag)
+    out = arguments.out if arguments.out is not None else os.path.dirname(bag)
+    metrics = write_bag_outputs(bag, out)
+    print(f'recomputed from {bag}')
+    return _print_run_summary(metrics, out)
 
 
 def build_parser():
@@ -82,7 +104,15 @@ def build_parser():
                      'inprocess: the same core objects stepped directly, no ROS')
     run.add_argument('--realtime', action='store_true',
                      help='ros transport: wall-clock physics instead of lock-step')
+    run.add_argument('--domain-id', type=int, default=None,
+                     help='ros transport: ROS_DOMAIN_ID (default 200 + pid %% 31)')
     run.set_defaults(handler=_run_command)
+    analyze = commands.add_parser(
+        'analyze', help='recompute metrics.json and figures of a run from its bag alone')
+    analyze.add_argument('bag', help='rosbag2 directory of a run (RUN/bag)')
+    analyze.add_argument('--out', default=None,
+                         help="output directory (default: the bag's parent directory)")
+    analyze.set_defaults(handler=_analyze_command)
     add_check_gains_subcommand(commands)
     return parser
 

@@ -35,14 +35,17 @@ from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
 
-#: SPEC 3.3 topics, plus the parameter events that make a run's gain changes replayable.
+#: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
+#: run's gain changes replayable.
 DEFAULT_TOPICS = (
     '/joint_states',
     '/crank/joint_states',
+    '/bridge/true_joint_states',
     '/joint_commands',
     '/effort_controller/commands',
     '/servo/task_state',
     '/servo/reference',
+    '/servo/adaptive_gains',
     '/servo/target',
     '/diagnostics',
     '/clock',
@@ -111,6 +114,27 @@ def check_output_dir(output_dir):
         raise ConfigError('output_dir', output_dir, 'exists and is not a directory')
 
 
+def parse_custom_data(entries):
+    """The ``custom_data`` map from ``KEY=VALUE`` strings (empty strings are skipped).
+
+    Raises:
+        ConfigError: naming ``custom_data``, for an entry without ``=`` or an empty key.
+    """
+    if isinstance(entries, str) or not isinstance(entries, (list, tuple)):
+        raise ConfigTypeError('custom_data', entries, 'a string array of KEY=VALUE entries')
+    custom_data = {}
+    for entry in entries:
+        if not isinstance(entry, str):
+            raise ConfigTypeError('custom_data', entries, 'a string array of KEY=VALUE entries')
+        if not entry:
+            continue
+        key, separator, value = entry.partition('=')
+        if not separator or not key:
+            raise ConfigError('custom_data', entry, 'expected KEY=VALUE')
+        custom_data[key] = value
+    return custom_data
+
+
 def _positive_finite(field, value):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigTypeError(field, value, 'a number of seconds')
@@ -161,6 +185,10 @@ class RecorderNode(Node):
             'subscription_depth', DEFAULT_SUBSCRIPTION_DEPTH, ParameterDescriptor(
                 description='keep-last reader history per topic (messages)',
                 **read_only)).value
+        custom_data = parse_custom_data(self.declare_parameter(
+            'custom_data', [''], ParameterDescriptor(
+                description='KEY=VALUE entries for custom_data of metadata.yaml '
+                            '(as ros2 bag record --custom-data)', **read_only)).value)
         if isinstance(self.subscription_depth, bool) or not isinstance(
                 self.subscription_depth, int):
             raise ConfigTypeError('subscription_depth', self.subscription_depth, 'int')
@@ -180,7 +208,8 @@ class RecorderNode(Node):
         check_output_dir(output_dir)
         self.output_dir = os.path.abspath(output_dir)
         self.writer = Rosbag2Writer(self.output_dir, chunk_size_bytes=chunk_size_bytes,
-                                    chunk_interval_s=self.flush_period_s)
+                                    chunk_interval_s=self.flush_period_s,
+                                    custom_data=custom_data)
         self._pending = list(self.topics)
         self._given_up = set()
         self._subscriptions_by_topic = {}

@@ -6,9 +6,12 @@ stamp as servo time, and answered on ``/joint_commands`` (JointState effort
 by name, the state's stamp echoed) and ``/effort_controller/commands``
 (Float64MultiArray in URDF order, the ros2_control forward-command
 convention); the task state and the reference go to ``/servo/task_state``
-and ``/servo/reference``. A malformed, partial, non-finite or stale
-(stamp not increasing) state is rejected with a reason, counted in
-``/diagnostics`` and not answered, so the bridge holds or its watchdog acts.
+and ``/servo/reference``, and with adaptation the gains after the cycle's
+update (5-11) to ``/servo/adaptive_gains`` (JointState: names
+:func:`adaptive_gain_names`, position = values, the state's stamp). A
+malformed, partial, non-finite or stale (stamp not increasing) state is
+rejected with a reason, counted in ``/diagnostics`` and not answered, so the
+bridge holds or its watchdog acts.
 
 Parameters are declared once from :data:`takegaki_control.servo_parameters.PARAMETERS`
 and every set is validated as a whole before it applies: a gain change acts at
@@ -83,7 +86,21 @@ EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        durability=DurabilityPolicy.VOLATILE)
 
 _SPIN_TIMEOUT_S = 0.1
+#: Lock-step: poll period (steady) for the command publisher's first match.
+_DEFER_POLL_S = 0.005
+#: Kinds of parameter change that alter the law (see servo_parameters ``apply``).
+_LAW_KINDS = frozenset(('gains', 'adaptive', 'target', 'rebuild'))
 _CRANK_JOINT = 'crank'
+
+
+def adaptive_gain_names(components):
+    """Names of the ``/servo/adaptive_gains`` entries: K1, K2, K3 row-major, then k.
+
+    ``K1.<row>.<column>`` ... ``k.<component>``, by task component name.
+    """
+    names = [f'{gain}.{row}.{column}' for gain in ('K1', 'K2', 'K3')
+             for row in components for column in components]
+    return names + [f'k.{component}' for component in components]
 
 
 def _descriptor(spec):
@@ -189,6 +206,10 @@ class ServoNode(Node):
         self._crank_subscription = None
 
         lockstep = self._values['lockstep']
+        self._deferred = False
+        self._defer_timer = None
+        self._answer_matched = not lockstep
+        self._last_stamp_ns = None
         self._state_qos = LOCKSTEP_QOS if lockstep else REALTIME_STATE_QOS
         output_qos = LOCKSTEP_QOS if lockstep else REALTIME_OUTPUT_QOS
         n = len(self.joint_names)
@@ -199,6 +220,9 @@ class ServoNode(Node):
         self._effort_data = _shared_field(self._effort, 'data', n)
         self._task_state = JointState()
         self._reference = JointState()
+        self._output_qos = output_qos
+        self._adaptive = JointState()
+        self._adaptive_publisher = None
         self._install_servo(config)
 
         self._command_publisher = self.create_publisher(JointState, 'joint_commands', output_qos)
@@ -277,6 +301,15 @@ class ServoNode(Node):
             self._reference_position = _shared_field(self._reference, 'position', m)
             self._reference_velocity = _shared_field(self._reference, 'velocity', m)
             self._reference_acceleration = _shared_field(self._reference, 'effort', m)
+        if servo.adaptive is not None:
+            adaptive_names = adaptive_gain_names(names)
+            if adaptive_names != list(self._adaptive.name):
+                self._adaptive.name = adaptive_names
+                self._adaptive_values = _shared_field(self._adaptive, 'position',
+                                                      len(adaptive_names))
+            if self._adaptive_publisher is None:
+                self._adaptive_publisher = self.create_publisher(
+                    JointState, 'servo/adaptive_gains', self._output_qos)
         self._needs = servo.task.needs_measurements
         self._measured_velocity = config.velocity_source == 'measured'
         if self._needs and self._crank_subscription is None:
@@ -351,18 +384,28 @@ class ServoNode(Node):
             return
         self._command.header.stamp = stamp
         self._command_effort[:] = torque
-        self._command_publisher.publish(self._command)
         self._effort_data[:] = torque
-        self._effort_publisher.publish(self._effort)
         self._task_state.header.stamp = stamp
         self._task_position[:] = record.y
         self._task_velocity[:] = record.y_dot
-        self._task_publisher.publish(self._task_state)
         self._reference.header.stamp = stamp
         self._reference_position[:] = record.y_ref
         self._reference_velocity[:] = record.y_ref_dot
         self._reference_acceleration[:] = record.y_ref_ddot
-        self._reference_publisher.publish(self._reference)
+        adaptive = record.adaptive
+        if adaptive is not None:
+            self._adaptive.header.stamp = stamp
+            self._adaptive_values[:] = np.concatenate(
+                [adaptive['K1'].ravel(), adaptive['K2'].ravel(), adaptive['K3'].ravel(),
+                 adaptive['k']])
+        self._last_stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        if self._answer_matched or self._command_publisher.get_subscription_count() > 0:
+            if self._deferred:
+                self._drop_deferred()
+            self._answer_matched = True
+            self._publish_answer()
+        else:
+            self._defer_answer()
 
         now_ns = self.get_clock().now().nanoseconds
         self._last_q = q
@@ -382,6 +425,39 @@ class ServoNode(Node):
         stats.compute_sum_ns += compute_ns
         if compute_ns > stats.compute_max_ns:
             stats.compute_max_ns = compute_ns
+
+    def _publish_answer(self):
+        self._command_publisher.publish(self._command)
+        self._effort_publisher.publish(self._effort)
+        self._task_publisher.publish(self._task_state)
+        self._reference_publisher.publish(self._reference)
+        if self.servo.adaptive is not None:
+            self._adaptive_publisher.publish(self._adaptive)
+
+    def _defer_answer(self):
+        """Lock-step: hold the answer until the command publisher is matched.
+
+        A reliable volatile writer drops what it publishes before a reader is
+        matched, and a lock-stepped bridge would then wait out its timeout
+        for the first state. Discovery is not symmetric: the bridge may see
+        this node before this node's writer has matched the bridge's reader.
+        """
+        self._deferred = True
+        if self._defer_timer is None:
+            self._defer_timer = self.create_timer(_DEFER_POLL_S, self._publish_deferred,
+                                                  clock=self._steady_clock)
+
+    def _publish_deferred(self):
+        if self._command_publisher.get_subscription_count() < 1:
+            return
+        self._drop_deferred()
+        self._answer_matched = True
+        self._publish_answer()
+
+    def _drop_deferred(self):
+        self.destroy_timer(self._defer_timer)
+        self._defer_timer = None
+        self._deferred = False
 
     def _reject(self, field, reason):
         stats = self._stats
@@ -585,6 +661,41 @@ class ServoNode(Node):
                 self._start_timers()
         except TakegakiError as error:  # validated above; report rather than crash
             self.get_logger().error(f'parameter change not applied: {error}')
+            return
+        if kinds & _LAW_KINDS:
+            self._publish_parameter_change(sorted(changed))
+
+    def _publish_parameter_change(self, names):
+        """Tell /diagnostics which state the change applies after (for replaying a bag).
+
+        The change acts from the first state processed after it, i.e. the
+        first with a stamp after ``applies_after_stamp_ns`` (-1: before the
+        first state). ``/parameter_events`` carries the new values, but its
+        stamp (the node clock) cannot tell which cycle was the first.
+        """
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=f'{self.get_fully_qualified_name()}: parameters',
+            message=f"applied {', '.join(names)}", hardware_id=self.model.base_link)
+        after = -1 if self._last_stamp_ns is None else self._last_stamp_ns
+        status.values = [KeyValue(key='changed', value=' '.join(names)),
+                         KeyValue(key='applies_after_stamp_ns', value=str(after))]
+        message = DiagnosticArray(status=[status])
+        message.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_publisher.publish(message)
+
+
+def make_executor():
+    """Return rclpy's EventsExecutor, else (where it is missing) a SingleThreadedExecutor.
+
+    Both are single-threaded. The EventsExecutor costs markedly less CPU per
+    callback: in one lock-stepped run of fig6_5 over ROS here (4000 cycles),
+    the servo process used 3.2 s of CPU against 5.8 s.
+    """
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor()
+    return EventsExecutor()
 
 
 class _StopRequest:
@@ -616,7 +727,7 @@ def main(args=None):
         rclpy.logging.get_logger('servo').error(f'not starting: {error}')
         rclpy.try_shutdown()
         return EXIT_CONFIG_ERROR
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     try:
         while not stop.requested and rclpy.ok():

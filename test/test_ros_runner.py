@@ -1,0 +1,512 @@
+"""The ROS runner end to end: bridge, servo and recorder as processes over loopback DDS.
+
+Three runs, each a module-scoped fixture on its own ``ROS_DOMAIN_ID`` (170,
+171, 172; this file owns 170-179 of the 170-199 range) with localhost
+discovery, are shared by the tests (a fourth, on 173, is interrupted):
+
+- ``lockstep_run``: fig6_5 shortened to 1 s, through ``run_scenario_ros``;
+- ``tuned_run``: fig6_5 for 3 s with a tuner (rclpy, private context) that,
+  on the bridge's sim clock, sends an invalid then a valid ``W`` through
+  ``AsyncParameterClient`` and a new target on ``/servo/target``;
+- ``realtime_run``: fig6_5 at 500 Hz for 10 s in real time, the nodes
+  started as the executables the ament index finds.
+
+Every wait has a timeout; no test asserts a wall-clock duration (the
+real-time latency figures are printed and recorded, not asserted).
+"""
+
+import contextlib
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from conftest import ROOT
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from takegaki_control import cli  # noqa: E402
+from takegaki_control.analysis import TimeSeries  # noqa: E402
+from takegaki_control.bag import bag_info, read_bag  # noqa: E402
+from takegaki_control.bag_replay import (CUSTOM_DATA_SCENARIO, series_from_bag,  # noqa: E402
+                                         stamp_ns)
+from takegaki_control.inprocess_runner import run_inprocess  # noqa: E402
+from takegaki_control.ros_runner import run_ros, run_scenario_ros  # noqa: E402
+from takegaki_control.scenario import Scenario  # noqa: E402
+from takegaki_control.task import TaskSpace  # noqa: E402
+import yaml  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+FIG6_5 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml')
+LOCKSTEP_DOMAIN, TUNED_DOMAIN, REALTIME_DOMAIN, INTERRUPT_DOMAIN = 170, 171, 172, 173
+WAIT_S = 60.0
+OLD_W = [30.0, 30.0, 30.0, 5.0]
+NEW_W = [45.0, 40.0, 35.0, 6.0]
+BAD_W = [-1.0, 30.0, 30.0, 5.0]
+#: Sim times (s) at which the tuner acts, and the target shift (task units).
+INVALID_AT_S, VALID_AT_S, TARGET_AT_S = 0.3, 0.6, 1.0
+TARGET_SHIFT = np.array([-0.05, 0.05, 0.03, 0.0])
+TUNED_DURATION_S = 3.0
+
+
+def _scenario_file(tmp_path_factory, name, overrides):
+    scenario = Scenario.from_file(FIG6_5).variant(overrides, name=name)
+    directory = tmp_path_factory.mktemp(name)
+    path = directory / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+    return str(path), directory
+
+
+@pytest.fixture(scope='module')
+def lockstep_run(tmp_path_factory):
+    """fig6_5 for 1 s over ROS in lock-step: (scenario, out dir, metrics)."""
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_short', {'duration_s': 1.0})
+    out = str(directory / 'run')
+    metrics = run_scenario_ros(path, out, domain_id=LOCKSTEP_DOMAIN)
+    return Scenario.from_file(path), out, metrics
+
+
+def test_lockstep_over_ros_equals_inprocess_sample_by_sample(lockstep_run):
+    """Lock-step over ROS = the in-process run: same samples, q within 1e-9 rad, same torques.
+
+    Nothing differs in fact (measured: bit-identical q and torques): the
+    states cross DDS as float64, the servo's time t = sec + nanosec 1e-9
+    differs from the in-process k P by at most an ulp and the step
+    reference and measured velocity do not depend on t, and the bridge's
+    ideal EmulatedArm is the in-process runner's plant.
+    """
+    scenario, out, _ = lockstep_run
+    ros = TimeSeries.load(os.path.join(out, 'series.npz'))
+    local = run_inprocess(scenario).series
+    assert len(ros) == len(local) == scenario.cycles + 1
+    np.testing.assert_allclose(ros.t_s, local.t_s, rtol=0.0, atol=1e-12)
+    assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
+    assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
+    np.testing.assert_allclose(ros['y'], local['y'], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(ros['lyapunov'], local['lyapunov'], rtol=0.0, atol=1e-9)
+
+
+def test_run_leaves_params_logs_scenario_and_metrics(lockstep_run):
+    """OUT holds params.yaml (the three nodes' sections), logs, scenario.yaml, metrics, figures."""
+    _, out, metrics = lockstep_run
+    with open(os.path.join(out, 'params.yaml'), encoding='utf-8') as stream:
+        params = yaml.safe_load(stream)
+    assert set(params) == {'bridge', 'servo', 'recorder'}
+    assert params['servo']['ros__parameters']['use_sim_time'] is True
+    assert params['recorder']['ros__parameters']['use_sim_time'] is True
+    assert params['bridge']['ros__parameters']['publish_velocity'] is True
+    for name in ('bridge', 'servo', 'recorder'):
+        assert os.path.isfile(os.path.join(out, 'logs', f'{name}.log'))
+    assert os.path.isfile(os.path.join(out, 'scenario.yaml'))
+    assert metrics['pass']['passed'] is not None
+    assert metrics['runner']['exit_codes'] == {'bridge': 0, 'servo': 0, 'recorder': 0}
+    assert metrics['ros']['cycles_without_command'] == 0
+    assert metrics['ros']['bridge']['missing_commands'] == 0
+    for figure in metrics['figures']:
+        assert os.path.isfile(os.path.join(out, figure))
+
+
+def test_bag_reads_back_with_mcap_and_metadata_is_rosbag2_v9(lockstep_run):
+    """Every message decodes with mcap + mcap-ros2-support; counts match metadata.yaml (v9)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    _, out, _ = lockstep_run
+    bag = os.path.join(out, 'bag')
+    with open(os.path.join(bag, 'metadata.yaml'), encoding='utf-8') as stream:
+        document = yaml.safe_load(stream)['rosbag2_bagfile_information']
+    assert document['version'] == 9
+    assert document['storage_identifier'] == 'mcap'
+    for key in ('duration', 'starting_time', 'message_count', 'topics_with_message_count',
+                'compression_format', 'compression_mode', 'relative_file_paths', 'files',
+                'custom_data', 'ros_distro'):
+        assert key in document, key
+    expected = {}
+    for entry in document['topics_with_message_count']:
+        topic = entry['topic_metadata']
+        assert set(topic) >= {'name', 'type', 'serialization_format', 'offered_qos_profiles',
+                              'type_description_hash'}
+        assert topic['serialization_format'] == 'cdr'
+        expected[topic['name']] = entry['message_count']
+    counts = dict.fromkeys(expected, 0)
+    for relative in document['relative_file_paths']:
+        with open(os.path.join(bag, relative), 'rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            assert reader.get_header().profile == 'ros2'
+            for _, channel, _, decoded in reader.iter_decoded_messages():
+                assert decoded is not None
+                counts[channel.topic] += 1
+    assert counts == expected
+    assert sum(counts.values()) == document['message_count']
+    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
+                  '/clock'):
+        assert counts[topic] == 1001, topic
+    assert document['custom_data'][CUSTOM_DATA_SCENARIO].startswith('name: fig6_5_short')
+
+
+def test_analyze_reproduces_the_run_metrics(lockstep_run, tmp_path):
+    """`takegaki analyze BAG` recomputes metrics.json from the bag alone with the same numbers.
+
+    Everything but the ``runner`` section (process wall times, domain) comes
+    from the bag, the scenario included (its custom_data).
+    """
+    _, out, metrics = lockstep_run
+    assert cli.main(['analyze', os.path.join(out, 'bag'), '--out', str(tmp_path)]) in (0, 1)
+    with open(tmp_path / 'metrics.json', encoding='utf-8') as stream:
+        again = json.load(stream)
+    assert set(again) == set(metrics) - {'runner'}
+    for key in again:
+        assert again[key] == metrics[key], key
+    for figure in metrics['figures']:
+        assert (tmp_path / figure).is_file()
+
+
+# -- a tuned run ----------------------------------------------------------------------------
+
+class Tuner(threading.Thread):
+    """On the bridge's sim clock: an invalid W, a valid W, then a new target.
+
+    Runs its own rclpy context on the run's domain; results land in attributes.
+    """
+
+    def __init__(self, domain_id, target):
+        super().__init__(daemon=True)
+        self.domain_id = domain_id
+        self.target = [float(v) for v in target]
+        self.stop = threading.Event()
+        self.ready = threading.Event()
+        self.results = {}
+        self.sim_at = {}
+        self.sim_done = {}
+        self.initial_w = None
+        self.error = None
+
+    def run(self):
+        """The thread: tune, keep any error for the test."""
+        try:
+            with self._node() as (node, executor):
+                self._tune(node, executor)
+        except Exception as error:  # noqa: B902 - reported by the test
+            self.error = error
+
+    @staticmethod
+    def _wait(executor, future, deadline):
+        while not future.done():
+            assert time.monotonic() < deadline, 'no answer from the servo parameter services'
+            executor.spin_once(timeout_sec=0.01)
+        return future.result()
+
+    @contextlib.contextmanager
+    def _node(self):
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=self.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node('tuner', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            yield node, executor
+        finally:
+            executor.shutdown(timeout_sec=0.0)
+            node.destroy_node()
+            context.try_shutdown()
+
+    def _tune(self, node, executor):
+        sim_s = [0.0]
+
+        def on_diagnostics(message):
+            for status in message.status:
+                if status.name == 'bridge':
+                    values = {kv.key: kv.value for kv in status.values}
+                    sim_s[0] = float(values.get('sim_time_s', sim_s[0]))
+
+        node.create_subscription(diagnostic_msgs.DiagnosticArray, '/diagnostics',
+                                 on_diagnostics, 50)
+        target_publisher = node.create_publisher(
+            Float64MultiArray, '/servo/target',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        client = AsyncParameterClient(node, 'servo')
+        deadline = time.monotonic() + WAIT_S
+        if not client.wait_for_services(timeout_sec=WAIT_S):
+            raise AssertionError('the servo parameter services never appeared')
+        # A first request settles the service's reply path before anything is timed.
+        self.initial_w = list(self._wait(executor, client.get_parameters(['W']),
+                                         deadline).values[0].double_array_value)
+        # The servo and the recorder must hear the target.
+        while target_publisher.get_subscription_count() < 2:
+            assert time.monotonic() < deadline, 'servo and recorder never subscribed the target'
+            executor.spin_once(timeout_sec=0.02)
+        self.ready.set()
+        plan = [(INVALID_AT_S, 'invalid', BAD_W), (VALID_AT_S, 'valid', NEW_W),
+                (TARGET_AT_S, 'target', None)]
+        done_s = 0.0
+        for at_s, name, w in plan:
+            at_s = max(at_s, done_s + 0.1)  # cycles between one action and the next
+            while sim_s[0] < at_s:
+                assert time.monotonic() < deadline and not self.stop.is_set(), f'no sim {at_s} s'
+                executor.spin_once(timeout_sec=0.01)
+            self.sim_at[name] = sim_s[0]
+            if w is None:
+                target_publisher.publish(Float64MultiArray(data=self.target))
+            else:
+                future = client.set_parameters([Parameter('W', value=w)])
+                self.results[name] = self._wait(executor, future, deadline).results[0]
+            done_s = self.sim_done[name] = sim_s[0]
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+
+
+@pytest.fixture(scope='module')
+def tuned_run(tmp_path_factory):
+    """fig6_5 for 3 s in lock-step with gain changes and a new target: (scenario, out, tuner)."""
+    scenario = Scenario.from_file(FIG6_5).variant({'duration_s': TUNED_DURATION_S},
+                                                  name='fig6_5_tuned')
+    y0 = TaskSpace.from_spec(scenario.model, scenario.servo.system).evaluate(
+        scenario.model.kinematics(scenario.initial_positions))[0]
+    target = y0 + scenario.servo.reference.delta + TARGET_SHIFT
+    tuner = Tuner(TUNED_DOMAIN, target)
+    tuner.start()
+    out = str(tmp_path_factory.mktemp('tuned'))
+    try:
+        result = run_ros(scenario, out, domain_id=TUNED_DOMAIN)
+    finally:
+        tuner.stop.set()
+        tuner.join(timeout=WAIT_S)
+    assert tuner.error is None, tuner.error
+    return scenario, result, tuner
+
+
+def _law_torques(scenario, series, w):
+    """Torques of (3-19)/(4-3) with stiffness ``w`` on the recorded samples (no clamping hit)."""
+    model = scenario.model
+    gains = scenario.servo.gains
+    task = TaskSpace.from_spec(model, scenario.servo.system)
+    W = np.diag(w)
+    torques = []
+    for q, q_dot, y_ref, y_ref_dot in zip(series['q'], series['q_dot'], series['y_ref'],
+                                          series['y_ref_dot']):
+        kinematics = model.kinematics(q)
+        y, jacobian = task.evaluate(kinematics)
+        force = W @ (y - y_ref) + gains.Q2 @ (jacobian @ q_dot - y_ref_dot)
+        torques.append(kinematics.gravity() - jacobian.T @ force - gains.Q1 @ q_dot)
+    return np.array(torques)
+
+
+def _parameter_events(bag_dir):
+    events = []
+    for _, _, message in read_bag(bag_dir, topics=['/parameter_events']):
+        for parameter in message.changed_parameters:
+            if message.node == '/servo' and parameter.name == 'W':
+                events.append((stamp_ns(message.stamp), list(parameter.value.double_array_value)))
+    return events
+
+
+def test_invalid_gain_change_is_rejected_and_the_old_gains_run_on(tuned_run):
+    """An invalid W is refused with its reason; the torques keep following the old W."""
+    scenario, result, tuner = tuned_run
+    rejected = tuner.results['invalid']
+    assert tuner.initial_w == OLD_W
+    assert not rejected.successful
+    assert rejected.reason.startswith('W:') and 'positive semi-definite' in rejected.reason
+    series = series_from_bag(result.bag_dir, scenario)
+    switch = np.flatnonzero(series.t_s >= tuner.sim_at['valid'])[0]
+    old = _law_torques(scenario, series, OLD_W)
+    assert np.any(series.t_s[:switch] > tuner.sim_done['invalid'])  # cycles after the refusal
+    np.testing.assert_allclose(series['torque'][:switch], old[:switch], rtol=0.0, atol=1e-9)
+    assert all(w != BAD_W for _, w in _parameter_events(result.bag_dir))
+
+
+def test_gain_change_takes_effect_at_the_next_cycle_and_is_in_the_bag(tuned_run):
+    """A W set mid-run drives the torque from the first cycle after the set, as the bag shows.
+
+    The recorded torques follow the old W up to one cycle and the new W from
+    the next on; the /parameter_events of the set is stamped (servo's sim
+    clock) between those two cycles, and the replayed potential energy uses
+    the new W from that cycle on.
+    """
+    scenario, result, tuner = tuned_run
+    assert tuner.results['valid'].successful
+    series = series_from_bag(result.bag_dir, scenario)
+    old = _law_torques(scenario, series, OLD_W)
+    new = _law_torques(scenario, series, NEW_W)
+    torque = series['torque']
+    matches_old = np.all(np.abs(torque - old) <= 1e-9, axis=1)
+    matches_new = np.all(np.abs(torque - new) <= 1e-9, axis=1)
+    first_new = int(np.flatnonzero(matches_new)[0])
+    assert first_new > 0 and np.all(matches_old[:first_new])
+    assert np.all(matches_new[first_new:])
+    events = _parameter_events(result.bag_dir)
+    assert [w for _, w in events] == [NEW_W]
+    event_s = events[0][0] * 1e-9
+    assert series.t_s[first_new - 1] - 1e-12 <= event_s <= series.t_s[first_new] + 1e-12
+    error = series['error']
+    for k, w in ((first_new - 1, OLD_W), (first_new, NEW_W)):
+        assert series['potential_energy'][k] == pytest.approx(
+            0.5 * float(error[k] @ np.diag(w) @ error[k]), rel=1e-12, abs=1e-15)
+    changes = series.metadata['ros']['parameter_changes']
+    assert [change['parameters'] for change in changes] == [{'W': NEW_W}]
+
+
+def test_new_target_mid_run_is_tracked(tuned_run):
+    """A target sent on /servo/target becomes the reference at once and the hand follows it."""
+    scenario, result, tuner = tuned_run
+    series = series_from_bag(result.bag_dir, scenario)
+    target = np.array(tuner.target)
+    after = series.t_s > tuner.sim_at['target'] + 0.1
+    np.testing.assert_allclose(series['y_ref'][after], np.broadcast_to(target, (after.sum(), 4)),
+                               rtol=0.0, atol=1e-12)
+    before = series.t_s < tuner.sim_at['target']
+    assert np.all(np.abs(series['y_ref'][before] - target).max(axis=1) > 0.02)
+    jump = np.linalg.norm(series['y'][after][0] - target)
+    final = np.linalg.norm(series['y'][-1] - target)
+    assert jump > 0.04 and final < 0.1 * jump
+    assert any(True for _ in read_bag(result.bag_dir, topics=['/servo/target']))
+
+
+# -- real time, the executables of the ament index -------------------------------------------
+
+def _installed():
+    from importlib import metadata
+    try:
+        metadata.distribution('takegaki_control')
+    except metadata.PackageNotFoundError:
+        return False
+    return os.path.isfile(os.path.join(sys.prefix, 'lib', 'takegaki_control', 'servo'))
+
+
+@pytest.fixture(scope='module')
+def realtime_run(tmp_path_factory):
+    """fig6_5 at 500 Hz for 10 s in real time, nodes started from <prefix>/lib/takegaki_control."""
+    if not _installed():
+        pytest.skip('package not installed in this venv; scripts/test.sh installs it')
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_rt500', {
+        'duration_s': 10.0, 'period_s': 0.002, 'physics_step_s': 0.001})
+    out = str(directory / 'run')
+    previous = os.environ.get('AMENT_PREFIX_PATH')
+    os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+    try:
+        scenario = Scenario.from_file(path)
+        result = run_ros(scenario, out, realtime=True, domain_id=REALTIME_DOMAIN,
+                         launcher='ament')
+    finally:
+        if previous is None:
+            os.environ.pop('AMENT_PREFIX_PATH', None)
+        else:
+            os.environ['AMENT_PREFIX_PATH'] = previous
+    from takegaki_control.bag_replay import write_bag_outputs
+    metrics = write_bag_outputs(result.bag_dir, out, scenario=scenario)
+    return scenario, result, metrics
+
+
+def test_ament_executables_start_and_answer_on_their_topics(realtime_run):
+    """lib/takegaki_control/{bridge,servo,recorder}: states, answers echoing them, all recorded."""
+    _, result, _ = realtime_run
+    for name in ('bridge', 'servo', 'recorder'):
+        assert result.exit_codes[name] == 0
+    with open(os.path.join(os.path.dirname(result.params_path), 'logs', 'servo.log'),
+              encoding='utf-8') as stream:
+        assert 'servo ready' in stream.read()
+    states, commands = set(), []
+    for topic, _, message in read_bag(result.bag_dir, topics=['/joint_states',
+                                                              '/joint_commands']):
+        (states.add if topic == '/joint_states' else commands.append)(
+            stamp_ns(message.header.stamp))
+    assert states and commands
+    assert set(commands) <= states
+
+
+def test_realtime_500hz_records_latency_statistics(realtime_run):
+    """Real time at 500 Hz for 10 s completes; latency p50/p99/max are in /diagnostics and metrics.
+
+    The figures are recorded (printed, metrics.json), not asserted: they are wall-clock times.
+    """
+    scenario, result, metrics = realtime_run
+    assert bag_info(result.bag_dir).custom_data['takegaki_control.mode'] == 'realtime'
+    bridge = metrics['ros']['bridge']
+    assert bridge['step'] == scenario.cycles
+    reported = []
+    for _, _, message in read_bag(result.bag_dir, topics=['/diagnostics']):
+        for status in message.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == 'bridge' and 'latency_p99_ms' in values:
+                reported.append([float(values[f'latency_{p}_ms']) for p in ('p50', 'p99', 'max')])
+    assert reported and np.all(np.isfinite(reported))
+    cycle = metrics['run']['cycle']
+    assert all(cycle[key] is not None and math.isfinite(cycle[key])
+               for key in ('p50_s', 'p99_s', 'max_s'))
+    assert metrics['run']['missed_cycles'] is not None
+    run = metrics['run']
+    print(f'\nreal time 500 Hz, 10 s: state->command latency p50 {1e3 * cycle["p50_s"]:.3f} ms, '
+          f'p99 {1e3 * cycle["p99_s"]:.3f} ms, max {1e3 * cycle["max_s"]:.3f} ms; '
+          f'{run["missed_cycles"]} of {metrics["ros"]["cycles_recorded"]} cycles over 2 ms; '
+          f'bridge {bridge}')
+
+
+# -- Ctrl-C ---------------------------------------------------------------------------------
+
+def _processes_on_domain(domain_id):
+    """Pids of this user's processes whose environment has ROS_DOMAIN_ID=domain_id."""
+    wanted = f'ROS_DOMAIN_ID={domain_id}'.encode()
+    found = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            with open(f'/proc/{entry}/environ', 'rb') as stream:
+                if wanted in stream.read().split(b'\0'):
+                    found.append(int(entry))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir('/proc'), reason='needs /proc to find the nodes')
+def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path_factory):
+    """SIGINT to `takegaki run` mid-run: exit 130, no node left, a finalised, readable bag."""
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_interrupted',
+                                     {'duration_s': 60.0})
+    out = directory / 'run'
+    environment = dict(os.environ, PYTHONPATH=ROOT, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    environment.pop('ROS_DOMAIN_ID', None)
+    runner = subprocess.Popen(
+        [sys.executable, '-m', 'takegaki_control.cli', 'run', path, '--out', str(out),
+         '--domain-id', str(INTERRUPT_DOMAIN)], env=environment, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + WAIT_S
+        bridge_log = out / 'logs' / 'bridge.log'
+        while not (bridge_log.is_file() and 'stepping' in bridge_log.read_text()):
+            assert runner.poll() is None, runner.communicate()
+            assert time.monotonic() < deadline, 'the run never started stepping'
+            time.sleep(0.1)
+        time.sleep(1.0)
+        runner.send_signal(signal.SIGINT)
+        _, stderr = runner.communicate(timeout=WAIT_S)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+            runner.communicate()
+    assert runner.returncode == 130, stderr
+    assert 'interrupted' in stderr
+    deadline = time.monotonic() + 10.0
+    while _processes_on_domain(INTERRUPT_DOMAIN):
+        assert time.monotonic() < deadline, _processes_on_domain(INTERRUPT_DOMAIN)
+        time.sleep(0.1)
+    info = bag_info(out / 'bag')
+    assert info.message_count > 0
+    assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
