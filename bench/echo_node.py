@@ -4,7 +4,7 @@ The least a servo node can do: each JointState is answered by a JointState
 with the same names, ``effort`` = zeros and the state's ``header.stamp``. It
 uses the servo node's QoS profiles (imported from
 ``takegaki_control.servo_node``, so the two cannot drift) and its executor
-loop (a ``SingleThreadedExecutor`` spun once at a time, signals setting a
+loop (``node_runtime.make_executor`` spun once at a time, signals setting a
 flag), so the servo node's extra round trip is its own work.
 
 Run (started by ``bench/bench_servo_roundtrip.py``)::
@@ -16,17 +16,17 @@ Run (started by ``bench/bench_servo_roundtrip.py``)::
 import argparse
 import array
 import os
-import signal
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from takegaki_control.node_runtime import make_executor, StopRequest  # noqa: E402
 from takegaki_control.servo_node import (LOCKSTEP_QOS, REALTIME_OUTPUT_QOS,  # noqa: E402
                                          REALTIME_STATE_QOS)
 
@@ -61,28 +61,16 @@ class EchoNode(Node):
         self._publisher.publish(answer)
 
 
-class _StopRequest:
-    """SIGINT/SIGTERM set a flag the spin loop checks (as in the servo node)."""
-
-    def __init__(self):
-        self.requested = False
-        for name in ('SIGINT', 'SIGTERM'):
-            signal.signal(getattr(signal, name), self._handle)
-
-    def _handle(self, signum, frame):
-        self.requested = True
-
-
 def main(args=None):
     """Run the echo until SIGINT or SIGTERM; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--lockstep', action='store_true',
                         help="the servo node's lock-step QoS (reliable, depth 10)")
     arguments, ros_args = parser.parse_known_args(args)
-    stop = _StopRequest()
+    stop = StopRequest()
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = EchoNode(lockstep=arguments.lockstep)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     try:
         while not stop.requested and rclpy.ok():

@@ -43,7 +43,6 @@ import array
 from collections import deque
 from dataclasses import dataclass
 import math
-import signal
 import sys
 import time
 
@@ -56,7 +55,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -69,6 +67,7 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
+from takegaki_control.node_runtime import make_executor, StopRequest
 from takegaki_control.resources import resolve_path
 import yaml
 
@@ -839,34 +838,6 @@ class BridgeNode(Node):
         self._plant.close()
 
 
-def make_executor(kind):
-    """Return the executor ``kind`` names ('events' falls back to 'single' if missing).
-
-    Both are single-threaded. Measured here in lock-step with a trivial servo:
-    about 1650 steps/s with the EventsExecutor against about 1050 with the
-    SingleThreadedExecutor.
-    """
-    if kind == 'events':
-        try:
-            from rclpy.experimental import EventsExecutor
-        except ImportError:
-            return SingleThreadedExecutor()
-        return EventsExecutor()
-    return SingleThreadedExecutor()
-
-
-class _StopRequest:
-    """Turns SIGINT and SIGTERM into a flag checked between callbacks."""
-
-    def __init__(self):
-        self.requested = False
-        for name in _STOP_SIGNALS:
-            signal.signal(getattr(signal, name), self._handle)
-
-    def _handle(self, signum, frame):
-        self.requested = True
-
-
 def main(args=None):
     """Run the bridge until SIGINT/SIGTERM or the end of ``duration_s``.
 
@@ -876,7 +847,7 @@ def main(args=None):
     Returns:
         0 on a clean stop, 2 on an invalid configuration, 1 on a failure while running.
     """
-    stop = _StopRequest()
+    stop = StopRequest(_STOP_SIGNALS)
     logger = rclpy.logging.get_logger('bridge')
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -17,7 +17,6 @@ Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
 import importlib
 import math
 import os
-import signal
 import sys
 import time
 
@@ -26,7 +25,6 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -34,6 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
+from takegaki_control.node_runtime import make_executor, StopRequest
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
@@ -338,28 +337,6 @@ class RecorderNode(Node):
         return metadata
 
 
-def make_executor():
-    """Return rclpy's EventsExecutor (~4x less CPU per message), else a single-threaded one."""
-    try:
-        from rclpy.experimental import EventsExecutor
-    except ImportError:
-        return SingleThreadedExecutor()
-    return EventsExecutor()
-
-
-class _StopRequest:
-    """Turns SIGINT, SIGTERM and SIGHUP into a flag (never an exception inside a write)."""
-
-    def __init__(self):
-        self.requested = False
-        for name in _STOP_SIGNALS:
-            if hasattr(signal, name):
-                signal.signal(getattr(signal, name), self._handle)
-
-    def _handle(self, signum, frame):
-        self.requested = True
-
-
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM/SIGHUP, then finalise the bag.
 
@@ -369,7 +346,7 @@ def main(args=None):
     Returns:
         0 on a clean stop, 2 on an invalid configuration (e.g. existing ``output_dir``).
     """
-    stop = _StopRequest()
+    stop = StopRequest(_STOP_SIGNALS)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = RecorderNode()

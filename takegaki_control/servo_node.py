@@ -31,7 +31,6 @@ Run: ``servo --ros-args --params-file config/params/cacs_si.yaml`` (see
 
 import array
 import math
-import signal
 import sys
 import time
 
@@ -41,7 +40,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
@@ -50,6 +49,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
+from takegaki_control.node_runtime import make_executor, StopRequest
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
@@ -684,32 +684,6 @@ class ServoNode(Node):
         self._diagnostics_publisher.publish(message)
 
 
-def make_executor():
-    """Return rclpy's EventsExecutor, else (where it is missing) a SingleThreadedExecutor.
-
-    Both are single-threaded. The EventsExecutor costs markedly less CPU per
-    callback: in one lock-stepped run of fig6_5 over ROS here (4000 cycles),
-    the servo process used 3.2 s of CPU against 5.8 s.
-    """
-    try:
-        from rclpy.experimental import EventsExecutor
-    except ImportError:
-        return SingleThreadedExecutor()
-    return EventsExecutor()
-
-
-class _StopRequest:
-    """SIGINT/SIGTERM set a flag the spin loop checks (rclpy's handlers are not installed)."""
-
-    def __init__(self):
-        self.requested = False
-        for name in ('SIGINT', 'SIGTERM'):
-            signal.signal(getattr(signal, name), self._handle)
-
-    def _handle(self, signum, frame):
-        self.requested = True
-
-
 def main(args=None):
     """Run the servo node until SIGINT or SIGTERM.
 
@@ -719,7 +693,7 @@ def main(args=None):
     Returns:
         0 on a clean stop, 2 on an invalid configuration.
     """
-    stop = _StopRequest()
+    stop = StopRequest()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = ServoNode()
