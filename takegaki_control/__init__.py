@@ -1,21 +1,36 @@
 """takegaki_control: task-space feedback control with gravity compensation.
 
 Takegaki and Arimoto (1981). The core here imports without rclpy: robot
-model, task coordinates, control laws, references, adaptation and analysis.
-The ROS 2 nodes are thin adapters in ``*_node`` modules.
+model, task coordinates, control laws, references and adaptation (the plant
+lives in ``sim_bridge``, analysis in ``takegaki_control.analysis``). The
+ROS 2 nodes are thin adapters in ``*_node`` modules.
 """
 
-from takegaki_control.errors import (ConfigError, ConfigTypeError, InputError, ModelError,
-                                     TakegakiError)
+from takegaki_control.adaptation import AdaptiveCompensator
+from takegaki_control.errors import (ConfigError, ConfigTypeError, FieldError, InputError,
+                                     ModelError, TakegakiError)
+from takegaki_control.integral_action import IntegralAction
 from takegaki_control.kinematics import Kinematics
+from takegaki_control.references import (CircleReference, CrankCarrotReference,
+                                         CubicReference, LinearReference, make_reference,
+                                         RampReference, Reference, REFERENCE_KINDS,
+                                         ReferenceSample, StepReference)
 from takegaki_control.robot_model import RobotModel
+from takegaki_control.servo import Servo, ServoRecord
+from takegaki_control.servo_config import (AdaptiveConfig, Gains, IntegralConfig,
+                                           ReferenceConfig, ServoConfig)
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle, preset_components,
                                    TaskCoordinate, TaskSpace)
+from takegaki_control.velocity_estimator import VelocityEstimator
 
 __all__ = [
-    'ConfigError', 'ConfigTypeError', 'Cylindrical', 'HandOrientation', 'HandPosition',
-    'InputError', 'JointCoordinate', 'Kinematics', 'LinearJointMap', 'MeasuredCrankAngle',
-    'ModelError', 'RobotModel', 'TakegakiError', 'TaskCoordinate', 'TaskSpace',
-    'preset_components',
+    'AdaptiveCompensator', 'AdaptiveConfig', 'CircleReference', 'ConfigError',
+    'ConfigTypeError', 'CrankCarrotReference', 'CubicReference', 'Cylindrical', 'FieldError',
+    'Gains', 'HandOrientation', 'HandPosition', 'InputError', 'IntegralAction',
+    'IntegralConfig', 'JointCoordinate', 'Kinematics', 'LinearJointMap', 'LinearReference',
+    'make_reference', 'MeasuredCrankAngle', 'ModelError', 'preset_components', 'RampReference',
+    'Reference', 'REFERENCE_KINDS', 'ReferenceConfig', 'ReferenceSample', 'RobotModel', 'Servo',
+    'ServoConfig', 'ServoRecord', 'StepReference', 'TakegakiError', 'TaskCoordinate',
+    'TaskSpace', 'VelocityEstimator',
 ]

@@ -1,0 +1,28 @@
+"""The package __init__: the ROS-free core imports without rclpy and re-exports its names."""
+
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CORE_MODULES = ['takegaki_control', 'takegaki_control.analysis', 'takegaki_control.bag',
+                'takegaki_control.scenario', 'takegaki_control.inprocess_runner',
+                'takegaki_control.gain_certificates', 'sim_bridge']
+
+
+def test_core_imports_without_rclpy():
+    """Importing the core, analysis, bag I/O, runner and sim_bridge never loads rclpy."""
+    code = ('import sys\n' + ''.join(f'import {name}\n' for name in CORE_MODULES)
+            + "print('rclpy' in sys.modules)\n")
+    environment = dict(os.environ, PYTHONPATH=ROOT)
+    output = subprocess.run([sys.executable, '-c', code], env=environment, cwd=ROOT,
+                            capture_output=True, text=True, check=True, timeout=120)
+    assert output.stdout.strip().splitlines()[-1] == 'False'
+
+
+def test_public_names_are_exported():
+    """Every name in __all__ exists on the package."""
+    import takegaki_control
+    missing = [name for name in takegaki_control.__all__ if not hasattr(takegaki_control, name)]
+    assert not missing
+    assert {'RobotModel', 'TaskSpace', 'Servo', 'ServoConfig'} <= set(takegaki_control.__all__)
