@@ -13,11 +13,10 @@ import contextlib
 import math
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 
+from node_processes import finish as finish_node, start_node
 import numpy as np
 import pytest
 
@@ -98,40 +97,14 @@ def test_config_names_the_bad_parameter(values, field):
 
 # -- end to end ----------------------------------------------------------------------------
 
-def bridge_env(domain_id):
-    """Environment of a bridge process: private domain, localhost discovery."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['PYTHONPATH'] = os.pathsep.join(p for p in (REPO, env.get('PYTHONPATH')) if p)
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
-
-
 def start_bridge(tmp_path, domain_id, *params):
     """Start ``python -m sim_bridge.bridge_node`` with ``-p`` overrides."""
-    stderr = open(tmp_path / f'bridge_{domain_id}.stderr', 'w+')
-    command = [sys.executable, '-m', 'sim_bridge.bridge_node', '--ros-args']
-    for param in params:
-        command += ['-p', param]
-    process = subprocess.Popen(command, cwd=REPO, env=bridge_env(domain_id),
-                               stdout=subprocess.DEVNULL, stderr=stderr)
-    process.stderr_file = stderr
-    return process
+    return start_node('sim_bridge.bridge_node', tmp_path, domain_id, *params)
 
 
 def finish(process):
-    """Wait for the bridge to exit; return (exit code, its stderr)."""
-    try:
-        code = process.wait(timeout=EXIT_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
-        raise
-    process.stderr_file.seek(0)
-    text = process.stderr_file.read()
-    process.stderr_file.close()
-    return code, text
+    """Wait for the node to exit; return (exit code, its stderr)."""
+    return finish_node(process, EXIT_TIMEOUT_S)
 
 
 class ServoStandIn:

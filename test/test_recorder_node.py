@@ -9,10 +9,9 @@ wall-clock duration.
 import contextlib
 import os
 import signal
-import subprocess
-import sys
 import time
 
+from node_processes import finish as finish_node, start_node
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
@@ -33,40 +32,14 @@ MATCH_TIMEOUT_S = 15.0
 EXIT_TIMEOUT_S = 20.0
 
 
-def recorder_env(domain_id):
-    """Environment of a recorder process: private domain, localhost discovery."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['PYTHONPATH'] = os.pathsep.join(p for p in (REPO, env.get('PYTHONPATH')) if p)
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
-
-
 def start_recorder(tmp_path, domain_id, *params):
     """Start ``python -m takegaki_control.recorder_node`` with ``-p`` overrides."""
-    stderr = open(tmp_path / f'recorder_{domain_id}.stderr', 'w+')
-    command = [sys.executable, '-m', 'takegaki_control.recorder_node', '--ros-args']
-    for param in params:
-        command += ['-p', param]
-    process = subprocess.Popen(command, cwd=REPO, env=recorder_env(domain_id),
-                               stdout=subprocess.DEVNULL, stderr=stderr)
-    process.stderr_file = stderr
-    return process
+    return start_node('takegaki_control.recorder_node', tmp_path, domain_id, *params)
 
 
 def finish(process):
-    """Wait for the recorder to exit; return (exit code, its stderr)."""
-    try:
-        code = process.wait(timeout=EXIT_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
-        raise
-    process.stderr_file.seek(0)
-    text = process.stderr_file.read()
-    process.stderr_file.close()
-    return code, text
+    """Wait for the node to exit; return (exit code, its stderr)."""
+    return finish_node(process, EXIT_TIMEOUT_S)
 
 
 @contextlib.contextmanager

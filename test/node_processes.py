@@ -1,0 +1,44 @@
+"""Start a package node as a subprocess on a private ROS domain, and collect its exit."""
+
+import os
+import subprocess
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def node_environment(domain_id):
+    """Environment of a node process: private domain, localhost discovery, this checkout."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (REPO, env.get('PYTHONPATH')) if p)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def start_node(module, tmp_path, domain_id, *params):
+    """Start ``python -m <module> --ros-args -p <param> ...``; stderr goes to a file."""
+    name = module.rsplit('.', 1)[-1]
+    stderr = open(tmp_path / f'{name}_{domain_id}.stderr', 'w+')
+    command = [sys.executable, '-m', module, '--ros-args']
+    for param in params:
+        command += ['-p', param]
+    process = subprocess.Popen(command, cwd=REPO, env=node_environment(domain_id),
+                               stdout=subprocess.DEVNULL, stderr=stderr)
+    process.stderr_file = stderr
+    return process
+
+
+def finish(process, timeout_s):
+    """Wait for the process to exit (kill it after ``timeout_s``); return (exit code, stderr)."""
+    try:
+        code = process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise
+    process.stderr_file.seek(0)
+    text = process.stderr_file.read()
+    process.stderr_file.close()
+    return code, text
