@@ -17,6 +17,7 @@ import numbers
 import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
+from takegaki_control.validation import finite_float
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,12 +69,7 @@ def as_task_vector(field, value, size=None, error=ConfigError):
 
 def as_finite_float(field, value):
     """Return ``value`` as a finite float or raise a configuration error."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ConfigTypeError(field, value, 'a real number')
-    result = float(value)
-    if not math.isfinite(result):
-        raise ConfigError(field, value, 'expected a finite number')
-    return result
+    return finite_float(field, value)
 
 
 def as_positive_float(field, value):
