@@ -49,6 +49,7 @@ import itertools
 
 import numpy as np
 
+from takegaki_control.box_bisection import bisect_boxes
 from takegaki_control.errors import ConfigError
 from takegaki_control.trig_potential import TrigPotential
 from takegaki_control.validation import finite_float, float_vector, gain_matrix
@@ -465,15 +466,10 @@ class _Search:
             leaves[0].append(np.stack([batch_low[stuck], batch_high[stuck]], axis=1))
             index = np.flatnonzero((status == 0) & splittable)
             if len(index):
-                axis = axis[index]
-                rows = np.arange(len(index))
-                middle = 0.5 * (batch_low[index, axis] + batch_high[index, axis])
-                left_high = batch_high[index].copy()
-                left_high[rows, axis] = middle
-                right_low = batch_low[index].copy()
-                right_low[rows, axis] = middle
-                rest_low = np.concatenate([rest_low, batch_low[index], right_low])
-                rest_high = np.concatenate([rest_high, left_high, batch_high[index]])
+                halves_low, halves_high = bisect_boxes(batch_low[index], batch_high[index],
+                                                       axis[index])
+                rest_low = np.concatenate([rest_low, halves_low])
+                rest_high = np.concatenate([rest_high, halves_high])
             pending_low, pending_high = rest_low, rest_high
         result = {}
         for value, parts in leaves.items():

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from takegaki_control.box_bisection import bisect_boxes
 from takegaki_control.errors import ConfigError
 from takegaki_control.pd_certificate import joint_pd_certificate, joint_stiffness
 from takegaki_control.trig_potential import TrigPotential
@@ -361,14 +362,9 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
             curvature = np.abs(np.einsum('nii->ni', face.hessian(centres[index])))
             score = widths * gradient + 0.5 * widths ** 2 * curvature + 1e-12 * widths
             axis = np.argmax(score, axis=1)
-            rows = np.arange(len(index))
-            middle = 0.5 * (batch_low[index, axis] + batch_high[index, axis])
-            left_high = batch_high[index].copy()
-            left_high[rows, axis] = middle
-            right_low = batch_low[index].copy()
-            right_low[rows, axis] = middle
-            low = np.concatenate([low, batch_low[index], right_low])
-            high = np.concatenate([high, left_high, batch_high[index]])
+            halves_low, halves_high = bisect_boxes(batch_low[index], batch_high[index], axis)
+            low = np.concatenate([low, halves_low])
+            high = np.concatenate([high, halves_high])
             priority = np.concatenate([priority, bounds[index], bounds[index]])
     mu = min(mu_lower, best_value)
     return RegionOfAttraction(mu=mu, mu_sampled=best_value, mu_at=inverse @ best_at,
