@@ -26,12 +26,12 @@ from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from takegaki_control.node_runtime import make_executor, StopRequest  # noqa: E402
+from takegaki_control.node_runtime import (make_executor, shut_down,  # noqa: E402
+                                           spin_until_stopped, StopRequest)
 from takegaki_control.servo_node import (LOCKSTEP_QOS, REALTIME_OUTPUT_QOS,  # noqa: E402
                                          REALTIME_STATE_QOS)
 
 #: As the servo node's spin loop.
-SPIN_TIMEOUT_S = 0.1
 
 
 class EchoNode(Node):
@@ -73,14 +73,11 @@ def main(args=None):
     executor = make_executor()
     executor.add_node(node)
     try:
-        while not stop.requested and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        spin_until_stopped(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(executor, node)
     return 0
 
 

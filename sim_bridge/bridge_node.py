@@ -67,7 +67,8 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import make_executor, StopRequest
+from takegaki_control.node_runtime import (make_executor, shut_down, spin_until_stopped,
+                                           StopRequest)
 from takegaki_control.resources import resolve_path
 import yaml
 
@@ -90,7 +91,6 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
-_SPIN_TIMEOUT_S = 0.1
 _START_POLL_PERIOD_S = 0.02
 _WAITING_REPORT_PERIOD_S = 1.0
 _FLUSH_TIMEOUT_S = 1.0
@@ -864,8 +864,7 @@ def main(args=None):
     executor.add_node(node)
     code = 0
     try:
-        while not stop.requested and not node.finished and rclpy.ok():
-            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+        spin_until_stopped(executor, stop, done=lambda: node.finished)
         if rclpy.ok():
             node.flush()
     except Exception as exc:  # noqa: B902 - report any failure of a step, then exit 1
@@ -874,9 +873,7 @@ def main(args=None):
         code = EXIT_RUNTIME_ERROR
     finally:
         node.close()
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(executor, node)
     return code
 
 

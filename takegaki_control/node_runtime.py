@@ -2,6 +2,7 @@
 
 import signal
 
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 
@@ -43,3 +44,19 @@ class StopRequest:
 
     def _handle(self, signum, frame):
         self.requested = True
+
+
+SPIN_TIMEOUT_S = 0.1  # longest wait for a callback, so a stop request is seen promptly
+
+
+def spin_until_stopped(executor, stop, done=None):
+    """Spin ``executor`` one callback at a time until a stop request, ``done()`` or shutdown."""
+    while not stop.requested and rclpy.ok() and not (done is not None and done()):
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+
+def shut_down(executor, node):
+    """Stop the executor, destroy the node and shut rclpy down (idempotent)."""
+    executor.shutdown(timeout_sec=0.0)
+    node.destroy_node()
+    rclpy.try_shutdown()

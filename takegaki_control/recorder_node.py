@@ -32,7 +32,8 @@ from rclpy.signals import SignalHandlerOptions
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import make_executor, StopRequest
+from takegaki_control.node_runtime import (make_executor, shut_down, spin_until_stopped,
+                                           StopRequest)
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
@@ -61,7 +62,6 @@ EXIT_CONFIG_ERROR = 2
 # How long a stop request keeps taking messages already queued in the readers.
 _DRAIN_LIMIT_S = 1.0
 _DRAIN_IDLE_ROUNDS = 2
-_SPIN_TIMEOUT_S = 0.1
 _STOP_SIGNALS = ('SIGINT', 'SIGTERM', 'SIGHUP')
 
 
@@ -358,15 +358,12 @@ def main(args=None):
     executor = make_executor()
     executor.add_node(node)
     try:
-        while not stop.requested and rclpy.ok():
-            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+        spin_until_stopped(executor, stop)
         if rclpy.ok():
             node.drain(executor)
     finally:
         node.close()
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(executor, node)
     return 0
 
 

@@ -49,7 +49,8 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
-from takegaki_control.node_runtime import make_executor, StopRequest
+from takegaki_control.node_runtime import (make_executor, shut_down, spin_until_stopped,
+                                           StopRequest)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
@@ -85,7 +86,6 @@ EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 
-_SPIN_TIMEOUT_S = 0.1
 #: Lock-step: poll period (steady) for the command publisher's first match.
 _DEFER_POLL_S = 0.005
 #: Kinds of parameter change that alter the law (see servo_parameters ``apply``).
@@ -704,14 +704,11 @@ def main(args=None):
     executor = make_executor()
     executor.add_node(node)
     try:
-        while not stop.requested and rclpy.ok():
-            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+        spin_until_stopped(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(executor, node)
     return 0
 
 
