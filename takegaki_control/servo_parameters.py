@@ -123,7 +123,7 @@ PARAMETERS = (
        minimum=0.0, maximum=_INF, section=('reference', 'duration_s')),
     _p('reference_params', 'string', '', '',
        'YAML flow mapping of kind-specific parameters: ramp {steps_n, cycles_per_step, '
-       'period_s}; circle {angle_index, period_s, turns, direction}; crank_carrot '
+       'period_s}; circle {angle_index, period_s, turns, direction, ramp_s}; crank_carrot '
        '{angle_index, lead_rad}; angle_index may be a component name',
        section=('reference',)),
     # Options.

@@ -189,6 +189,42 @@ def test_circle_several_turns():
     assert reference.sample(9.0).position[1] == pytest.approx(1.0 + 4 * math.pi, abs=1e-12)
 
 
+@pytest.mark.parametrize('direction', [1, -1])
+def test_circle_ramp_turns_the_same_angle_smoothly(direction):
+    """Ramped circle: rate 0 -> ±2π/period -> 0, same angle turned, T = turns·period + ramp."""
+    reference = CircleReference([0.2, 0.5, 0.0], [0.2, 0.0, 0.1], 1, period_s=10.0,
+                                direction=direction, ramp_s=1.0, start_time_s=2.0)
+    rate = direction * 2 * math.pi / 10.0
+    assert reference.duration_s == 11.0
+    start = reference.sample(2.0)
+    assert start.velocity[1] == 0.0 and start.acceleration[1] == 0.0
+    assert start.position[1] == 0.5
+    assert reference.sample(2.5).velocity[1] == pytest.approx(0.5 * rate)
+    cruise = reference.sample(7.0)
+    assert cruise.velocity[1] == pytest.approx(rate)
+    assert cruise.position[1] == pytest.approx(0.5 + rate * 4.5)
+    assert cruise.acceleration[1] == 0.0
+    assert reference.sample(12.5).velocity[1] == pytest.approx(0.5 * rate)
+    end = reference.sample(13.0 - 1e-12)
+    assert end.velocity[1] == pytest.approx(0.0, abs=1e-9)
+    assert end.position[1] == pytest.approx(0.5 + direction * 2 * math.pi, abs=1e-9)
+    np.testing.assert_allclose(reference.sample(13.0).position,
+                               [0.2, 0.5 + direction * 2 * math.pi, 0.1])
+
+
+@pytest.mark.parametrize('tau', [0.2, 0.5, 0.999, 1.0, 1.001, 5.0, 9.9, 10.0, 10.6])
+def test_circle_ramp_derivatives_match_finite_differences(tau):
+    """Ramped circle: ẏ̄ and ÿ̄ are the central differences of ȳ and ẏ̄, across the blends."""
+    h = 1e-6
+    reference = CircleReference([0.2, 0.5, 0.0], [0.2, 0.0, 0.1], 1, period_s=4.0,
+                                turns=2.5, ramp_s=1.0)
+    before, now, after = (reference.sample(tau + d) for d in (-h, 0.0, h))
+    np.testing.assert_allclose(now.velocity, (after.position - before.position) / (2 * h),
+                               atol=1e-6)
+    np.testing.assert_allclose(now.acceleration,
+                               (after.velocity - before.velocity) / (2 * h), atol=1e-4)
+
+
 def test_carrot_advances_only_when_passed_and_never_beyond_final():
     """Carrot: φ̄ = φ + Δφ, moved only when φ reaches it, clamped at the final angle."""
     reference = CrankCarrotReference([0.175, 0.0, 0.0], [0.175, 1.0, 0.1], 1, 0.3)
@@ -324,6 +360,10 @@ def test_restarted_rejects_bad_target():
     ('circle', [0.0, 0.0], [0.0, 0.0], {'angle_index': 1, 'turns': 0.0}, 'reference.turns'),
     ('circle', [0.0, 0.0], [0.0, 0.0], {'angle_index': 1, 'direction': 2},
      'reference.direction'),
+    ('circle', [0.0, 0.0], [0.0, 0.0], {'angle_index': 1, 'period_s': 2.0, 'ramp_s': 2.5},
+     'reference.ramp_s'),
+    ('circle', [0.0, 0.0], [0.0, 0.0], {'angle_index': 1, 'ramp_s': -0.1},
+     'reference.ramp_s'),
     ('crank_carrot', [0.0, 0.0], [0.0, 1.0], {'angle_index': 1, 'lead_rad': 0.0},
      'reference.lead_rad'),
     ('crank_carrot', [0.0, 0.0], [0.0, 1.0], {'angle_index': 1.0, 'lead_rad': 0.1},
@@ -361,7 +401,7 @@ def test_bad_start_time_names_field():
 def test_reference_parameters_lists_defaults():
     """reference_parameters() reports each kind's parameters, None where required."""
     assert reference_parameters('circle') == {
-        'angle_index': None, 'period_s': 10.0, 'turns': 1.0, 'direction': 1}
+        'angle_index': None, 'period_s': 10.0, 'turns': 1.0, 'direction': 1, 'ramp_s': 0.0}
     assert reference_parameters('step') == {}
 
 

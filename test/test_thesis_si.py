@@ -182,25 +182,25 @@ def test_fig6_7_circle_holds_r_and_z(runs, name):
     assert np.max(np.abs(distance - radius)) < 0.01 * radius
 
 
-@pytest.mark.parametrize('name,bound_m', [
-    ('fig6_7_r015', 0.0005), ('fig6_7', 0.0007), ('fig6_7_r035', 0.0015)])
-def test_fig6_7_integral_action_holds_r_better_than_the_thesis(runs, name, bound_m):
-    """Beyond the thesis: (4-15) on r (S_r = 3000) cancels the centripetal offset of (4-3).
+@pytest.mark.parametrize('name', ['fig6_7_r015', 'fig6_7', 'fig6_7_r035'])
+def test_fig6_7_integral_action_and_smooth_start_hold_r_within_1mm(runs, name):
+    """Beyond the thesis: (4-15) on r and a smooth start keep r within 1 mm, z within 2 mm.
 
-    The centripetal force along r is nearly constant in cylindrical
-    coordinates, so the thesis's own integral action removes most of it:
-    r stays within 0.35 mm (r = 0.15 m) and 0.53 mm (0.20 m), within 1 mm as
-    a "held exactly" reading asks, and at 0.35 m within 1.3 mm where the
-    task inertia changes most around the circle; at least 2x better than
-    (4-3) alone in every case, with z unchanged (within 2.1 mm).
+    The shipped comparison run (S_r = 6000, ramp_s = 1 s) cancels the nearly
+    constant centripetal force along r that (4-3) alone leaves: measured r
+    within 0.21 / 0.32 / 0.77 mm and z within 0.87 / 1.16 / 1.95 mm for
+    r = 0.15 / 0.20 / 0.35 m, at least 2x better in r than the thesis's law,
+    while the reference still turns 2π and φ stays within 0.05 rad of it.
     """
-    scenario, metrics, _, _ = runs.get(name)
-    improved = Runs.run(scenario.variant({'servo': {'gains': {'S': [3000, 0, 0, 0]},
-                                                    'integral': {'start': 'always'}}}))[1]
-    r_error = _component(improved, 'r')['max_error']
-    assert r_error < bound_m
-    assert r_error < 0.5 * _component(metrics, 'r')['max_error']
-    assert _component(improved, 'z')['max_error'] < 0.0021
+    scenario, metrics, _, compare = runs.get(name)
+    improved = metrics['compare']
+    assert _component(improved, 'r')['max_error'] < 0.001
+    assert _component(improved, 'z')['max_error'] < 0.002
+    assert _component(improved, 'r')['max_error'] < 0.5 * _component(metrics, 'r')['max_error']
+    turned = np.unwrap(compare['y_ref'][:, 1])
+    assert turned[-1] - turned[0] == pytest.approx(2.0 * math.pi, abs=1e-9)
+    assert np.max(np.abs(compare['y_ref_dot'][[0, -1], 1])) < 1e-9
+    assert _component(improved, 'phi')['max_error'] < 0.05
 
 
 def test_fig6_10_adaptive_tracks_far_better_than_fixed(runs):

@@ -1,4 +1,10 @@
-"""Circle reference of Fig. 6-7: constant r, z and φ̄ = φ₀ ± 2πt/period (SPEC §2.4)."""
+"""Circle reference of Fig. 6-7: constant r, z and φ̄ = φ₀ ± 2πt/period (SPEC §2.4).
+
+Optionally the turn starts and stops smoothly: the angular rate rises from
+zero over ``ramp_s`` and falls back to zero over the last ``ramp_s``, which
+removes the step in ẏ̄ at the start (the thesis's remedy for the overshoot
+of a discontinuous ẏ̄, §6.2(2)a) without changing the angle turned.
+"""
 
 import math
 
@@ -26,6 +32,11 @@ class CircleReference(Reference):
     the final angle follows from ``turns`` and ``direction``, and the
     :attr:`target` property reports it.
 
+    With ``ramp_s`` = T_r > 0 the rate is ω·h(τ/T_r) for τ < T_r and
+    ω·h((T − τ)/T_r) for τ > T − T_r, h(s) = 3s² − 2s³, and T grows to
+    turns·period + T_r so that the same angle is turned; ÿ̄_φ is the rate's
+    derivative there and 0 elsewhere.
+
     Args:
         start: ȳ before ``start_time_s``; start_φ = start[angle_index], rad.
         target: Held components; target[angle_index] is ignored.
@@ -33,11 +44,14 @@ class CircleReference(Reference):
         period_s: Time for one turn, s (10 s in Fig. 6-7).
         turns: Number of turns, > 0 (fractions allowed).
         direction: +1 (φ increasing) or −1.
+        ramp_s: Duration of the smooth start and of the smooth stop, s;
+            0 (the thesis's reference) starts and stops at full rate. At
+            most turns·period.
         start_time_s: Servo time at which the motion starts, s.
     """
 
     def __init__(self, start, target, angle_index, period_s=10.0, turns=1.0, direction=1,
-                 start_time_s=0.0):
+                 ramp_s=0.0, start_time_s=0.0):
         super().__init__(start, target, start_time_s)
         self._angle_index = as_component_index('reference.angle_index', angle_index, self.size)
         self._period_s = as_positive_float('reference.period_s', period_s)
@@ -46,6 +60,11 @@ class CircleReference(Reference):
         if direction_value not in (1.0, -1.0):
             raise ConfigError('reference.direction', direction, 'expected +1 or -1')
         self._direction = int(direction_value)
+        self._ramp_s = as_finite_float('reference.ramp_s', ramp_s)
+        if not 0.0 <= self._ramp_s <= self._turns * self._period_s:
+            raise ConfigError('reference.ramp_s', ramp_s,
+                              f'expected 0 <= ramp_s <= turns*period_s = '
+                              f'{self._turns * self._period_s:g} s')
         self._angular_rate = self._direction * 2.0 * math.pi / self._period_s
         start_angle = self._start[self._angle_index]
         self._held_start = self._target.copy()
@@ -75,9 +94,14 @@ class CircleReference(Reference):
         return self._direction
 
     @property
+    def ramp_s(self):
+        """float: Duration of the smooth start and of the smooth stop, s."""
+        return self._ramp_s
+
+    @property
     def duration_s(self):
-        """float: T = turns·period, s."""
-        return self._turns * self._period_s
+        """float: T = turns·period + ramp_s, s."""
+        return self._turns * self._period_s + self._ramp_s
 
     def sample(self, t_s, measured=None):
         """Return (ȳ, ẏ̄, 0) at ``t_s``."""
@@ -86,13 +110,31 @@ class CircleReference(Reference):
             return self._held(self._start)
         if elapsed_s >= self.duration_s:
             return self._held(self._target)
+        angle, rate, acceleration = self._angle_profile(elapsed_s)
         index = self._angle_index
         position = self._held_start.copy()
-        position[index] += self._angular_rate * elapsed_s  # (Fig. 6-7)
+        position[index] += angle
         velocity = np.zeros(self.size)
-        velocity[index] = self._angular_rate
-        return ReferenceSample(position, velocity, np.zeros(self.size))
+        velocity[index] = rate
+        accelerations = np.zeros(self.size)
+        accelerations[index] = acceleration
+        return ReferenceSample(position, velocity, accelerations)
+
+    def _angle_profile(self, elapsed_s):
+        """Angle turned, rate and angular acceleration at 0 ≤ τ < T."""
+        rate = self._angular_rate
+        ramp_s = self._ramp_s
+        if elapsed_s < ramp_s:
+            s = elapsed_s / ramp_s
+            return (rate * ramp_s * (s ** 3 - 0.5 * s ** 4), rate * (3.0 - 2.0 * s) * s * s,
+                    6.0 * rate * s * (1.0 - s) / ramp_s)
+        remaining_s = self.duration_s - elapsed_s
+        if remaining_s < ramp_s:
+            s = remaining_s / ramp_s
+            return (self._delta[self._angle_index] - rate * ramp_s * (s ** 3 - 0.5 * s ** 4),
+                    rate * (3.0 - 2.0 * s) * s * s, -6.0 * rate * s * (1.0 - s) / ramp_s)
+        return rate * (elapsed_s - 0.5 * ramp_s), rate, 0.0  # (Fig. 6-7)
 
     def _with_start(self, start, target, start_time_s):
         return CircleReference(start, target, self._angle_index, self._period_s, self._turns,
-                               self._direction, start_time_s)
+                               self._direction, self._ramp_s, start_time_s)

@@ -18,7 +18,8 @@ _KINDS = {
     'linear': (LinearReference, {'duration_s': _REQUIRED}),
     'cubic': (CubicReference, {'duration_s': _REQUIRED}),
     'circle': (CircleReference, {
-        'angle_index': _REQUIRED, 'period_s': 10.0, 'turns': 1.0, 'direction': 1}),
+        'angle_index': _REQUIRED, 'period_s': 10.0, 'turns': 1.0, 'direction': 1,
+        'ramp_s': 0.0}),
     'crank_carrot': (CrankCarrotReference, {'angle_index': _REQUIRED, 'lead_rad': _REQUIRED}),
 }
 
