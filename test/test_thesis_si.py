@@ -228,6 +228,32 @@ def test_fig6_10_adaptive_tracks_far_better_than_fixed(runs):
     assert metrics['compare']['components']['x']['overshoot'] > 0.05
 
 
+def test_fig6_10_k1_change_is_the_velocity_error_the_law_integrates(runs):
+    """Fig. 6-10: K1's change is γ1 ∫ f δẏᵀ dt (5-11)(i) of the run's own errors.
+
+    The thesis's "K1 changes < 1/1000" needs ∫|δẏ|² dt < 5e-5 m²/s on S.I
+    (ΔK1_ii ≈ γ1 (α + β/λ2) ∫δẏ_i² dt = 302 ∫δẏ_i² dt against K1 = 15).
+    Even with the exact acceleration feed-forward K3(0) = C⁻¹ at x(0) the
+    velocity-dependent forces that (5-4) does not model leave K1 changing
+    more than 0.2 %, so that bar is below what the law can do on this arm.
+    """
+    scenario, metrics, series, _ = runs.get('fig6_10')
+    adaptive = scenario.servo.adaptive
+    error, error_rate = series['error'], series['y_dot'] - series['y_ref_dot']
+    gamma_alpha, gamma_beta = adaptive.gamma_alpha[0], adaptive.gamma_beta[0]
+    gamma_f = (gamma_beta * adaptive.lambda1 / adaptive.lambda2 * error
+               + (gamma_alpha + gamma_beta / adaptive.lambda2) * error_rate)  # γ1 f, (5-15)
+    integrated = scenario.period_s * np.einsum('ti,tj->ij', gamma_f[1:], error_rate[1:])
+    change = series['K1'][-1] - series['K1'][0]
+    np.testing.assert_allclose(change, integrated, atol=1e-6 * np.abs(change).max())
+    assert metrics['run']['adaptive_change']['K1']['relative'] > 1e-3
+    _, task_inertia_gain = _task_inertia_gains(scenario)[1:]
+    oracle = scenario.variant({'servo': {'adaptive': {'K3': task_inertia_gain.tolist()}},
+                               'compare': None})
+    oracle_metrics = Runs.run(oracle)[1]
+    assert oracle_metrics['run']['adaptive_change']['K1']['relative'] > 2e-3
+
+
 def metric_ratio(metrics, name, metric='rms_error'):
     """Comparison run's metric over this run's, for one component."""
     return (metrics['compare']['components'][name][metric]
