@@ -74,7 +74,6 @@ CUSTOM_DATA_SCENARIO_PATH = 'takegaki_control.scenario_path'
 CUSTOM_DATA_MODE = 'takegaki_control.mode'
 #: Name of the scenario file the runner leaves next to the bag.
 SCENARIO_FILE = 'scenario.yaml'
-TRACE_REFERENCES = ('circle', 'crank_carrot')
 TOPICS = ('/joint_states', '/bridge/true_joint_states', '/joint_commands',
           '/servo/task_state', '/servo/reference', '/servo/adaptive_gains',
           '/crank/joint_states', '/diagnostics', '/parameter_events')
@@ -451,7 +450,7 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
     builder = TimeSeriesBuilder(names, joint_names, _metadata(scenario, task, bag_dir, mode))
     adaptive = config.adaptive is not None
     lockstep = mode == 'lockstep'
-    trace = scenario.crank is not None or config.reference.kind in TRACE_REFERENCES
+    trace = scenario.draws_hand_trace
     for i, t_ns in enumerate(stamps):
         y, y_dot = recording.task_states[t_ns]
         row = {'t_s': t_s[i], 'y': y, 'y_dot': y_dot}

@@ -38,7 +38,6 @@ from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, J
                                    LinearJointMap, MeasuredCrankAngle)
 
 TWO_PI = 2.0 * math.pi
-TRACE_REFERENCES = ('circle', 'crank_carrot')
 
 
 @dataclass
@@ -294,7 +293,7 @@ def _loop(scenario, servo, io):
     loop_wall_time_s = clock() - loop_start
     series = builder.build()
     series.metadata['direct'] = io.direct
-    if crank is not None or scenario.servo.reference.kind in TRACE_REFERENCES:
+    if scenario.draws_hand_trace:
         series = _with_hand_positions(series, model)
     series.metadata['_loop_wall_time_s'] = loop_wall_time_s
     return series

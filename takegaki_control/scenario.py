@@ -40,6 +40,8 @@ ANALYSIS_KEYS = ('tolerance', 'figures', 'save_series')
 COMPARE_OVERRIDES = ('arm', 'servo', 'period_s', 'physics_step_s', 'duration_s',
                      'computation_delay_cycles', 'devices', 'crank', 'events')
 COMPARE_KEYS = ('label', 'description', 'pass_criteria') + COMPARE_OVERRIDES
+#: Reference kinds whose runs get the X-Y trace of the hand (Fig. 6-7).
+TRACE_REFERENCES = ('circle', 'crank_carrot')
 DEFAULT_PERIOD_S = 1e-3
 DEFAULT_PHYSICS_STEP_S = 1e-3
 PARALLEL_TOLERANCE = 1e-9
@@ -414,6 +416,11 @@ class Scenario:
             return Scenario.from_dict(values, base_dir=base_dir, source_path=self.source_path)
         except (ConfigError, ConfigTypeError) as error:
             raise _prefixed(error, 'compare') from None
+
+    @property
+    def draws_hand_trace(self):
+        """bool: The run turns a crank or a circle, so its hand's X-Y trace is drawn."""
+        return self.crank is not None or self.servo.reference.kind in TRACE_REFERENCES
 
     @property
     def compare_label(self):

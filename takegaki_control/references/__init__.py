@@ -1,6 +1,6 @@
 """Task-space reference trajectories ȳ(t), ẏ̄(t), ÿ̄(t) (SPEC §2.4)."""
 
-from takegaki_control.references.base import Reference, ReferenceSample
+from takegaki_control.references.base import Reference, ReferenceSample, TimedReference
 from takegaki_control.references.circle import CircleReference
 from takegaki_control.references.crank_carrot import CrankCarrotReference
 from takegaki_control.references.cubic import CubicReference
@@ -22,4 +22,5 @@ __all__ = [
     'reference_parameters',
     'ReferenceSample',
     'StepReference',
+    'TimedReference',
 ]

@@ -211,3 +211,24 @@ class Reference(ABC):
         return (f'{type(self).__name__}(start={self._start.tolist()}, '
                 f'target={self._target.tolist()}, start_time_s={self._start_time_s}, '
                 f'duration_s={self.duration_s})')
+
+
+class TimedReference(Reference):
+    """A reference that moves during [start_time_s, start_time_s + duration_s).
+
+    It holds ``start`` before and ``target`` from the end on; subclasses give
+    the motion in between.
+    """
+
+    def sample(self, t_s, measured=None):
+        """Return (ȳ, ẏ̄, ÿ̄) at ``t_s``; ``measured`` is not used."""
+        elapsed_s = check_time(t_s) - self._start_time_s
+        if elapsed_s < 0.0:
+            return self._held(self._start)
+        if elapsed_s >= self.duration_s:
+            return self._held(self._target)
+        return self._moving(elapsed_s)
+
+    @abstractmethod
+    def _moving(self, elapsed_s):
+        """Return the sample at 0 ≤ ``elapsed_s`` < duration_s after the start."""

@@ -12,11 +12,10 @@ import numpy as np
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.references.base import (
-    as_component_index, as_finite_float, as_positive_float, check_time, Reference,
-    ReferenceSample)
+    as_component_index, as_finite_float, as_positive_float, ReferenceSample, TimedReference)
 
 
-class CircleReference(Reference):
+class CircleReference(TimedReference):
     """Turn one angle component at constant rate, hold every other component.
 
     Meant for cylindrical task coordinates (r, φ, z): for
@@ -103,13 +102,7 @@ class CircleReference(Reference):
         """float: T = turns·period + ramp_s, s."""
         return self._turns * self._period_s + self._ramp_s
 
-    def sample(self, t_s, measured=None):
-        """Return (ȳ, ẏ̄, 0) at ``t_s``."""
-        elapsed_s = check_time(t_s) - self._start_time_s
-        if elapsed_s < 0.0:
-            return self._held(self._start)
-        if elapsed_s >= self.duration_s:
-            return self._held(self._target)
+    def _moving(self, elapsed_s):
         angle, rate, acceleration = self._angle_profile(elapsed_s)
         index = self._angle_index
         position = self._held_start.copy()
@@ -121,7 +114,7 @@ class CircleReference(Reference):
         return ReferenceSample(position, velocity, accelerations)
 
     def _angle_profile(self, elapsed_s):
-        """Angle turned, rate and angular acceleration at 0 ≤ τ < T."""
+        """Return the angle turned, its rate and its acceleration at 0 ≤ τ < T."""
         rate = self._angular_rate
         ramp_s = self._ramp_s
         if elapsed_s < ramp_s:

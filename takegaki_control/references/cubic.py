@@ -3,10 +3,10 @@
 import numpy as np
 
 from takegaki_control.references.base import (
-    as_positive_float, check_time, Reference, ReferenceSample)
+    as_positive_float, ReferenceSample, TimedReference)
 
 
-class CubicReference(Reference):
+class CubicReference(TimedReference):
     """Cubic polynomial from rest at ``start`` to rest at ``target`` in T.
 
     With s = τ/T, τ = t − ``start_time_s``, for 0 ≤ τ < T:
@@ -30,13 +30,7 @@ class CubicReference(Reference):
         """float: T, s."""
         return self._duration_s
 
-    def sample(self, t_s, measured=None):
-        """Return (ȳ, ẏ̄, ÿ̄) at ``t_s``."""
-        elapsed_s = check_time(t_s) - self._start_time_s
-        if elapsed_s < 0.0:
-            return self._held(self._start)
-        if elapsed_s >= self._duration_s:
-            return self._held(self._target)
+    def _moving(self, elapsed_s):
         duration_s = self._duration_s
         s = elapsed_s / duration_s
         position = np.multiply(self._delta, s * s * (3.0 - 2.0 * s))  # (Fig. 6-9)

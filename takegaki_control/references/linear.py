@@ -3,10 +3,10 @@
 import numpy as np
 
 from takegaki_control.references.base import (
-    as_positive_float, check_time, Reference, ReferenceSample)
+    as_positive_float, ReferenceSample, TimedReference)
 
 
-class LinearReference(Reference):
+class LinearReference(TimedReference):
     """ȳ = y₀ + Δy·τ/T, ẏ̄ = Δy/T for 0 ≤ τ < T; ȳ = target, ẏ̄ = 0 for τ ≥ T.
 
     τ = t − ``start_time_s``. The velocity jumps at τ = 0 and τ = T, as in
@@ -29,13 +29,7 @@ class LinearReference(Reference):
         """float: T, s."""
         return self._duration_s
 
-    def sample(self, t_s, measured=None):
-        """Return (ȳ, ẏ̄, 0) at ``t_s``."""
-        elapsed_s = check_time(t_s) - self._start_time_s
-        if elapsed_s < 0.0:
-            return self._held(self._start)
-        if elapsed_s >= self._duration_s:
-            return self._held(self._target)
+    def _moving(self, elapsed_s):
         position = np.multiply(self._velocity, elapsed_s)
         position += self._start
         return ReferenceSample(position, self._velocity.copy(), np.zeros(self.size))
