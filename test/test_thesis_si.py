@@ -235,7 +235,8 @@ def test_fig6_10_k1_change_is_the_velocity_error_the_law_integrates(runs):
     (ΔK1_ii ≈ γ1 (α + β/λ2) ∫δẏ_i² dt = 302 ∫δẏ_i² dt against K1 = 15).
     Even with the exact acceleration feed-forward K3(0) = C⁻¹ at x(0) the
     velocity-dependent forces that (5-4) does not model leave K1 changing
-    more than 0.2 %, so that bar is below what the law can do on this arm.
+    more than 0.2 %, so that bar is below what the law can do on this arm
+    (fig6_10.yaml shows it also contradicts K3 doing the work).
     """
     scenario, metrics, series, _ = runs.get('fig6_10')
     adaptive = scenario.servo.adaptive

@@ -9,6 +9,16 @@
 # slowly; K1, K2 change < 1/1000 of (G.10), K3 changes O(1).
 # The comparison run is the thesis's non-adaptive one: the same law with
 # every rate zero and K3 = 0, i.e. (4-3) with W = K2(0), Q2 = K1(0).
+#
+# Ours: K1 changes 1.5 %, K2 0.15 % (Frobenius, relative), not < 1/1000.
+# That bar cannot hold together with the thesis's other claims: by (5-11)(i)
+# and (5-15), Delta K1_ii >= gamma1 (alpha + beta/lambda2) int de_i^2 dt
+# = 302 int de_i^2 dt, so Delta K1_ii < 0.015 gives int de_i^2 < 5e-5 m^2/s,
+# and then (iii) with Cauchy-Schwarz (int yddot^2 = 0.135, int ydot^2 = 0.054
+# for this cubic) bounds |Delta K3_ij| <= 20 sqrt(5e-5) (1.6 sqrt(0.054) +
+# 10.08 sqrt(0.135)) = 0.57: K3 would stay <= -0.43 on its diagonal, the
+# wrong sign for acceleration compensation (C^-1 = 0.87 ... 2.96 kg here),
+# and could not give the ~ exact tracking the thesis reports.
 name: fig6_10
 description: >-
   Fig. 6-10: adaptive (5-4)/(5-11) vs fixed gains, cubic T = 2 s; adaptive tracks
