@@ -1,5 +1,9 @@
 """Adaptive acceleration and disturbance compensation: (5-4), (5-11), (5-15)."""
 
+import numpy as np
+
+from takegaki_control.compiled import njit
+
 
 class AdaptiveCompensator:
     """State and update of the adaptive gains K1, K2, K3 and k.
@@ -51,14 +55,34 @@ class AdaptiveCompensator:
             on_error = config.gamma_beta[:, None] * ratio[None, :]
             on_rate = config.gamma_alpha[:, None] + config.gamma_beta[:, None] / config.lambda2
             active = (config.gamma_alpha != 0.0) | (config.gamma_beta != 0.0)
-            self._coefficients = (config, on_error, on_rate, active)
+            self._coefficients = (config, np.ascontiguousarray(on_error),
+                                  np.ascontiguousarray(on_rate), active)
         _, on_error, on_rate, active = self._coefficients
-        step = (on_error * error + on_rate * error_rate) * period_s  # gamma_L f dt, f of (5-15)
-        if active[0]:
-            self.K1 += step[0][:, None] * error_rate[None, :]
-        if active[1]:
-            self.K2 += step[1][:, None] * error[None, :]
-        if active[2] and acceleration_on:
-            self.K3 -= step[2][:, None] * reference_acceleration[None, :]
+        _adapt_in_place(self.K1, self.K2, self.K3, self.k, on_error, on_rate, active,
+                        error, error_rate, reference_acceleration, period_s,
+                        acceleration_on)
+
+
+@njit(cache=True, nogil=True)
+def _adapt_in_place(K1, K2, K3, k, on_error, on_rate, active, error, error_rate,
+                    reference_acceleration, period_s, acceleration_on):
+    """One forward-Euler step of (5-11) on K1, K2, K3, k (in place).
+
+    Row L of ``on_error``/``on_rate`` holds law L's gamma_L beta lambda1/lambda2
+    and gamma_L alpha + gamma_L beta/lambda2, so that gamma_L f_i dt =
+    (on_error[L, i] e_i + on_rate[L, i] de_i) dt, f of (5-15).
+    """
+    size = error.shape[0]
+    for i in range(size):
+        rate_1 = (on_error[0, i] * error[i] + on_rate[0, i] * error_rate[i]) * period_s
+        rate_2 = (on_error[1, i] * error[i] + on_rate[1, i] * error_rate[i]) * period_s
+        rate_3 = (on_error[2, i] * error[i] + on_rate[2, i] * error_rate[i]) * period_s
+        for j in range(size):
+            if active[0]:
+                K1[i, j] += rate_1 * error_rate[j]  # (5-11)(i)
+            if active[1]:
+                K2[i, j] += rate_2 * error[j]  # (5-11)(ii)
+            if active[2] and acceleration_on:
+                K3[i, j] -= rate_3 * reference_acceleration[j]  # (5-11)(iii)
         if active[3]:
-            self.k -= step[3]
+            k[i] -= (on_error[3, i] * error[i] + on_rate[3, i] * error_rate[i]) * period_s  # (iv)

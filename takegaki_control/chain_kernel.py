@@ -12,14 +12,7 @@ import math
 
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a pinned dependency
-    def njit(*args, **kwargs):
-        """Stand-in decorator: run the kernel as plain Python."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda function: function
+from takegaki_control.compiled import njit
 
 
 # Columns of the packed chain constants, one row per joint.
