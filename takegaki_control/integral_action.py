@@ -32,15 +32,15 @@ class IntegralAction:
         self.value[:] = 0.0
         self.started = False
 
-    def active(self, t_s, reference_start_s, reference_duration_s):
-        """Whether the integral acts at ``t_s``."""
+    def switch_on_s(self, reference_start_s, reference_duration_s):
+        """Servo time from which the integral acts, s (-inf: always, inf: never)."""
         start = self.config.start
         if start == 'never':
-            return False
+            return math.inf
         if start == 'always':
-            return True
+            return -math.inf
         delay = reference_duration_s if start == 'after_reference' else start
-        return math.isfinite(delay) and t_s >= reference_start_s + delay
+        return reference_start_s + delay if math.isfinite(delay) else math.inf
 
     def accumulate(self, error, period_s, gain, frozen):
         """Add error * period where not ``frozen`` (a boolean mask), then bound it.

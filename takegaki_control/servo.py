@@ -33,9 +33,11 @@ class ServoRecord:
         y, y_dot: Task value and rate.
         y_ref, y_ref_dot, y_ref_ddot: Reference sample.
         error: y - y_ref.
-        potential_energy: 1/2 e^T W e (K2 with adaptation), the spring part of H.
+        potential_energy: 1/2 e^T W e (K2 with adaptation, the one this cycle's
+            torque used), the spring part of H.
         joint_velocity: Joint velocity used (measured or differenced).
-        integral: The running integral of the error (zero while inactive).
+        integral: The running integral of the error after this cycle's update
+            (zero until the integral first acts; kept, not reset, afterwards).
         integral_active: Whether the integral acted this cycle.
         torque_unclamped: The law's torque before effort limits.
         torque: The torque commanded.
@@ -90,6 +92,7 @@ class Servo:
         self._pending_target = None
         self._last_t_s = None
         self._bias_cache = None
+        self._continuous_y = None
 
     @property
     def names(self):
@@ -149,6 +152,7 @@ class Servo:
         self._pending_target = None
         self._last_t_s = None
         self._bias_cache = None
+        self._continuous_y = None
         self._velocity.reset()
         self.integral.reset()
         if self.adaptive is not None:
@@ -175,6 +179,19 @@ class Servo:
                 self._bias_cache = (self.reference, self.model.gravity(q_target))  # (3-36)
             return self._bias_cache[1]
         return self.model.gravity(np.linalg.solve(self._joint_map, sample.position))
+
+    def _continuous(self, y):
+        """Return y with its periodic components unwrapped along the run, for the reference."""
+        if self._periodic is None:
+            return y
+        if self._continuous_y is None:
+            return y.copy()
+        continuous = y.copy()
+        index = self._periodic
+        previous = self._continuous_y[index]
+        continuous[index] = previous + np.remainder(y[index] - previous + math.pi,
+                                                    2.0 * math.pi) - math.pi
+        return continuous
 
     def _reference_sample(self, t_s, y):
         if self.reference is None:
@@ -212,9 +229,11 @@ class Servo:
         y, jacobian = self.task.evaluate(kinematics, measured)
         joint_velocity = self._joint_velocity(t_s, q, q_dot)
         y_dot = jacobian @ joint_velocity
-        sample = self._reference_sample(t_s, y)
+        continuous_y = self._continuous(y)
+        sample = self._reference_sample(t_s, continuous_y)
         period_s = 0.0 if self._last_t_s is None else t_s - self._last_t_s
         self._last_t_s = t_s
+        self._continuous_y = continuous_y
 
         gains = self.gains
         error = y - sample.position
@@ -223,7 +242,8 @@ class Servo:
                                                  2.0 * math.pi) - math.pi
         error_rate = y_dot - sample.velocity if self.config.velocity_feedforward else y_dot
         reference = self.reference
-        integral_on = self.integral.active(t_s, reference.start_time_s, reference.duration_s)
+        switch_on_s = self.integral.switch_on_s(reference.start_time_s, reference.duration_s)
+        integral_on = t_s >= switch_on_s
         if self.adaptive is None:
             task_force = gains.W @ error + gains.Q2 @ error_rate  # (3-19), (4-3)
             stiffness = gains.W
@@ -232,7 +252,7 @@ class Servo:
                                    and t_s > reference.start_time_s + reference.duration_s / 2)
             task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
                                                   acceleration_on)  # (5-4)
-            stiffness = self.adaptive.K2
+            stiffness = self.adaptive.K2.copy()  # the K2 of this cycle's torque
         if self.integral.started:
             task_force = task_force + gains.S @ self.integral.value  # (4-15)
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
@@ -241,12 +261,13 @@ class Servo:
                             self.effort_limits)
         saturated = torque != torque_unclamped
 
-        if integral_on and period_s > 0.0:
+        integral_period_s = min(period_s, t_s - switch_on_s)  # none from before switch-on
+        if integral_on and integral_period_s > 0.0:
             # Freeze components whose growth would push a saturated joint further.
-            push = -(jacobian.T @ gains.S) * (error * period_s)[None, :]
+            push = -(jacobian.T @ gains.S) * (error * integral_period_s)[None, :]
             direction = np.sign(torque_unclamped)[:, None]
             frozen = ((push * direction > 0.0) & saturated[:, None]).any(axis=0)
-            self.integral.accumulate(error, period_s, gains.S, frozen)
+            self.integral.accumulate(error, integral_period_s, gains.S, frozen)
         adaptive_state = None
         if self.adaptive is not None:
             if period_s > 0.0:

@@ -213,7 +213,8 @@ class ServoConfig:
         velocity_source: ``'measured'`` (use the given joint velocity) or
             ``'difference'`` (finite differences of positions, the thesis's set-up).
         velocity_cutoff_hz: Low-pass cut-off of the differenced velocity, or None.
-        velocity_feedforward: Damp y_dot - y_ref_dot (4-3) rather than y_dot.
+        velocity_feedforward: Damp y_dot - y_ref_dot (4-3) rather than y_dot; with
+            adaptation, de of (5-4) and (5-11) is then y_dot as well.
         integral: ``IntegralConfig``.
         adaptive: ``AdaptiveConfig`` or None. With it the law is (5-4): K2 and K1
             take the place of W and Q2, which are then not used (so adaptation

@@ -138,7 +138,8 @@ PARAMETERS = (
        'first-order low-pass on differenced velocity; 0 = no filter',
        minimum=0.0, maximum=_INF, section=('velocity', 'cutoff_hz')),
     _p('velocity_feedforward', 'bool', True, '',
-       'damp y_dot - y_ref_dot (4-3) rather than y_dot', section=('velocity', 'feedforward')),
+       'damp y_dot - y_ref_dot (4-3) rather than y_dot (with adaptation also de of (5-4), '
+       '(5-11))', section=('velocity', 'feedforward')),
     _p('integral_start', 'string', 'never', '',
        f"when the integral of (4-15) acts: {' | '.join(INTEGRAL_STARTS)}, or a time in s "
        'after the reference started (e.g. "1.6")', section=('integral', 'start')),

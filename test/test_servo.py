@@ -134,21 +134,21 @@ def test_tracking_4_3(model):
 
 
 def test_integral_action_4_15_switches_on_after_the_reference(model):
-    """(4-15): no integral before T; from T on, S times the running integral of e."""
+    """(4-15): no integral before T; from T on, S times the running integral of e from T."""
     S = np.array([0.0, 8.0, 6.0, 4.0])
     servo = _servo(model, system='joint', gains={'W': 10.0, 'S': S.tolist()},
                    reference={'kind': 'cubic', 'target': [0, 0.5, 0.5, 0.5], 'duration_s': 1.0},
                    integral={'start': 'after_reference'})
     q = np.zeros(4)
+    error = q - np.array([0, 0.5, 0.5, 0.5])
     _, record = servo.step(0.0, q, np.zeros(4))
-    _, record = servo.step(0.5, q, np.zeros(4))
+    _, record = servo.step(0.6, q, np.zeros(4))
     assert not record.integral_active and not record.integral.any()
-    torque_before, record = servo.step(1.0, q, np.zeros(4))
+    _, record = servo.step(1.2, q, np.zeros(4))
     assert record.integral_active
     integral = record.integral.copy()
-    np.testing.assert_allclose(integral, (q - [0, 0.5, 0.5, 0.5]) * 0.5)
-    torque, record = servo.step(1.1, q, np.zeros(4))
-    error = q - np.array([0, 0.5, 0.5, 0.5])
+    np.testing.assert_allclose(integral, error * 0.2)  # only (T, 1.2], not from 0.6
+    torque, record = servo.step(1.3, q, np.zeros(4))
     np.testing.assert_allclose(torque, _si_gravity(q) - 10.0 * error - S * integral)
     np.testing.assert_allclose(record.integral, integral + error * 0.1)
 
@@ -186,7 +186,7 @@ def test_adaptive_4_5_first_cycle(model):
 
 
 def test_adaptation_step_5_11(model):
-    """(5-11) with f of (5-15): one cycle moves K1, K2, K3, k by gamma f (.)^T dt."""
+    """(5-11) with f of (5-15): one cycle moves K1, K2, K3, k by gamma f (.)^T dt, after use."""
     servo = _servo(model, system='joint', reference={'kind': 'step', 'target': [0, .1, .2, .3]},
                    adaptive={'K1': 1.0, 'K2': 2.0, 'gamma': [30, 30, 20, 1], 'alpha': 10,
                              'beta': 10})
@@ -199,6 +199,8 @@ def test_adaptation_step_5_11(model):
                                * 0.01)
     np.testing.assert_allclose(record.adaptive['K3'], np.zeros((4, 4)))  # step: y_ref_ddot = 0
     np.testing.assert_allclose(record.adaptive['k'], -f * 0.01)
+    # The energy is that of the K2 this cycle's torque used, before the update.
+    assert record.potential_energy == pytest.approx(0.5 * error @ (2 * np.eye(4)) @ error)
 
 
 def test_k3_cutoff_after_half_the_reference(model):
@@ -327,6 +329,23 @@ def test_periodic_error_is_taken_on_the_circle(model):
     _, record = servo.step(0.0, q, np.zeros(4))
     assert record.y[1] == pytest.approx(math.pi)
     assert record.error[1] == pytest.approx(math.pi + 3.0 - 2 * math.pi)
+
+
+def test_carrot_on_phi_keeps_advancing_past_pi(model):
+    """A carrot on the wrapped cylindrical phi sees phi unwrapped along the run, past +pi."""
+    servo = _servo(model, system=['r', 'phi', 'z'], cylinder_centre=[0.0, 0.0, 0.0],
+                   gains={'W': [0, 1, 0]},
+                   reference={'kind': 'crank_carrot', 'delta': [0, 1.0, 0], 'angle_index': 1,
+                              'lead_rad': 0.2})
+    q = np.array([2.9, 0.5, 0.3, 0.2])  # phi = q1 about the base axis
+    records = []
+    for k, azimuth in enumerate(np.arange(2.9, 3.55, 0.05)):
+        q[0] = azimuth
+        records.append(servo.step(k * 0.01, q, np.zeros(4))[1])
+    assert records[-1].y[1] == pytest.approx(3.5 - 2 * math.pi, abs=1e-9)  # y stays wrapped
+    carrot = records[-1].y_ref[1]
+    assert 3.5 < carrot <= 3.7 + 1e-9  # ahead of the unwrapped phi by at most the lead
+    assert records[-1].error[1] == pytest.approx(3.5 - carrot, abs=1e-9)
 
 
 def test_retarget_keeps_the_integral_torque(model):
