@@ -1,5 +1,6 @@
 """Servo node parameter table and its mapping to ServoConfig (ROS-free, no rclpy)."""
 
+import math
 import os
 import subprocess
 import sys
@@ -242,13 +243,15 @@ def test_shipped_params_files_are_the_thesis_set_ups(model, file_name, system, g
 
 
 def test_cylindrical_set_up_starts_on_its_circle(model):
-    """cycs_si.yaml: at theta(0) of Fig. 6-7 the hand is at r = 0.20 m, phi = 0, on target."""
+    """cycs_si.yaml: at theta(0) of Fig. 6-7 the hand is at r = 0.20 m, phi = pi, on target."""
     with open(os.path.join(PARAMS_DIR, 'cycs_si.yaml')) as stream:
         values = yaml.safe_load(stream)['servo']['ros__parameters']
     from takegaki_control.servo import Servo
     servo = Servo(model, config_from_parameters(values, model))
     _, record = servo.step(0.0, [0.0, -0.7, 2.2, 0.07], np.zeros(4))
-    np.testing.assert_allclose(record.y, [0.2, 0.0, -0.494513, 1.57], atol=1e-6)
+    np.testing.assert_allclose(record.y[[0, 2, 3]], [0.2, -0.494513, 1.57], atol=1e-6)
+    assert abs(record.y[1]) == pytest.approx(math.pi, abs=1e-6)
+    np.testing.assert_allclose(record.error[[0, 2, 3]], 0.0, atol=1e-6)
 
 
 def test_markdown_table_in_docs_is_current():

@@ -4,14 +4,17 @@
 # r held at 0.20 m, one turn of phi in 10 s (circle reference, component 1),
 # z and theta4 held; W = Q2 = diag(200, 5, 15, 3), Q1 = 0.
 # Start theta(0) = (0, -0.7, 1.5, 1.57), i.e. q = (0, -0.7, 2.2, 0.07), puts the hand at
-# (0.412217, 0, -0.494513) m; the axis is chosen 0.20 m behind it on the x axis so the
-# circle starts at the hand (phi(0) = 0) and the target (r, z, theta4) is where it is.
-# For r = 0.15 ... 0.35 m move the centre to x = 0.412217 - r and set target[0] = r.
+# (0.412217, 0, -0.494513) m; the axis is 0.20 m beyond it on the x axis, as in
+# config/scenarios/fig6_7.yaml, so the circle starts at the hand (phi(0) = pi) and
+# turns on the far side of the arm, and the target (r, z, theta4) is where it is.
+# (An axis 0.20 m behind the hand takes the circle within 12 mm of the base axis,
+# where the azimuth must turn fast: r then strays by about 37 mm.)
+# For r = 0.15 ... 0.35 m move the centre to x = 0.412217 + r and set target[0] = r.
 servo:
   ros__parameters:
     urdf_path: si_4dof.urdf
     servo_system: "[r, phi, z, {name: theta4, weights: {joint2: 1.0, joint3: 1.0, joint4: 1.0}}]"
-    cylinder_centre: [0.212217, 0.0, 0.0]   # m
+    cylinder_centre: [0.612217, 0.0, 0.0]   # m
     W: [200.0, 5.0, 15.0, 3.0]       # N/m (r), N m / rad (phi), N/m (z), N m / rad (theta4)
     Q2: [200.0, 5.0, 15.0, 3.0]
     gravity_bias: current
