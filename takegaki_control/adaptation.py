@@ -10,8 +10,9 @@ class AdaptiveCompensator:
 
     The law (5-4) is u = g(x) + J^T {-K1 de - K2 e + K3 a_ref + k} with
     e = y - y_ref, de = y_dot - y_ref_dot, a_ref = y_ref_ddot. Adaptation
-    (5-11), integrated once per servo cycle (forward Euler, as a sampled
-    controller does):
+    (5-11), integrated once per servo cycle, after the cycle's torque used the
+    gains: the rate at the cycle's sample times the time since the previous
+    one (the rectangle rule of a sampled controller):
         dK1/dt = gamma1 f de^T,  dK2/dt = gamma2 f e^T,
         dK3/dt = -gamma3 f a_ref^T,  dk/dt = -gamma4 f,
     with f of (5-15) for diagonal Lambda:
@@ -66,7 +67,7 @@ class AdaptiveCompensator:
 @njit(cache=True, nogil=True)
 def _adapt_in_place(K1, K2, K3, k, on_error, on_rate, active, error, error_rate,
                     reference_acceleration, period_s, acceleration_on):
-    """One forward-Euler step of (5-11) on K1, K2, K3, k (in place).
+    """One sampled step of (5-11) on K1, K2, K3, k (in place).
 
     Row L of ``on_error``/``on_rate`` holds law L's gamma_L beta lambda1/lambda2
     and gamma_L alpha + gamma_L beta/lambda2, so that gamma_L f_i dt =
