@@ -188,7 +188,7 @@ def test_fig6_7_integral_action_and_smooth_start_hold_r_within_1mm(runs, name):
 
     The shipped comparison run (S_r = 6000, ramp_s = 1 s) cancels the nearly
     constant centripetal force along r that (4-3) alone leaves: measured r
-    within 0.21 / 0.32 / 0.77 mm and z within 0.87 / 1.16 / 1.95 mm for
+    within 0.21 / 0.32 / 0.77 mm and z within 0.90 / 1.16 / 1.95 mm for
     r = 0.15 / 0.20 / 0.35 m, at least 2x better in r than the thesis's law,
     while the reference still turns 2π and φ stays within 0.05 rad of it.
     """

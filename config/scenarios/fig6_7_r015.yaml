@@ -34,7 +34,7 @@ compare:
   # for a discontinuous reference velocity, Sec. 6.2(2)a). S_r = 6000 keeps the
   # r loop's Routh-Hurwitz condition W_r Q_r > S_r (C^-1)_rr 1.8x satisfied
   # everywhere on the circle ((C^-1)_rr = 0.87 ... 3.76 kg). The turn then
-  # takes 11 s. Ours: r within 0.21 mm, z within 0.87 mm.
+  # takes 11 s. Ours: r within 0.21 mm, z within 0.90 mm.
   label: integral
   description: (4-15) on r (S_r = 6000) and a 1 s smooth start and stop of the turn.
   servo:
