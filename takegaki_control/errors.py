@@ -24,6 +24,18 @@ class FieldError(TakegakiError):
         self.reason = reason
         super().__init__(f'{field}: {reason} (got {value!r})')
 
+    def prefixed(self, prefix, field=None):
+        """Return the same error with ``prefix.`` before its field (or before ``field``).
+
+        For a value read from inside a larger document, e.g. a scenario's
+        ``servo`` section or a parameter file's ``ros__parameters``.
+        """
+        error = type(self).__new__(type(self))
+        error.__dict__.update(self.__dict__)
+        error.field = f'{prefix}.{self.field if field is None else field}'
+        error.args = (f'{error.field}: {self.reason} (got {self.value!r})',)
+        return error
+
 
 class ConfigError(FieldError, ValueError):
     """A configuration value is invalid."""
@@ -43,7 +55,7 @@ class InputError(FieldError, ValueError):
     """
 
 
-class ConfigTypeError(TakegakiError, TypeError):
+class ConfigTypeError(FieldError, TypeError):
     """A configuration value has the wrong type.
 
     Args:
@@ -53,7 +65,4 @@ class ConfigTypeError(TakegakiError, TypeError):
     """
 
     def __init__(self, field, value, expected):
-        self.field = field
-        self.value = value
-        self.reason = f'expected {expected}, got {type(value).__name__}'
-        super().__init__(f'{field}: {self.reason} (got {value!r})')
+        super().__init__(field, value, f'expected {expected}, got {type(value).__name__}')

@@ -16,17 +16,36 @@ d2V/dx2 = J^T G J + sum_k (g_y)_k d2f_k/dx2, so
 which needs as many task components as joints and J invertible at x (the
 thesis's setting). d2f_k/dx2 is zero for joint and linear coordinates and is
 taken by central differences of the exact Jacobian otherwise.
+
+G belongs in the linearisation only when the law's gravity bias is held
+constant (g(x_bar) of (3-36), ``gravity_bias`` 'target'; 'reference', g(x_ref(t)),
+is that once the reference has ended): the plant's gravity then varies with
+dy and the bias does not. A law compensating g(x) at the current state
+('current', (3-19)/(4-3)) cancels it exactly, and G = 0.
+
+Free components. A component with no row in W, Q or S and none in G (the
+S.I azimuth with W_1 = Q_1 = 0: gravity does not act on it either) carries no
+force, so its row of C^-1 dy'' + Q dy' + (G + W) dy + S int dy = 0 reads
+(C^-1 dy'')_f = 0; eliminating dy''_f leaves the controlled components c with
+(C^-1)/(C^-1)_ff = (C_cc)^-1 as inertia (the Schur complement of an inverse is
+the inverse of the block), i.e. the same system with C_cc, Q_cc, G_cc, W_cc,
+S_cc, while the free component only follows. Both conditions are evaluated on
+that subsystem, consistently with (3-40), which leaves out what neither W nor
+gravity acts on. A component without gains that gravity acts on is kept: it
+is not free, and the conditions then fail there.
 """
 
 import numpy as np
 
 from takegaki_control.errors import ConfigError
+from takegaki_control.servo_config import GRAVITY_BIAS
 from takegaki_control.task import JointCoordinate, LinearJointMap, TaskSpace
-from takegaki_control.validation import float_vector, gain_matrix
+from takegaki_control.validation import choice, float_vector, gain_matrix
 
 JACOBIAN_STEP = 1e-5
 CONDITION_LIMIT = 1e8
 PSD_TOLERANCE = 1e-10
+ZERO_ROW_TOLERANCE = 1e-9  # relative to the largest entry: a row below it is zero
 
 
 def _task_space(model, task_space):
@@ -91,7 +110,71 @@ def _extreme(matrix, smallest=True):
     return float(values[0] if smallest else values[-1])
 
 
-def integral_gain_condition(model, task_space, W, Q, S, q):
+def _rows(matrix):
+    """Whether each row of ``matrix`` has an entry above rounding."""
+    scale = ZERO_ROW_TOLERANCE * max(1.0, float(np.abs(matrix).max(initial=0.0)))
+    return np.any(np.abs(matrix) > scale, axis=1)
+
+
+def g_bar(dynamics, gravity_bias):
+    """G_bar of the linearisation for a gravity bias ('current': 0, else d2V/dy2).
+
+    Args:
+        dynamics: Output of ``task_dynamics``.
+        gravity_bias: 'current', 'target' or 'reference' (``ServoConfig.gravity_bias``).
+    """
+    choice('gravity_bias', gravity_bias, GRAVITY_BIAS)
+    if gravity_bias == 'current':
+        return np.zeros_like(dynamics['G'])  # g(x) cancels gravity: (3-19), (4-3)
+    return dynamics['G']
+
+
+def controlled_components(gains, g_matrix, names):
+    """The components the conditions are evaluated on, and those left out.
+
+    Args:
+        gains: The gain matrices (W, Q, S, ...; None entries ignored), m x m each.
+        g_matrix: G_bar, m x m.
+        names: Component names.
+
+    Returns:
+        dict: ``controlled`` (indices with a row in a gain, or in G_bar), ``left_out``
+        (names of the free ones: no gain, no gravity) and ``ungained`` (names of
+        components without gains that gravity acts on, kept).
+    """
+    gained = np.zeros(len(names), dtype=bool)
+    for matrix in gains:
+        if matrix is not None:
+            gained |= _rows(matrix)
+    gravity = _rows(g_matrix)
+    controlled = np.flatnonzero(gained | gravity)
+    return {'controlled': controlled,
+            'left_out': [names[i] for i in np.flatnonzero(~gained & ~gravity)],
+            'ungained': [names[i] for i in np.flatnonzero(~gained & gravity)]}
+
+
+def _subsystem(space, dynamics, gravity_bias, gains):
+    """C, G_bar and the gains restricted to the controlled components (module docstring)."""
+    g_matrix = g_bar(dynamics, gravity_bias)
+    parts = controlled_components(gains, g_matrix, list(space.names))
+    index = parts['controlled']
+    if not len(index):
+        raise ConfigError('W', gains[0].tolist(), 'every component is free (no W, Q, S and '
+                          'no gravity): nothing to check')
+
+    def block(matrix):
+        return None if matrix is None else matrix[np.ix_(index, index)]
+
+    c_matrix = block(dynamics['C'])
+    inertia = np.linalg.inv(c_matrix)
+    info = {'components': [space.names[i] for i in index], 'left_out': parts['left_out'],
+            'ungained_components': parts['ungained'], 'gravity_bias': gravity_bias,
+            'G_bar_source': 'zero' if gravity_bias == 'current' else 'd2V/dy2'}
+    inertia = 0.5 * (inertia + inertia.T)
+    return c_matrix, inertia, block(g_matrix), [block(g) for g in gains], info
+
+
+def integral_gain_condition(model, task_space, W, Q, S, q, gravity_bias='target'):
     """(4-20): q_m (g_m + w_m) > s_M / c_m for the integral gain S of (4-15).
 
     The closed loop (4-16) has the characteristic equation (4-17),
@@ -101,17 +184,24 @@ def integral_gain_condition(model, task_space, W, Q, S, q):
     smallest eigenvalues of Q, G, W; s_M the largest of S; c_m the smallest of
     C), with Q > 0 and S > 0 keeping every coefficient positive. Also reported:
     the sharper q_m lambda_min(G + W) > s_M / c_m (Weyl: lambda_min(G + W) >=
-    g_m + w_m) and the exact eigenvalues of the linearised (4-16).
+    g_m + w_m) and the exact eigenvalues of the linearised (4-16). Evaluated on
+    the controlled components (free ones left out, see the module docstring).
 
     Args:
         model: The robot model.
         task_space: ``TaskSpace`` or spec of the servo system (m = dof components).
         W, Q, S: Task-space stiffness, damping and integral gains (m x m or diagonals).
         q: The configuration at the final target, joint positions.
+        gravity_bias: The law's gravity term: 'target' or 'reference' (constant bias:
+            G_bar = d2V/dy2 at q) or 'current' (g(x) compensated: G_bar = 0).
 
     Returns:
-        dict: the eigenvalues, both sides, ``holds``, ``holds_sharper`` and the
-        linearised system's ``max_real_part`` / ``linearised_stable``.
+        dict: the eigenvalues, both sides, ``holds``, ``holds_sharper``, the
+        linearised system's ``max_real_part`` / ``linearised_stable``, the
+        ``components`` evaluated, those ``left_out`` and ``G_bar_source``.
+
+    Raises:
+        ConfigError: Bad gains or configuration; every component free.
     """
     space = _task_space(model, task_space)
     m = space.dimension
@@ -119,7 +209,9 @@ def integral_gain_condition(model, task_space, W, Q, S, q):
     Q = gain_matrix('Q', Q, m)
     S = gain_matrix('S', S, m)
     dynamics = task_dynamics(model, space, q)
-    c_matrix, g_matrix = dynamics['C'], dynamics['G']
+    c_matrix, _, g_matrix, (W, Q, S), info = _subsystem(space, dynamics, gravity_bias,
+                                                        [W, Q, S])
+    m = len(W)
     q_m, w_m, s_m_small = _extreme(Q), _extreme(W), _extreme(S)
     g_m, c_m, s_big = _extreme(g_matrix), _extreme(c_matrix), _extreme(S, smallest=False)
     sharper = _extreme(g_matrix + W)
@@ -147,11 +239,11 @@ def integral_gain_condition(model, task_space, W, Q, S, q):
         'S_positive_definite': bool(s_m_small > 0.0),
         'max_real_part': max_real,
         'linearised_stable': bool(max_real < 0.0),
-        'C': c_matrix.tolist(), 'G_bar': g_matrix.tolist(),
+        'C': c_matrix.tolist(), 'G_bar': g_matrix.tolist(), **info,
     }
 
 
-def tracking_optimality_conditions(model, task_space, W, Q, q):
+def tracking_optimality_conditions(model, task_space, W, Q, q, gravity_bias='target'):
     """(4-13): sufficient conditions for (W, Q) to be LQ-optimal gains at ``q``.
 
     §4.2 linearises at q, dx'' = -R^-1 G dx + R^-1 du (4-6) (here in task
@@ -169,29 +261,39 @@ def tracking_optimality_conditions(model, task_space, W, Q, q):
     also be positive semi-definite and the Riccati solution X positive definite;
     (4-13) implies both when G >= 0 (and the matrices commute) but not in general
     (e.g. scalar G < 0 < K2 < -2 G gives T11 < 0). Both verdicts are reported.
+    Evaluated on the controlled components (free ones left out, R -> C_cc^-1;
+    see the module docstring).
 
     Args:
         model: The robot model.
         task_space: ``TaskSpace`` or spec of the servo system (m = dof components).
         W, Q: Task-space stiffness K2 and damping K1 (m x m or diagonals).
         q: Joint positions of the configuration checked.
+        gravity_bias: The law's gravity term: 'target' or 'reference' (constant bias:
+            G = d2V/dy2 at q) or 'current' (g(x) compensated: G = 0).
 
     Returns:
         dict: smallest eigenvalues of K1, K2 + G, T22, T11 and X; ``thesis_conditions``
-        (4-13), ``lq_optimal`` (complete), the weights and the Riccati residual.
+        (4-13), ``lq_optimal`` (complete), the weights, the Riccati residual, the
+        ``components`` evaluated, those ``left_out`` and ``G_bar_source``.
+
+    Raises:
+        ConfigError: Bad gains or configuration; every component free.
     """
     space = _task_space(model, task_space)
     m = space.dimension
     k2 = gain_matrix('W', W, m)
     k1 = gain_matrix('Q', Q, m)
     dynamics = task_dynamics(model, space, q)
-    inertia, g_matrix = dynamics['task_inertia'], dynamics['G']
+    _, inertia, g_matrix, (k2, k1), info = _subsystem(space, dynamics, gravity_bias, [k2, k1])
+    m = len(k2)
     k1_min = _extreme(k1)
     result = {
         'equation': '(4-13)',
         'configuration': np.asarray(q, dtype=float).tolist(),
         'K1_min_eigenvalue': k1_min,
         'K2_plus_G_min_eigenvalue': _extreme(k2 + g_matrix),
+        **info,
     }
     if k1_min <= 0.0:
         result.update({'T22_min_eigenvalue': None, 'T11_min_eigenvalue': None,

@@ -18,7 +18,7 @@ derivatives is also bounded by the chain's lever arms, |g| sum m_b r_b
 (``TrigPotential.derivative_bound``; tight for the shipped arms).
 
 1. Whole box at once: with P = K~^-1/2 and |d2V/dx2| <= G entrywise on the box,
-   ||(|P| G |P|^T)|| < 1 proves the box (this number is also the factor by
+   ||(|P| G |P|^T)|| < 1 proves the box (this number is also a factor by
    which scaling W would prove it, ``certifying_scale``).
 2. Otherwise branch-and-bound. On a sub-box with centre c and half-widths h,
    whiten at the centre (P A(c) P^T = I) and prove P A(x) P^T > 0 by either
@@ -36,6 +36,15 @@ derivatives is also bounded by the chain's lever arms, |g| sum m_b r_b
    contributes most to the bounds, nearest the summary centre first, down to
    the resolution or until the box budget is spent.
 
+The hints for the user (``certifying_scale``, ``sufficient_stiffness``) are
+stated in the coordinates of W, y = M x: with |d2V/dy2| <= G_y entrywise on
+(the y-hull of) the box, s_i = sum_k (G_y)_ik, and W - diag(s) > 0 on the
+components that W or gravity acts on makes W + d2V/dy2 = (W - diag(s)) +
+(diag(s) + d2V/dy2) positive definite there, the second term being diagonally
+dominant with a non-negative diagonal (Gershgorin): a sufficient condition.
+G_y comes from V(M^-1 y) fitted as a polynomial of y (exact entry bounds for
+S.I's absolute angles, e.g. s = (0, g2, g3, g4)), else from |M^-T| G |M^-1|.
+
 Joints that do not enter V (e.g. the S.I azimuth) are eliminated exactly:
 those with no stiffness either are "free" (V0 is flat along them: the law
 neither drives nor destabilises them; the certificate is about the others),
@@ -50,7 +59,7 @@ import itertools
 import numpy as np
 
 from takegaki_control.box_bisection import bisect_boxes
-from takegaki_control.errors import ConfigError
+from takegaki_control.errors import ConfigError, ModelError
 from takegaki_control.trig_potential import TrigPotential
 from takegaki_control.validation import finite_float, float_vector, gain_matrix
 
@@ -87,10 +96,12 @@ class PdCertificate:
             certified set (coordinate-wise maximal), or None if the centre is not certified.
         region_centre: Joint position the summary box is grown around.
         certifying_scale: Factor s such that s W is certified on the whole box at once
-            (entrywise bound of d2V/dx2), or None when no scaling can (W singular on
-            joints gravity acts on).
-        sufficient_stiffness: Diagonal joint-space stiffness (K = M^T W M diagonal) above
-            which (3-40) holds on the box by diagonal dominance, N m/rad.
+            (entrywise bound of d2V/dy2 or d2V/dx2, whichever is smaller), or None when
+            no scaling can (W singular on components gravity acts on).
+        sufficient_stiffness: s (m,) in the coordinates of W (W's units): every W with
+            W - diag(s) positive definite on the components W or gravity acts on
+            satisfies (3-40) on the box (diagonal dominance of d2V/dy2; a sufficient
+            condition, see the module docstring); None for a non-square map.
         boxes_evaluated: Number of boxes examined.
         complete: False if the box budget ran out before every box was decided.
     """
@@ -151,7 +162,8 @@ class PdCertificate:
                 name: [float(low), float(high)]
                 for name, low, high in zip(self.joint_names, *self.region)},
             'certifying_scale': self.certifying_scale,
-            'sufficient_stiffness': self.sufficient_stiffness.tolist(),
+            'sufficient_stiffness': (None if self.sufficient_stiffness is None
+                                     else self.sufficient_stiffness.tolist()),
             'boxes_evaluated': self.boxes_evaluated,
             'complete': self.complete,
             'box_counts': {'certified': len(self.certified_boxes),
@@ -497,10 +509,80 @@ def _whitened_bound(potential, reduction, lower, upper):
 
 
 def _sufficient_stiffness(potential, lower, upper):
-    # Diagonal joint stiffness above which K + H is diagonally dominant on the whole box.
+    # s with diag(s) + H diagonally dominant (non-negative diagonal) on the whole box.
     centre = 0.5 * (lower + upper)[None, :]
     half = 0.5 * (upper - lower)[None, :]
-    return potential.hessian_entry_bound(centre, half)[0].sum(axis=1) * (1.0 + 1e-9)
+    bound = potential.hessian_entry_bound(centre, half)[0]
+    rows = np.any(bound > 0.0, axis=1)
+    floor = np.where(rows, potential.dof * potential.residual_j, 0.0)
+    return (bound.sum(axis=1) + floor) * (1.0 + 1e-9)
+
+
+class _MappedBound:
+    """Entry bound |M^-T| G |M^-1| of d2V/dy2 (y = M x) from the bound G of |d2V/dx2|.
+
+    The fallback when V(M^-1 y) is not a polynomial of y. It has what the hints
+    need of a ``TrigPotential`` (``dof``, ``active``, ``residual_j``,
+    ``hessian_entry_bound``), for the one joint box it is made for, rounding
+    folded into the bound.
+    """
+
+    def __init__(self, potential, matrix, centre, half):
+        n = potential.dof
+        inverse = np.abs(np.linalg.inv(matrix))
+        bound = potential.hessian_entry_bound(centre[None], half[None])[0]
+        acted = np.zeros(n, dtype=bool)
+        acted[potential.active] = True
+        bound = bound + 4.0 * potential.residual_j * (acted[:, None] & acted[None, :])
+        self.bound = inverse.T @ bound @ inverse
+        self.dof = n
+        self.residual_j = 0.0
+        self.active = np.flatnonzero(np.any(self.bound > 0.0, axis=1))
+
+    def hessian_entry_bound(self, centre, half_width):
+        """The bound on the box it was made for, once per row of ``centre``."""
+        count = len(np.atleast_2d(centre))
+        return np.broadcast_to(self.bound, (count,) + self.bound.shape)
+
+
+def _hints(model, potential, stiffness_w, matrix, low, high, free_joint_directions):
+    """Whole-box results in the coordinates y = M x of W.
+
+    Returns:
+        dict: ``scale`` (None when W is singular on components gravity acts on),
+        ``sufficient`` s (None when M is not square and invertible: W's
+        coordinates do not span the joints), ``dominant`` (W - diag(s) > 0 off
+        the free components, which proves the box) and ``same_free`` (the free
+        directions found in y map onto those found in the joints, so that both
+        prove the same statement as the joint search).
+    """
+    m, n = matrix.shape
+    if m != n or abs(np.linalg.det(matrix)) < 1e-12:
+        return {'scale': None, 'sufficient': None, 'dominant': False, 'same_free': False}
+    if np.array_equal(matrix, np.eye(n)):
+        bound, y_low, y_high = potential, low, high
+    else:
+        centre, half = 0.5 * (low + high), 0.5 * (high - low)
+        y_centre, y_half = matrix @ centre, np.abs(matrix) @ half   # hull of the image
+        y_low, y_high = y_centre - y_half, y_centre + y_half
+        try:
+            bound = TrigPotential(model, joint_map=matrix)
+        except ModelError:
+            bound = _MappedBound(potential, matrix, centre, half)
+    reduction = _Reduction(bound, stiffness_w)
+    active = bound.active
+    scale = _whitened_bound(bound, reduction, y_low, y_high) if len(active) else None
+    sufficient = _sufficient_stiffness(bound, y_low, y_high)
+    # Reduced W (Schur complement of the stiff components gravity does not act on)
+    # minus diag(s) > 0: then reduced W + d2V/dy2 > 0 (module docstring).
+    dominant = bool(len(active)) and np.linalg.eigvalsh(
+        reduction.reduced - np.diag(sufficient[active]))[0] > 0.0
+    mapped = np.linalg.solve(matrix, reduction.free_directions)
+    count = free_joint_directions.shape[1]
+    same = mapped.shape[1] == count and (not count or np.linalg.matrix_rank(
+        np.hstack([free_joint_directions, mapped]), tol=1e-9) == count)
+    return {'scale': scale, 'sufficient': sufficient, 'dominant': bool(dominant),
+            'same_free': bool(same)}
 
 
 def _embed_boxes(boxes, active, lower, upper):
@@ -596,7 +678,7 @@ def joint_pd_certificate(model, W, joint_map=None, lower=None, upper=None, centr
     Raises:
         ConfigError: Bad W, map, box or budget.
     """
-    stiffness, _, matrix = joint_stiffness(model, W, joint_map)
+    stiffness, stiffness_w, matrix = joint_stiffness(model, W, joint_map)
     low, high = joint_box(model, lower, upper)
     # V is 2 pi-periodic in every revolute joint: a wider range adds no new Hessian.
     wide = np.asarray(model.is_revolute, dtype=bool) & (high - low > 2.0 * np.pi)
@@ -622,15 +704,23 @@ def joint_pd_certificate(model, W, joint_map=None, lower=None, upper=None, centr
     scale = None
     if len(active):
         scale = _whitened_bound(potential, reduction, low, high)
+    hints = _hints(model, potential, stiffness_w, matrix, low, high, reduction.free_directions)
+    best_scale = scale
+    if hints['same_free'] and hints['scale'] is not None:
+        best_scale = hints['scale'] if scale is None else min(scale, hints['scale'])
+    sufficient = hints['sufficient']
+    at_once = (best_scale is not None and best_scale < 1.0 - _SAFETY) or (
+        hints['same_free'] and hints['dominant'])
     base = {'joint_names': tuple(model.joint_names),
             'free_joints': _free_names(model, reduction.free_directions),
-            'lower': low, 'upper': high, 'region_centre': centre, 'certifying_scale': scale,
-            'sufficient_stiffness': _sufficient_stiffness(potential, low, high),
+            'lower': low, 'upper': high, 'region_centre': centre,
+            'certifying_scale': best_scale, 'sufficient_stiffness': sufficient,
             '_active': active}
     rng = np.random.default_rng(3040)
-    if not len(active) or (scale is not None and scale < 1.0 - _SAFETY):
+    if not len(active) or at_once:
         # Gravity acts on no joint (K alone, positive definite off the free directions),
-        # or the entrywise bound of d2V/dx2 settles the whole box at once.
+        # or the entrywise bound of d2V/dx2 (or of d2V/dy2, congruent) settles the whole
+        # box at once, by the scale or by diagonal dominance.
         value, at = _refine_minimum(report, low, high, centre, active, rng)
         return PdCertificate(verdict='certified', min_eigenvalue=value, min_eigenvalue_at=at,
                              certified_boxes=whole, violated_boxes=empty, undecided_boxes=empty,

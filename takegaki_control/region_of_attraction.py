@@ -8,8 +8,16 @@ The law u = g(x_ref) - W (x - x_ref) - Q x_dot realises the potential (3-34)
 A = {|x_i - x_ref_i| <= pi} (one copy of the torus around the target) let
 mu = min of V0 on the boundary of A. A start at rest with V0(x(0)) < mu can
 never reach the boundary, so it stays in A; if moreover V0 is convex on A
-((3-40) on A) its only critical point there is x_ref and the motion converges
-to it: M = {x in A : V0(x) <= mu} is the thesis's convex set of safe starts.
+((3-40) on A) its only critical point there is x_ref, and if the damping Q is
+positive definite on the controlled components (dH/dt = -x_dot^T Q x_dot, LaSalle)
+the motion converges to it: M = {x in A : V0(x) <= mu} is the thesis's convex
+set of safe starts.
+
+The "stays in A" argument holds for any box; pi is the torus only for revolute
+joints, so a prismatic joint that gravity or W acts on needs its own half-width
+(``torus_box_reason`` says when). A box reaching past a joint's limits is kept:
+the bound is conservative (the arm reaches less of the boundary), and the result
+names those joints (``outside_limits``).
 
 With task coordinates y = M x (S.I's absolute link angles) everything is in
 y, the coordinates the law acts in: V0(y) uses V(M^-1 y), g_y = M^-T g_x and
@@ -36,7 +44,7 @@ from takegaki_control.box_bisection import bisect_boxes
 from takegaki_control.errors import ConfigError
 from takegaki_control.pd_certificate import joint_pd_certificate, joint_stiffness
 from takegaki_control.trig_potential import TrigPotential
-from takegaki_control.validation import finite_float, float_vector
+from takegaki_control.validation import finite_float, float_vector, gain_matrix
 
 DEFAULT_TOLERANCE = 1e-4
 DEFAULT_MAX_BOXES = 20000
@@ -59,6 +67,10 @@ class RegionOfAttraction:
         convexity: ``PdCertificate`` of (3-40) on (the joint-space hull of) A.
         boxes_evaluated: Face boxes examined.
         complete: False if the budget ran out before the gap closed.
+        damping_min_eigenvalue: Smallest eigenvalue of the damping Q on the controlled
+            components, or None if no Q was given.
+        joint_range: (2, dof) joint-space extent of A (the free joints: the torus).
+        outside_limits: Names of the joints whose limits A reaches past.
     """
 
     mu: float
@@ -71,6 +83,9 @@ class RegionOfAttraction:
     convexity: object
     boxes_evaluated: int
     complete: bool
+    damping_min_eigenvalue: float = None
+    joint_range: np.ndarray = None
+    outside_limits: list = None
     _v0: object = None
     _map: np.ndarray = None
 
@@ -78,6 +93,16 @@ class RegionOfAttraction:
     def convex(self):
         """'certified', 'violated' or 'undecided': whether V0 is proven convex on A."""
         return self.convexity.verdict
+
+    @property
+    def damped(self):
+        """Whether the damping is positive definite on the controlled components."""
+        return self.damping_min_eigenvalue is not None and self.damping_min_eigenvalue > 0.0
+
+    @property
+    def converges(self):
+        """Whether starts in A with V0 < mu provably converge: V0 convex on A and damped."""
+        return self.convex == 'certified' and self.damped
 
     def potential(self, q):
         """V0 of (3-34) at joint positions ``q`` (dof,) or (N, dof), J."""
@@ -95,7 +120,7 @@ class RegionOfAttraction:
         """Whether a start at rest at joint position ``q`` provably stays in A.
 
         True when q is inside A and V0(q) < mu (the guaranteed bound). With
-        ``convex == 'certified'`` such a start also converges to the target.
+        ``converges`` such a start also converges to the target.
         Angles are not wrapped: pass the representative of q nearest the target.
         """
         return self.in_box(q) and self.potential(q) < self.mu
@@ -113,6 +138,13 @@ class RegionOfAttraction:
             'controlled_components': self.controlled.tolist(),
             'convex': self.convex,
             'convexity_min_eigenvalue': self.convexity.min_eigenvalue,
+            'damping_min_eigenvalue': self.damping_min_eigenvalue,
+            'damped': self.damped,
+            'converges': self.converges,
+            'joint_range': None if self.joint_range is None else {
+                name: [float(low), float(high)] for name, low, high in zip(
+                    self.convexity.joint_names, *self.joint_range)},
+            'outside_joint_limits': list(self.outside_limits or []),
             'boxes_evaluated': self.boxes_evaluated,
             'complete': self.complete,
         }
@@ -264,9 +296,35 @@ def _face_boxes(target, half_width, controlled):
     return np.array(lows), np.array(highs)
 
 
+def _budget(field, value):
+    if isinstance(value, bool) or not (isinstance(value, int) and value >= 1):
+        raise ConfigError(field, value, 'must be a positive integer')
+    return value
+
+
+def torus_box_reason(model, W, joint_map=None, potential=None):
+    """Why the torus box |y - y_ref| <= pi of §3.5 does not apply, or None if it does.
+
+    It does not when a prismatic joint (metres) is acted on by gravity or by the
+    stiffness K = M^T W M: pi is one copy of the torus of angles only.
+    """
+    stiffness_x, _, _ = joint_stiffness(model, W, joint_map)
+    if potential is None:
+        potential = TrigPotential(model)
+    acted = np.any(stiffness_x != 0.0, axis=0)
+    acted[potential.active] = True
+    prismatic = [name for name, revolute, on in zip(model.joint_names, model.is_revolute, acted)
+                 if on and not revolute]
+    if not prismatic:
+        return None
+    return (f"prismatic joint{'s' if len(prismatic) > 1 else ''} {', '.join(prismatic)} "
+            '(m): the box |y - y_ref| <= pi of section 3.5 is one copy of the torus of '
+            'joint angles; give half_width (per component) for a box of your own')
+
+
 def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
                          tolerance=DEFAULT_TOLERANCE, max_boxes=DEFAULT_MAX_BOXES,
-                         convexity_boxes=DEFAULT_CONVEXITY_BOXES, potential=None):
+                         convexity_boxes=DEFAULT_CONVEXITY_BOXES, potential=None, Q=None):
     """Compute mu of §3.5 and the set of safe starts {x in A : V0(x) < mu} for (3-36).
 
     Args:
@@ -274,17 +332,20 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
         W: Stiffness of (3-36) in y = M x ((m x m) or diagonal).
         target: The target y_ref (task coordinates y; joint positions if no map).
         joint_map: Square invertible (dof x dof) map M; default y = x.
-        half_width: Half-width of A (scalar or per component), rad; pi is the thesis's box.
+        half_width: Half-width of A (scalar or per component), rad (m for a component of
+            prismatic joints); pi is the thesis's box, the torus of revolute joints.
         tolerance: Relative gap (of max(mu, 1 J)) at which the search stops.
         max_boxes: Budget of face boxes.
         convexity_boxes: Budget of the (3-40) check on A.
         potential: A ``TrigPotential`` of ``model`` to reuse.
+        Q: Damping of (3-36) on y_dot ((m x m) or diagonal), for the convergence claim
+            (``converges``); None claims none.
 
     Returns:
         RegionOfAttraction: mu (guaranteed), the sampled minimum and ``contains``.
 
     Raises:
-        ConfigError: Bad W, target, map or box.
+        ConfigError: Bad W, Q, target, map, box or budget.
     """
     n = model.dof
     stiffness_x, stiffness, matrix = joint_stiffness(model, W, joint_map)
@@ -296,6 +357,9 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
     if np.any(half <= 0.0):
         raise ConfigError('half_width', half_width, 'entries must be > 0')
     tolerance = finite_float('tolerance', tolerance, minimum=0.0)
+    max_boxes = _budget('max_boxes', max_boxes)
+    convexity_boxes = _budget('convexity_boxes', convexity_boxes)
+    damping = None if Q is None else gain_matrix('Q', Q, n)
     if potential is None:
         potential = TrigPotential(model)
     inverse = np.linalg.inv(matrix)
@@ -319,11 +383,20 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
     free_joint[potential.active] = False
     low_x = np.where(free_joint, face.target_joint - np.pi, low_x)
     high_x = np.where(free_joint, face.target_joint + np.pi, high_x)
+    spanned = np.any(np.abs(inverse[:, controlled]) > 0.0, axis=1)
+    lower, upper = np.asarray(model.lower_limits), np.asarray(model.upper_limits)
+    outside = spanned & ((low_x < lower - 1e-12) | (high_x > upper + 1e-12))
     convexity = joint_pd_certificate(model, W, joint_map, low_x, high_x,
                                      centre=face.target_joint, max_boxes=convexity_boxes,
                                      potential=potential, stop_on_violation=True)
+    damping_min = None
+    if damping is not None:
+        damping_min = (float(np.linalg.eigvalsh(damping[np.ix_(controlled, controlled)])[0])
+                       if len(controlled) else np.inf)
     base = {'target': target, 'target_joint': face.target_joint, 'half_width': half,
-            'controlled': controlled, 'convexity': convexity, '_v0': v0_joint, '_map': matrix}
+            'controlled': controlled, 'convexity': convexity, '_v0': v0_joint, '_map': matrix,
+            'damping_min_eigenvalue': damping_min, 'joint_range': np.stack([low_x, high_x]),
+            'outside_limits': [name for name, out in zip(model.joint_names, outside) if out]}
     if not len(controlled):
         return RegionOfAttraction(mu=np.inf, mu_sampled=np.inf, mu_at=face.target_joint,
                                   boxes_evaluated=0, complete=True, **base)

@@ -66,15 +66,6 @@ def _positive(field_name, value):
     return result
 
 
-def _prefixed(error, prefix, field_name=None):
-    """The same configuration error with ``prefix.`` before its field (or ``field_name``)."""
-    prefixed = type(error).__new__(type(error))
-    prefixed.__dict__.update(error.__dict__)
-    prefixed.field = f'{prefix}.{error.field if field_name is None else field_name}'
-    prefixed.args = (f'{prefixed.field}: {error.reason} (got {error.value!r})',)
-    return prefixed
-
-
 def _in_servo_section(error):
     """A servo-section error with its field as a dotted path of the scenario.
 
@@ -86,8 +77,8 @@ def _in_servo_section(error):
     if field_name.startswith('servo.'):
         return error
     if field_name.startswith('servo_system'):
-        return _prefixed(error, 'servo', field_name[len('servo_'):])
-    return _prefixed(error, 'servo.system' if field_name.startswith('crank_') else 'servo')
+        return error.prefixed('servo', field_name[len('servo_'):])
+    return error.prefixed('servo.system' if field_name.startswith('crank_') else 'servo')
 
 
 def deep_merge(base, override):
@@ -415,7 +406,7 @@ class Scenario:
         try:
             return Scenario.from_dict(values, base_dir=base_dir, source_path=self.source_path)
         except (ConfigError, ConfigTypeError) as error:
-            raise _prefixed(error, 'compare') from None
+            raise error.prefixed('compare') from None
 
     @property
     def draws_hand_trace(self):

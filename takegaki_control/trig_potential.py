@@ -16,6 +16,12 @@ over a box every basis product is bounded exactly, which is what the rigorous
 bounds of the gain certificates need (``pd_certificate``,
 ``region_of_attraction``). For offline analysis only: a servo cycle
 uses ``RobotModel.kinematics``.
+
+With a joint map M the same is done for V as a function of y = M x
+(x = M^-1 y), which is again such a polynomial when every component is a
+sum of joint angles along parallel axes (S.I's absolute angles); the fit
+check says when it is not. Without gravity (or with only vertical axes) V is
+constant: no joint is active and every derivative is zero.
 """
 
 import numpy as np
@@ -74,32 +80,50 @@ class TrigPotential:
 
     Args:
         model: The robot model.
+        joint_map: Square invertible (dof x dof) M: fit V(M^-1 y) as a polynomial of
+            y = M x instead (each component revolute if it moves revolute joints only,
+            prismatic if prismatic only). Default: the joints x themselves.
 
     Attributes:
         model: The model.
-        active: Indices of the joints V depends on.
+        joint_map: M, or None for the joints themselves.
+        active: Indices of the joints (components of y) V depends on.
         coefficients: Tensor C, one axis per active joint (size 3 revolute, 2 prismatic), J.
         residual_j: Sum of |C| dropped as noise plus a rounding allowance, J; bounds the
             error of V and of each derivative entry (revolute joints).
         hessian_basis: (basis, n, n) matrices B_beta with d2V/dx2 = sum phi_beta(x) B_beta.
         derivative_bound: (n, n) matrix c[max(i, j)] bounding |d2V/dx_i dx_j| for every
             x; more generally c[m] = derivative_bound[m, m] bounds every derivative of V
-            whose largest joint index is m (revolute chains; None otherwise), N m.
+            whose largest joint index is m (revolute chains without a joint map; None
+            otherwise), N m.
 
     Raises:
-        ModelError: V is not such a polynomial (it always is for a rigid serial chain),
-            which would mean a modelling assumption broke.
+        ModelError: V is not such a polynomial (it always is for a rigid serial chain
+            in its joints, which would mean a modelling assumption broke; with a joint
+            map it need not be), or the map mixes revolute and prismatic joints.
     """
 
-    def __init__(self, model):
+    def __init__(self, model, joint_map=None):
         """Fit the coefficients on the tensor grid and check them at random points."""
         self.model = model
         n = model.dof
-        revolute = np.asarray(model.is_revolute, dtype=bool)
+        joint_revolute = np.asarray(model.is_revolute, dtype=bool)
+        self.joint_map = None
+        self._inverse = np.eye(n)
+        revolute = joint_revolute
+        if joint_map is not None:
+            self.joint_map = np.array(joint_map, dtype=float)
+            self._inverse = np.linalg.inv(self.joint_map)
+            moves = np.abs(self._inverse) > 0.0            # (joint, component)
+            revolute = np.all(~moves | joint_revolute[:, None], axis=0)
+            prismatic = np.all(~moves | ~joint_revolute[:, None], axis=0)
+            if np.any(~revolute & ~prismatic):
+                raise ModelError('joint_map', self.joint_map.tolist(),
+                                 'a component moves both revolute and prismatic joints')
         grids = [_REVOLUTE_GRID if r else _PRISMATIC_GRID for r in revolute]
         shape = tuple(len(g) for g in grids)
         mesh = np.stack(np.meshgrid(*grids, indexing='ij'), axis=-1).reshape(-1, n)
-        values = np.array([model.potential(q) for q in mesh]).reshape(shape)
+        values = np.array([model.potential(self._inverse @ y) for y in mesh]).reshape(shape)
         coefficients = values
         for axis, is_revolute in enumerate(revolute):
             basis = (_basis_revolute if is_revolute else _basis_prismatic)(grids[axis], 0)
@@ -124,7 +148,7 @@ class TrigPotential:
         self.scale_j = scale
         self._build_hessian_basis()
         self._check(np.random.default_rng(20250101))
-        self.derivative_bound = self._physical_bound()
+        self.derivative_bound = None if joint_map is not None else self._physical_bound()
 
     def _physical_bound(self):
         # Every derivative of V of order >= 2 with sorted joint indices i <= ... <= m is
@@ -176,8 +200,11 @@ class TrigPotential:
                 second = _apply_along(first, self._derivative_matrix(b), b).reshape(-1)
                 basis[:, active[a], active[b]] = second
                 basis[:, active[b], active[a]] = second
-        multi_index = np.array(np.unravel_index(np.arange(size), self.coefficients.shape),
-                               dtype=int).T.reshape(size, d)
+        if d:
+            multi_index = np.array(np.unravel_index(np.arange(size), self.coefficients.shape),
+                                   dtype=int).T.reshape(size, d)
+        else:  # V is constant (no gravity, or only vertical axes): one constant term
+            multi_index = np.zeros((size, 0), dtype=int)
         keep = np.any(basis != 0.0, axis=(1, 2))
         self.hessian_index = multi_index[keep]
         self.hessian_basis = basis[keep]
@@ -189,15 +216,19 @@ class TrigPotential:
         model = self.model
         low = np.where(np.isfinite(model.lower_limits), model.lower_limits, -np.pi)
         high = np.where(np.isfinite(model.upper_limits), model.upper_limits, np.pi)
-        points = rng.uniform(low, high, size=(8, self.dof))
+        joints = rng.uniform(low, high, size=(8, self.dof))
+        points = joints if self.joint_map is None else joints @ self.joint_map.T
         potential = self.potential(points)
         hessian = self.hessian(points)
         scale = self.scale_j * max(1, self.coefficients.ndim)
-        for q, value, matrix in zip(points, potential, hessian):
+        inverse = self._inverse
+        for q, value, matrix in zip(joints, potential, hessian):
+            expected = inverse.T @ model.gravity_hessian(q) @ inverse
             if (abs(value - model.potential(q)) > FIT_TOLERANCE * scale
-                    or np.abs(matrix - model.gravity_hessian(q)).max() > FIT_TOLERANCE * scale):
+                    or np.abs(matrix - expected).max() > FIT_TOLERANCE * scale):
+                of = 'the joints' if self.joint_map is None else 'y = M x'
                 raise ModelError('potential', q.tolist(),
-                                 'is not a multi-affine trigonometric polynomial of the joints')
+                                 f'is not a multi-affine trigonometric polynomial of {of}')
 
     def tables(self, x, max_order=2):
         """Basis function derivatives at points ``x`` (N, dof) for the active joints.

@@ -4,10 +4,14 @@ import argparse
 import json
 import math
 
-from conftest import ARM6_URDF, SI_URDF
+import os
+
+from conftest import ARM6_URDF, ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, RobotModel
+from takegaki_control.cli import main
+from takegaki_control.errors import ConfigTypeError
 from takegaki_control.gain_certificates import (add_check_gains_subcommand, check_gains,
                                                 format_report, integral_gain_condition,
                                                 joint_pd_certificate, region_of_attraction,
@@ -352,8 +356,9 @@ def test_tracking_optimality_conditions(pendulum):
     assert not weak['thesis_conditions']            # T22 = 1 - 2 R W < 0
 
 
+# Fig. 6-2's law is (3-36): the gravity bias g(x_bar) is held at the target.
 FLAT_G1 = {'urdf': 'si_4dof.urdf', 'servo_system': ABSOLUTE_SYSTEM,
-           'gains': {'W': G1_W, 'Q2': G1_Q}, 'target': THETA_TARGET}
+           'gains': {'W': G1_W, 'Q2': G1_Q}, 'target': THETA_TARGET, 'gravity_bias': 'target'}
 SCENARIO_G1 = {'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0, 0, 0, 0]},
                'servo': {'system': ABSOLUTE_SYSTEM, 'gains': {'W': G1_W, 'Q2': G1_Q},
                          'reference': {'kind': 'step', 'target': THETA_TARGET},
@@ -371,9 +376,22 @@ def test_check_gains_flags_g1(config):
     assert 2.07 < pd['region']['joint2'][1] <= math.acos(-10.5 / G2)
     assert result['checks']['(3-34)']['mu'] > 0.0
     assert result['checks']['(4-20)'] == {'skipped': 'no integral gain S'}
-    assert not result['passed']
+    assert not result['passed'] and result['verdict'] == 'fail'
     text = format_report(result)
     assert 'NOT certified: violated' in text and 'joint2 in [-2.' in text
+
+
+@pytest.mark.parametrize('config', [FLAT_G1, os.path.join(ROOT, 'config', 'scenarios',
+                                                          'fig6_2.yaml')],
+                         ids=['flat', 'fig6_2.yaml'])
+def test_g1_acceptance(config):
+    """(G.1) is not globally certified: min eigenvalue W2 - g2 = -10.08, region |q2| < 2.098."""
+    result = check_gains(config)
+    pd = result['checks']['(3-40)']
+    assert not pd['certified_globally']
+    assert round(pd['min_eigenvalue'], 2) == -10.08
+    assert round(pd['region']['joint2'][1], 3) == 2.098
+    assert round(pd['region']['joint2'][0], 3) == -2.098
 
 
 def test_check_gains_certifies_large_gains_and_cartesian():
@@ -421,3 +439,257 @@ def test_configuration_errors(si):
     with pytest.raises(ConfigError) as error:
         check_gains(dict(FLAT_G1, gains={'Q2': G1_Q}))
     assert error.value.field == 'gains.W'
+
+
+PARAMS = os.path.join(ROOT, 'config', 'params')
+PRISMATIC = """<robot name="slider"><link name="base"/>
+  <joint name="lift" type="prismatic"><parent link="base"/><child link="carriage"/>
+    <axis xyz="0 0 1"/><limit lower="-0.5" upper="0.5" effort="100" velocity="1"/></joint>
+  <link name="carriage"><inertial><origin xyz="0 0 0"/><mass value="3.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link></robot>"""
+LIMITED_PENDULUM = PENDULUM.replace('type="continuous"', 'type="revolute"').replace(
+    '<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="50" '
+    'velocity="3"/>')
+
+
+def _write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def test_ros_parameter_files_are_read():
+    """The servo's ROS parameter files give their delta, cylinder_centre and gravity_bias."""
+    cacs = check_gains(os.path.join(PARAMS, 'cacs_si.yaml'))
+    assert cacs['gravity_bias'] == 'current'
+    assert cacs['target_from_delta'] and not cacs['initial_positions_given']
+    hand = np.array(cacs['target'][:3]) - np.array([0.4, 0.3, 0.2])
+    start = RobotModel.from_urdf(SI_URDF).kinematics(np.zeros(4)).hand_position
+    np.testing.assert_allclose(hand, start, atol=1e-12)      # y(q0 = 0) + delta
+    assert '(4-13)' in cacs['checks'] and 'skipped' not in cacs['checks']['(4-13)']
+    assert 'q0 = 0 assumed' in format_report(cacs)
+    path = os.path.join(PARAMS, 'cycs_si.yaml')
+    with open(path, encoding='utf-8') as stream:
+        centre = yaml.safe_load(stream)['servo']['ros__parameters']['cylinder_centre']
+    cycs = check_gains(path)
+    assert np.any(centre) and cycs['cylinder_centre'] == pytest.approx(centre)
+    assert cycs['checks']['(4-13)']['thesis_conditions']
+    jcs = check_gains(os.path.join(PARAMS, 'jcs_si.yaml'))
+    assert jcs['gravity_bias'] == 'target'
+    assert jcs['checks']['(3-40)']['verdict'] == 'violated'
+    assert jcs['checks']['(3-34)']['mu'] > 0.0
+
+
+def test_ros_parameters_with_bridge_and_full_matrix():
+    """The bridge's initial_positions are the start; m*m entries of W read as a full matrix."""
+    W = np.diag([0.0, 30.0, 20.0, 5.0])
+    W[1, 2] = W[2, 1] = 2.0
+    start = [0.0, -0.3, 1.5, -0.4]
+    config = {'servo': {'ros__parameters': {
+        'urdf_path': 'si_4dof.urdf', 'use_sim_time': True, 'gravity_bias': 'target',
+        'servo_system': yaml.safe_dump(ABSOLUTE_SYSTEM, default_flow_style=True),
+        'W': W.ravel().tolist(), 'Q2': [0.0, 9.0, 6.0, 3.5],
+        'delta': [0.0, 0.1, 0.0, 0.0]}},
+        'bridge': {'ros__parameters': {'initial_positions': start}},
+        'recorder': {'ros__parameters': {'output_dir': '/tmp/x'}}}
+    result = check_gains(config, max_boxes=200)
+    assert result['initial_positions_given']
+    np.testing.assert_allclose(result['target'], ABSOLUTE @ start + [0.0, 0.1, 0.0, 0.0])
+    np.testing.assert_allclose(result['gains']['W'], W)
+    config['servo']['ros__parameters']['W'] = [1.0, -2.0, 3.0, 4.0]
+    with pytest.raises(ConfigError) as error:
+        check_gains(config)
+    assert error.value.field == 'servo.ros__parameters.W'
+
+
+def test_nothing_checked_is_not_a_pass(tmp_path):
+    """With every check skipped the verdict is 'nothing checked' and the CLI exits 1."""
+    config = {'urdf': 'si_4dof.urdf', 'servo_system': ['x', 'y', 'z', ABSOLUTE_SYSTEM[3]],
+              'gains': {'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5]}}
+    result = check_gains(config)
+    assert all('skipped' in check for check in result['checks'].values())
+    assert result['verdict'] == 'nothing checked' and not result['passed']
+    text = format_report(result)
+    assert 'nothing was checked' in text and 'all checks that ran pass' not in text
+    assert main(['check-gains', _write(tmp_path, 'c.yaml', yaml.safe_dump(config))]) == 1
+
+
+def test_gravity_bias_decides_the_law():
+    """'current' skips (3-40)/3.5 (law (3-19)) and uses G_bar = 0; 'target' keeps G_bar."""
+    current = check_gains(dict(FLAT_G1, gravity_bias='current'))
+    for key in ('(3-40)', '(3-34)'):
+        assert 'gravity_bias: target' in current['checks'][key]['skipped']
+        assert '(3-19)' in current['checks'][key]['skipped']
+    optimality = current['checks']['(4-13)']
+    assert optimality['G_bar_source'] == 'zero'
+    assert optimality['K2_plus_G_min_eigenvalue'] == pytest.approx(min(G1_W[1:]))
+    assert "G_bar = 0 (gravity_bias 'current'" in format_report(current)
+    target = check_gains(FLAT_G1)['checks']['(4-13)']
+    assert target['G_bar_source'] == 'd2V/dy2'
+    assert target['K2_plus_G_min_eigenvalue'] != pytest.approx(min(G1_W[1:]))
+    scenario = dict(SCENARIO_G1, servo=dict(SCENARIO_G1['servo'], gravity_bias='reference'))
+    reference = check_gains(scenario, max_boxes=300)
+    assert reference['checks']['(3-40)']['gravity_bias'] == 'reference'
+    assert 'once the reference has ended' in format_report(reference)
+    default = check_gains({key: v for key, v in FLAT_G1.items() if key != 'gravity_bias'})
+    assert default['gravity_bias'] == 'current'
+    cartesian = {'urdf': 'si_4dof.urdf', 'servo_system': 'cartesian', 'gains': {'W': 1.0},
+                 'gravity_bias': 'target'}
+    with pytest.raises(ConfigError) as error:
+        check_gains(cartesian)
+    assert error.value.field == 'gravity_bias'
+    with pytest.raises(ConfigError) as error:
+        check_gains({'arm': {'urdf': 'si_4dof.urdf'},
+                     'servo': {'gains': {'W': 1.0}, 'gravity_bias': 'constant'}})
+    assert error.value.field == 'servo.gravity_bias'
+
+
+def test_region_is_not_a_torus_for_prismatic_joints(tmp_path):
+    """3.5 is skipped for a prismatic joint gravity acts on, unless half_width is given."""
+    config = {'urdf': _write(tmp_path, 'slider.urdf', PRISMATIC), 'gains': {'W': [50.0],
+              'Q2': [5.0]}, 'target': [0.1], 'gravity_bias': 'target'}
+    result = check_gains(config)
+    assert 'prismatic joint lift' in result['checks']['(3-34)']['skipped']
+    assert result['checks']['(3-40)']['certified_globally']
+    own = check_gains(dict(config, half_width=[0.2]))
+    assert own['checks']['(3-34)']['mu'] == pytest.approx(0.5 * 50.0 * 0.2 ** 2)
+    assert '|y - y_ref| = [0.200]' in format_report(own)
+
+
+def test_region_says_when_it_leaves_the_joint_limits(tmp_path):
+    """A torus box past a revolute joint's limits is kept, and the report says so."""
+    config = {'urdf': _write(tmp_path, 'limited.urdf', LIMITED_PENDULUM),
+              'gains': {'W': [15.0], 'Q2': [3.0]}, 'target': [0.5], 'gravity_bias': 'target'}
+    region = check_gains(config)['checks']['(3-34)']
+    assert region['outside_joint_limits'] == ['swing']
+    assert region['joint_range']['swing'] == pytest.approx([0.5 - np.pi, 0.5 + np.pi])
+    assert 'outside the joint limits of swing' in format_report(check_gains(config))
+    inside = check_gains(dict(config, half_width=[1.0]))['checks']['(3-34)']
+    assert inside['outside_joint_limits'] == []
+
+
+def test_convergence_needs_damping(tmp_path, pendulum):
+    """Convex V0 alone gives 'stay in A'; only with Q > 0 are the starts said to converge."""
+    config = {'urdf': _write(tmp_path, 'pendulum.urdf', PENDULUM),
+              'gains': {'W': [15.0], 'Q2': [0.0]}, 'target': [0.5], 'gravity_bias': 'target'}
+    undamped = check_gains(config)
+    region = undamped['checks']['(3-34)']
+    assert region['convex'] == 'certified' and not region['converges']
+    text = format_report(undamped)
+    assert 'converge to the target' not in text and 'convergence not proven' in text
+    damped = check_gains(dict(config, gains={'W': [15.0], 'Q2': [3.0]}))
+    assert damped['checks']['(3-34)']['converges']
+    assert 'those starts converge to the target' in format_report(damped)
+    assert not region_of_attraction(pendulum, [15.0], [0.5]).converges
+    assert region_of_attraction(pendulum, [15.0], [0.5], Q=[3.0]).converges
+
+
+def test_box_errors_name_the_field():
+    """A box must be a mapping {lower, upper}; its errors name box, box.lower, box.upper."""
+    with pytest.raises(ConfigTypeError) as error:
+        check_gains(dict(FLAT_G1, box=[0, 1]))
+    assert error.value.field == 'box'
+    cases = [({'lower': [0.0] * 3}, 'box.lower'), ({'upper': [0.0, 1.0]}, 'box.upper'),
+             ({'lower': [1.0] * 4, 'upper': [0.0] * 4}, 'box.lower'),
+             ({'lowr': [0.0] * 4}, 'box.lowr')]
+    for box, field in cases:
+        with pytest.raises(ConfigError) as error:
+            check_gains(dict(FLAT_G1, box=box))
+        assert error.value.field == field
+
+
+def test_zero_gravity(si):
+    """gravity_mps2 0: V is identically 0, d2V/dx2 = 0, and W alone decides (3-40)."""
+    weightless = RobotModel.from_urdf(SI_URDF, gravity_world=(0.0, 0.0, 0.0))
+    potential = TrigPotential(weightless)
+    points = np.random.default_rng(5).uniform(-3.0, 3.0, size=(5, 4))
+    assert len(potential.active) == 0
+    np.testing.assert_array_equal(potential.potential(points), 0.0)
+    np.testing.assert_array_equal(potential.hessian(points), 0.0)
+    result = check_gains(dict(FLAT_G1, gravity_mps2=0))
+    assert result['checks']['(3-40)']['certified_globally']
+    assert result['checks']['(3-40)']['min_eigenvalue'] == pytest.approx(min(G1_W[1:]))
+    assert result['checks']['(4-13)']['K2_plus_G_min_eigenvalue'] == pytest.approx(
+        min(G1_W[1:]))
+
+
+@pytest.mark.parametrize('key, value', [('max_boxes', 'lots'), ('max_boxes', 0),
+                                        ('half_width', -1), ('resolution_rad', 0.0),
+                                        ('half_widht', 1.0)])
+def test_config_errors_raise(tmp_path, key, value):
+    """Bad search settings and unknown keys raise (exit 2), never become 'error' lines."""
+    config = dict(FLAT_G1, **{key: value})
+    with pytest.raises((ConfigError, ConfigTypeError)) as error:
+        check_gains(config)
+    assert error.value.field == key
+    if key == 'half_widht':
+        assert 'half_width' in error.value.reason            # the valid keys are listed
+    assert main(['check-gains', _write(tmp_path, 'c.yaml', yaml.safe_dump(config))]) == 2
+
+
+def test_scenario_sections_are_accepted():
+    """A scenario's other sections are ignored; unknown keys of arm/servo are errors."""
+    scenario = dict(SCENARIO_G1, events=[{'t_s': 1.0, 'kind': 'payload'}],
+                    pass_criteria={'x': 1}, devices={}, compare={}, analysis={})
+    assert check_gains(scenario, max_boxes=200)['checks']['(3-40)']['verdict']
+    with pytest.raises(ConfigError) as error:
+        check_gains(dict(SCENARIO_G1, servo=dict(SCENARIO_G1['servo'], gravity_bais='x')))
+    assert error.value.field == 'servo.gravity_bais'
+    with pytest.raises(ConfigError) as error:
+        check_gains(dict(SCENARIO_G1, extra=1))
+    assert error.value.field == 'extra'
+
+
+def test_free_components_are_left_out_of_4_13_and_4_20(si):
+    """theta1 (no W, Q, S, no gravity) is left out; the subsystem keeps the other roots.
+
+    The reduced (4-16) has exactly the nonzero roots of the full one (whose theta1
+    roots are 0), and (4-13) then holds for (G.1), (G.2), where it failed on
+    'min eig K1 = 0'. A gain-less component that gravity acts on is kept.
+    """
+    S = [0.0, 1.0, 1.0, 0.5]
+    q = np.linalg.solve(ABSOLUTE, THETA_TARGET)
+    result = integral_gain_condition(si, ABSOLUTE_SYSTEM, G1_W, G1_Q, S, q)
+    assert result['components'] == ['theta2', 'theta3', 'theta4']
+    assert result['left_out'] == ['theta1']
+    dynamics = task_dynamics(si, ABSOLUTE_SYSTEM, q)
+    c_matrix, g_matrix = dynamics['C'], dynamics['G']
+    zero, identity = np.zeros((4, 4)), np.eye(4)
+    full = np.block([[zero, identity, zero], [zero, zero, identity],
+                     [-c_matrix @ np.diag(S), -c_matrix @ (g_matrix + np.diag(G1_W)),
+                      -c_matrix @ np.diag(G1_Q)]])
+    roots = np.linalg.eigvals(full)
+    nonzero = roots[np.abs(roots) > 1e-8]
+    assert len(nonzero) == 9
+    assert result['max_real_part'] == pytest.approx(nonzero.real.max(), rel=1e-8)
+    assert result['c_m'] == pytest.approx(np.linalg.eigvalsh(c_matrix[1:, 1:])[0])
+    check = check_gains(dict(FLAT_G1, gains={'W': G1_W, 'Q2': G1_Q, 'S': S}), max_boxes=200)
+    optimality = check['checks']['(4-13)']
+    assert optimality['thesis_conditions'] and optimality['left_out'] == ['theta1']
+    assert 'left out (theta1)' in format_report(check)
+    weak = tracking_optimality_conditions(si, ABSOLUTE_SYSTEM, [0, 0, 9.5, 5.7],
+                                          [0, 0, 6.0, 3.5], q)
+    assert weak['ungained_components'] == ['theta2'] and not weak['thesis_conditions']
+
+
+def test_hints_are_in_the_coordinates_of_w(si, g1_certificate):
+    """On theta the hints are W > diag(0, g2, g3, g4) and the factor g2 / W2, and they certify.
+
+    W - diag(s) > 0 is sufficient: a full W above diag(s) is proven too, and a
+    map whose V(M^-1 y) is not a polynomial of y gets a bound that still certifies.
+    """
+    np.testing.assert_allclose(g1_certificate.sufficient_stiffness, [0.0, G2, G3, G4],
+                               rtol=1e-8)
+    assert g1_certificate.certifying_scale == pytest.approx(G2 / 10.5, rel=1e-8)
+    assert joint_pd_certificate(si, np.array(G1_W) * G2 / 10.5 * 1.001,
+                                joint_map=ABSOLUTE, max_boxes=1).certified_globally
+    full = np.diag([0.0, G2, G3, G4]) * 1.001
+    full[1:, 1:] += 2.0                                 # + a PSD coupling of theta2..4
+    assert joint_pd_certificate(si, full, joint_map=ABSOLUTE, max_boxes=1).certified_globally
+    text = format_report(check_gains(FLAT_G1, max_boxes=500))
+    assert 's = [0.00, 20.58, 8.58, 1.47] on (theta1, theta2, theta3, theta4)' in text
+    odd = np.diag([1.0, 2.0, 1.0, 1.0])
+    hint = joint_pd_certificate(si, [0.0, 10.0, 5.0, 2.0], joint_map=odd, max_boxes=50)
+    assert joint_pd_certificate(si, hint.sufficient_stiffness * 1.001, joint_map=odd,
+                                max_boxes=1).certified_globally
