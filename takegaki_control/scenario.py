@@ -400,6 +400,11 @@ class Scenario:
         values.pop('compare', None)
         values['name'] = f'{self.name}.{self.compare.get("label", "compare")}'
         values['pass_criteria'] = self.compare.get('pass_criteria') or {}
+        for key in values['pass_criteria']:
+            if str(key).split('.', 1)[0] in ('compare', 'ratio'):
+                raise ConfigError(f'compare.pass_criteria.{key}', key,
+                                  'the comparison run has no comparison of its own; put '
+                                  'compare./ratio. criteria in the top-level pass_criteria')
         if 'description' in self.compare:
             values['description'] = self.compare['description']
         base_dir = None if self.source_path is None else os.path.dirname(self.source_path)

@@ -182,11 +182,12 @@ def test_component_units():
 
 
 def test_run_scenario_inprocess_writes_outputs(tmp_path):
-    """metrics.json, figures and series files are written; the returned dict is the file's."""
+    """metrics.json, figures and series are written, the comparison's own criteria checked."""
     import yaml
 
     values = dict(BASE, pass_criteria={'x.max_error': {'max': 1.0}, 'x.final_error': {'max': 0.0}},
-                  compare={'label': 'soft', 'servo': {'gains': {'W': [10, 10, 10, 5]}}})
+                  compare={'label': 'soft', 'servo': {'gains': {'W': [10, 10, 10, 5]}},
+                           'pass_criteria': {'x.max_error': {'max': 0.0}}})
     path = tmp_path / 'short.yaml'
     path.write_text(yaml.safe_dump(values))
     out = tmp_path / 'out'
@@ -198,6 +199,9 @@ def test_run_scenario_inprocess_writes_outputs(tmp_path):
     assert metrics['compare']['label'] == 'soft'
     assert metrics['pass']['passed'] is False
     assert metrics['pass']['criteria']['x.max_error']['passed'] is True
+    soft = metrics['pass']['criteria']['compare.x.max_error']  # the comparison's own criterion
+    assert soft['passed'] is False
+    assert soft['value'] == metrics['compare']['components']['x']['max_error']
     assert metrics['figures'] == ['response.png', 'lyapunov.png']
     assert metrics['inprocess']['real_time_factor'] > 0.0
     for name in metrics['figures'] + ['series.npz', 'series_soft.npz']:

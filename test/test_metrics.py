@@ -49,6 +49,33 @@ def test_overshoot_follows_the_direction_of_motion():
     assert undershooting['overshoot'] == 0.0
 
 
+def test_overshoot_of_a_wrapped_angle_is_taken_on_the_reference_branch():
+    """A periodic phi recorded wrapped to (-pi, pi] overshoots an unwrapped final reference."""
+    turn = np.minimum(T / 1.5, 1.0) * 2.0 * np.pi + np.pi
+    y_unwrapped = turn + 0.032 * 2.0 * np.pi * np.exp(-((T - 1.7) / 0.1) ** 2)
+    wrapped = np.remainder(y_unwrapped + np.pi, 2.0 * np.pi) - np.pi
+    series = TimeSeries(dict(t_s=T, y=wrapped[:, None], y_ref=turn[:, None]), ('phi',),
+                        ('j1',), {'period_s': 0.001, 'periodic_components': ['phi']})
+    metrics = compute_metrics(series)['components']['phi']
+    assert metrics['overshoot'] == pytest.approx(0.032, rel=1e-3)
+    assert metrics['max_error'] == pytest.approx(0.032 * 2.0 * np.pi, rel=1e-3)
+
+
+def test_non_finite_samples_do_not_hide_overshoot_or_count_as_settled():
+    """A NaN in y gives a null overshoot and never counts as inside the settling band."""
+    y = np.array([0.0, 0.5, 1.2, 1.0, 1.0, np.nan, 1.0])
+    metrics = compute_metrics(_series([y], [np.ones_like(y)]))['components']['a']
+    assert metrics['overshoot'] is None
+    assert metrics['settling_time_s'] == pytest.approx(T[6])
+    assert metrics['max_error'] is None
+
+
+def test_empty_series_gives_null_metrics():
+    """A series without samples gives null component metrics, not an exception."""
+    metrics = compute_metrics(_series([np.zeros(0)], [np.zeros(0)]))['components']['a']
+    assert set(metrics.values()) == {None}
+
+
 def test_held_component_has_no_overshoot():
     """With |Δy| <= tolerance the overshoot is undefined (None) and the band is the tolerance."""
     y = 1e-4 * np.sin(10 * T)
@@ -176,6 +203,7 @@ def test_criterion_keys():
     for key in ('a.rms_error', '*.overshoot', 'compare.a.max_error', 'ratio.*.rms_error',
                 'ratio.cycle.p99_s'):
         check_criterion_key('k', key, ('a',))
-    for key in ('a.bogus', 'b.rms_error', 'bogus', 'cycle', 'compare.bogus'):
+    for key in ('a.bogus', 'b.rms_error', 'bogus', 'cycle', 'compare.bogus',
+                'ratio.ratio.a.rms_error', 'compare.compare.a.max_error'):
         with pytest.raises(ConfigError):
             check_criterion_key('k', key, ('a',))

@@ -122,6 +122,8 @@ def test_absolute_initial_positions_are_converted_to_joint_angles():
     (_with(analysis={'figures': 'yes'}), 'analysis.figures'),
     (_with(compare={'servo': {'gains': {'W': 'stiff'}}}), 'compare.servo.gains.W'),
     (_with(compare={'name': 'other'}), 'compare.name'),
+    (_with(compare={'pass_criteria': {'ratio.x.rms_error': {'min': 1}}}),
+     'compare.pass_criteria.ratio.x.rms_error'),
 ])
 def test_invalid_fields_are_named(values, field):
     """Unknown or ill-typed keys raise a ConfigError/ConfigTypeError naming the dotted field."""

@@ -96,10 +96,13 @@ def component_metrics(series, name, tolerance=DEFAULT_TOLERANCE, mask=None):
         mask: Boolean sample mask of the statistics window, or None for all.
     """
     i = series.component_index(name)
-    y = series['y'][:, i]
     y_ref = series['y_ref'][:, i]
     error = series.task_error()[:, i]
-    delta = y_ref[-1] - y[0]
+    if error.size == 0:
+        return dict.fromkeys(COMPONENT_METRICS)
+    y = y_ref + error  # y on the reference's branch: a periodic phi unwrapped like y_ref
+    final_reference = y_ref[-1]
+    delta = final_reference - y[0]
     t_s = series.t_s
     if mask is not None:
         y, error, t_s = y[mask], error[mask], t_s[mask]
@@ -109,13 +112,14 @@ def component_metrics(series, name, tolerance=DEFAULT_TOLERANCE, mask=None):
     band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
     overshoot = None
     if abs(delta) > tolerance:
-        past = np.max(np.sign(delta) * (y - series['y_ref'][-1, i]))
-        overshoot = max(0.0, float(past)) / abs(delta)
+        past = float(np.max(np.sign(delta) * (y - final_reference)))
+        overshoot = max(0.0, past) / abs(delta) if math.isfinite(past) else None
+    outside = np.where(np.isfinite(abs_error), abs_error, np.inf)  # a NaN is never settled
     return {
         'rms_error': _number(np.sqrt(np.mean(error ** 2))),
         'max_error': _number(abs_error.max()),
         'final_error': _number(abs_error[-1]),
-        'settling_time_s': settling_time(t_s, abs_error, band),
+        'settling_time_s': settling_time(t_s, outside, band),
         'overshoot': _number(overshoot),
     }
 
@@ -224,9 +228,8 @@ def metric_value(metrics, key):
 def _expand(key, component_names):
     prefix = ''
     head, _, rest = key.partition('.')
-    while head in ('compare', 'ratio'):
-        prefix += head + '.'
-        key = rest
+    if head in ('compare', 'ratio'):
+        prefix, key = head + '.', rest
         head, _, rest = key.partition('.')
     if head == '*':
         return [f'{prefix}{name}.{rest}' for name in component_names]
@@ -239,7 +242,7 @@ def check_criterion_key(field, key, component_names):
         raise ConfigTypeError(field, key, 'a metric name')
     for expanded in _expand(key, component_names):
         bare = expanded
-        while bare.split('.', 1)[0] in ('compare', 'ratio'):
+        if bare.split('.', 1)[0] in ('compare', 'ratio'):
             bare = bare.split('.', 1)[1] if '.' in bare else ''
         head, _, rest = bare.partition('.')
         if head in component_names and rest in COMPONENT_METRICS:
@@ -249,7 +252,7 @@ def check_criterion_key(field, key, component_names):
         raise ConfigError(field, key,
                           f'unknown metric; use <component>.<{"|".join(COMPONENT_METRICS)}> '
                           f'with a component of {list(component_names)} or *, a run metric '
-                          f'{list(RUN_METRICS)}, or compare./ratio. before either')
+                          f'{list(RUN_METRICS)}, or one compare./ratio. before either')
 
 
 def check_bounds(field, bounds):

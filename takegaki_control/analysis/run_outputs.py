@@ -50,7 +50,11 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
         if scenario is not None and scenario.compare_label:
             label = scenario.compare_label
         metrics['compare'] = dict(label=label, **compute_metrics(compare_series, tolerance))
-    criteria = {} if scenario is None else scenario.pass_criteria
+    criteria = {} if scenario is None else dict(scenario.pass_criteria)
+    if compare_series is not None and scenario is not None:
+        # The comparison run's own criteria, on its metrics.
+        for key, bounds in scenario.compared().pass_criteria.items():
+            criteria.setdefault(f'compare.{key}', bounds)
     metrics['pass'] = evaluate_criteria(metrics, criteria, series.component_names)
     figures = scenario is None or scenario.analysis['figures']
     if figures:
