@@ -12,7 +12,9 @@ or from the bridge's parameters::
 
 A section that is absent, ``None`` or has ``enabled: false`` is off: the
 device is ideal (pass-through). Per-joint parameters take a scalar (the same
-for every joint) or a list with one entry per joint.
+for every joint) or a list with one entry per joint. The crank
+potentiometer's noise ``seed`` defaults to 1 (the joints' to 0), so the two
+sensors do not draw the same noise.
 
 This module also holds the small validators the device classes share. The
 device classes import them, so :class:`DeviceConfig` imports the device
@@ -28,6 +30,8 @@ import numpy as np
 from takegaki_control.errors import ConfigError, ConfigTypeError
 
 SECTIONS = ('amplifier', 'friction', 'backlash', 'potentiometer', 'crank_potentiometer')
+#: Default noise seed of the crank potentiometer (the joint potentiometers' is 0).
+CRANK_POTENTIOMETER_SEED = 1
 
 
 def check_mapping(field, value):
@@ -240,7 +244,10 @@ class DeviceConfig:
             check_mapping(section_field, section)
             section = dict(section)
             enabled = as_bool(f'{section_field}.enabled', section.pop('enabled', True))
-            count = 1 if name == 'crank_potentiometer' else joint_count
+            count = joint_count
+            if name == 'crank_potentiometer':
+                count = 1
+                section.setdefault('seed', CRANK_POTENTIOMETER_SEED)
             device = classes[name].from_config(section, channel_count=count,
                                                field=section_field)
             if enabled:

@@ -135,7 +135,8 @@ class EmulatedArm:
         self._motor = np.zeros(n)
         self._joint = np.zeros(n)
         self._friction_torque = np.zeros(n)
-        self._inverse_inertia = np.ones(n)
+        self._inverse_inertia = np.eye(n)
+        self._zero_acceleration = np.zeros(n)
         self._inertia_age = INERTIA_REFRESH_SUBSTEPS
         self._crank_angle_buffer = np.zeros(1)
         self._last_applied = None
@@ -255,7 +256,9 @@ class EmulatedArm:
                     joint[:] = motor
                 if friction is not None:
                     self._refresh_inverse_inertia()
-                    friction.torque(qd, dt, self._inverse_inertia, out=friction_torque)
+                    bias = plant.inverse_dynamics(q, qd, self._zero_acceleration)  # h(q, qd)
+                    free = self._inverse_inertia @ (joint - bias)
+                    friction.torque(qd, dt, self._inverse_inertia, free, out=friction_torque)
                     joint += friction_torque
                     friction_sum += friction_torque
             if self._active:
@@ -276,7 +279,7 @@ class EmulatedArm:
         self._inertia_age += 1
         if self._inertia_age >= INERTIA_REFRESH_SUBSTEPS:
             self._inertia_age = 0
-            self._inverse_inertia[:] = np.diag(np.linalg.inv(self._plant.mass_matrix()))
+            self._inverse_inertia[:] = np.linalg.inv(self._plant.mass_matrix())
 
     def _fire_events(self, time_s):
         events = self._events.events

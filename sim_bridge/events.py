@@ -1,10 +1,10 @@
 """Timed events the emulated arm applies to its plant (SPEC §2.6, §3.4).
 
 - :class:`Payload`: a mass rigidly attached at a point of a link from a
-  given time on, unknown to the controller's g(x). Thesis Fig. 6-13: 2 kg on
-  link 4 of S.I at t = 0; we put it at the tip of link 4 (the hand reference
-  point, frame ``hand``), the natural place to carry a load
-  (:meth:`Payload.thesis_fig_6_13`).
+  given time on, unknown to the controller's g(x). Thesis Fig. 6-13: "the
+  mass of the hand part (link 4) increased by 2 kg" at t = 0, i.e. 2 kg at
+  link 4's centre of mass, 0.15 m along the link (:meth:`Payload.thesis_fig_6_13`,
+  as ``config/scenarios/fig6_13.yaml``).
 - :class:`Disturbance`: an external force at a point of a link over a time
   window.
 
@@ -99,8 +99,8 @@ class Payload:
 
     @classmethod
     def thesis_fig_6_13(cls):
-        """Return the load of thesis Fig. 6-13: 2 kg at the tip of S.I's link 4 at t = 0."""
-        return cls(time_s=0.0, link='hand', mass_kg=2.0)
+        """Return the load of thesis Fig. 6-13: 2 kg at S.I link 4's centre of mass at t = 0."""
+        return cls(time_s=0.0, link='link4', mass_kg=2.0, offset_m=(0.0, 0.0, -0.15))
 
     @property
     def end_time_s(self):

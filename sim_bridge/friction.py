@@ -1,31 +1,34 @@
-"""Coulomb and viscous joint friction (SPEC §2.6).
+"""Coulomb and viscous joint friction with stick–slip (SPEC §2.6).
 
-Model, per joint, at joint velocity ω:
+Continuous-time law, per joint, at joint velocity ω:
 
-    τ_f = −(F_c · tanh(ω / ω_s) + b · ω),   then   |τ_f| ≤ |ω| / (dt · (R⁻¹)ᵢᵢ).
+    τ_f = −(F_c · tanh(ω / ω_s) + b · ω)
 
-PyBullet integrates semi-implicitly: the substep's velocity change is
-dt · R⁻¹ · τ with τ evaluated at the start of the substep. A pure Coulomb
-term (sign ω) would then overshoot zero every substep near rest and chatter;
-tanh smoothing alone needs ω_s so large (ω_s > dt · F_c · (R⁻¹)ᵢᵢ) that it
-turns into a soft viscous law. The cap is the stick–slip fix: it is the
-torque that brings joint i exactly to rest within one substep, so friction on
-its own can slow a joint down to zero but never reverse it, and since τ_f·ω ≤
-0 always it never injects energy. The tanh (with a small ω_s) only keeps τ_f
-continuous at ω = 0, so a joint at rest sees no friction until something
-moves it. Near rest under a load below F_c, the joint creeps at about
-dt · (load acceleration) instead of sticking exactly: the price of an
-explicit torque model, negligible at 1 kHz.
+(the tanh only keeps it continuous at ω = 0; used as is when no substep is
+given, e.g. for plotting).
 
-(R⁻¹)ᵢᵢ is the diagonal of the inverse joint-space inertia of the arm alone,
-supplied by the caller; loads attached by constraints (payload, crank) only
-add inertia, so the cap stays conservative with them. With several joints
-moving, the coupling terms of R⁻¹ are not in the cap, and a caller may
-refresh (R⁻¹)ᵢᵢ only every few substeps (the emulated arm does so every 10):
-the guarantee is per joint and up to that inertia error, a relative
-overshoot of the same small order that the next substep's friction removes.
-Friction acts on the link side of the transmission (joint bearing and the
-reflected friction of the drive).
+Stepped law (Karnopp stick–slip), what a plant substep of length dt uses.
+PyBullet integrates semi-implicitly: ω⁺ = ω + dt · R⁻¹ · τ with τ taken at the
+start of the substep. With v = ω + dt · a the velocity the substep would end
+with without friction (a = R⁻¹(τ_t − h(q, q̇)), τ_t the transmitted torque, h
+gravity and velocity terms of the arm), friction is the torque that brings
+the sticking joints S exactly to rest,
+
+    (R⁻¹)_SS τ_S = −v_S / dt − (R⁻¹)_S,slip τ_slip,
+
+where each joint may give at most F_max = F_c + b · |ω|: a joint whose stopping
+torque would exceed that slips, with τ_f = ±F_max in the stopping direction,
+and S is solved again without it. So an arm under loads below F_c sticks (it
+does not creep), a moving joint sees F_c + b|ω| against its motion, and
+friction on its own stops a joint but does not reverse it. Without
+``free_acceleration`` a = 0 (friction acting on its own).
+
+R⁻¹ and a use the inertia of the arm alone, supplied by the caller (the
+emulated arm refreshes R⁻¹ every 10 substeps). Loads attached by constraints
+(payload, crank) and external disturbances are not in h: under such a load a
+joint creeps at about dt · (load acceleration), as an explicit friction model
+does. Friction acts on the link side of the transmission (joint bearing and
+the reflected friction of the drive).
 """
 
 import numpy as np
@@ -34,17 +37,13 @@ from sim_bridge.channel_device import ChannelDevice
 from sim_bridge.device_config import as_channel_array, broadcast
 
 
-#: The cap is scaled by this factor so that rounding cannot take a velocity past 0.
-CAP_MARGIN = 1.0 - 1e-9
-
-
 class Friction(ChannelDevice):
-    """Per-joint Coulomb + viscous friction, capped so it never reverses motion.
+    """Per-joint Coulomb + viscous friction that sticks under loads below F_c.
 
     Args:
         coulomb_nm: Coulomb friction F_c, N·m, ≥ 0; scalar or one per joint.
         viscous_nm_s_per_rad: Viscous coefficient b, N·m·s/rad, ≥ 0.
-        smoothing_rad_s: ω_s of the tanh, rad/s, > 0.
+        smoothing_rad_s: ω_s of the continuous-time law's tanh, rad/s, > 0.
         channel_count: Number of joints, or None to take it from the first call.
         field: Dotted prefix of error fields.
 
@@ -79,7 +78,6 @@ class Friction(ChannelDevice):
         self._viscous = broadcast(viscous, channel_count)
         self._inverse_smoothing = 1.0 / broadcast(smoothing, channel_count)
         self._scratch = np.zeros(channel_count)
-        self._cap = np.zeros(channel_count)
 
     @property
     def active(self):
@@ -87,37 +85,52 @@ class Friction(ChannelDevice):
         coulomb, viscous, _ = self._parameters
         return bool(np.any(coulomb > 0.0) or np.any(viscous > 0.0))
 
-    def torque(self, velocity_rad_s, dt_s=None, inverse_inertia_diagonal=None, out=None):
+    def torque(self, velocity_rad_s, dt_s=None, inverse_inertia=None, free_acceleration=None,
+               out=None):
         """Friction torque at the given joint velocities.
 
         Args:
             velocity_rad_s: Joint velocities ω, rad/s, shape (n,).
-            dt_s: Substep length, s; with ``inverse_inertia_diagonal`` enables
-                the stick–slip cap.
-            inverse_inertia_diagonal: (R⁻¹)ᵢᵢ, 1/(kg·m²), shape (n,), or None
-                for no cap (the uncapped law, e.g. for plotting).
+            dt_s: Substep length, s; with ``inverse_inertia`` selects the stepped
+                stick–slip law.
+            inverse_inertia: R⁻¹, 1/(kg·m²), shape (n, n), or None for the
+                continuous-time law.
+            free_acceleration: a = R⁻¹(τ_t − h), rad/s², shape (n,): what the
+                other torques do to each joint this substep; None for 0.
             out: Optional array of shape (n,) to write into.
 
         Returns:
-            np.ndarray: τ_f, N·m, each entry opposite to ω or zero.
+            np.ndarray: τ_f, N·m.
         """
         velocity = np.asarray(velocity_rad_s, dtype=np.float64)
         if self._count is None:
             self.reset(velocity.size)
         if out is None:
             out = np.empty(self._count)
-        np.multiply(velocity, self._inverse_smoothing, out=out)
-        np.tanh(out, out=out)
-        out *= self._coulomb
-        np.multiply(velocity, self._viscous, out=self._scratch)
-        out += self._scratch
-        if dt_s is not None and inverse_inertia_diagonal is not None:
-            cap = self._cap
-            np.multiply(inverse_inertia_diagonal, dt_s / CAP_MARGIN, out=cap)
-            np.abs(velocity, out=self._scratch)
-            np.divide(self._scratch, cap, out=cap)
-            np.minimum(out, cap, out=out)
-            np.negative(cap, out=cap)
-            np.maximum(out, cap, out=out)
-        np.negative(out, out=out)
+        if dt_s is None or inverse_inertia is None:
+            np.multiply(velocity, self._inverse_smoothing, out=out)
+            np.tanh(out, out=out)
+            out *= self._coulomb
+            np.multiply(velocity, self._viscous, out=self._scratch)
+            out += self._scratch
+            np.negative(out, out=out)
+            return out
+        limit = self._coulomb + self._viscous * np.abs(velocity)  # F_max
+        target = -velocity / dt_s  # -v / dt, v the velocity without friction
+        if free_acceleration is not None:
+            target -= free_acceleration
+        out[:] = 0.0
+        sticking = np.ones(self._count, dtype=bool)
+        while sticking.any():
+            slipping = ~sticking
+            stick = np.linalg.solve(inverse_inertia[np.ix_(sticking, sticking)],
+                                    target[sticking]
+                                    - inverse_inertia[np.ix_(sticking, slipping)] @ out[slipping])
+            over = np.abs(stick) > limit[sticking]
+            if not over.any():
+                out[sticking] = stick
+                break
+            indices = np.flatnonzero(sticking)[over]
+            out[indices] = np.copysign(limit[indices], stick[over])
+            sticking[indices] = False
         return out

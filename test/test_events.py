@@ -10,6 +10,7 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import Disturbance, EventSchedule, Payload
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError
+import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SI_URDF = os.path.join(ROOT, 'config', 'urdf', 'si_4dof.urdf')
@@ -36,7 +37,7 @@ def test_payload_adds_exactly_m_g_lever_to_the_hold_torque():
     """
     pose = np.array([0.2, -0.3, 1.5, 0.37])
     with Plant(SI_URDF, pose) as plant:
-        arm = EmulatedArm(plant, events=EventSchedule([Payload.thesis_fig_6_13()]))
+        arm = EmulatedArm(plant, events=EventSchedule([Payload(0.0, 'hand', 2.0)]))
         hold = _settle_with_pd(arm, pose, seconds=3.0)
         q = plant.positions
         assert np.max(np.abs(plant.velocities)) < 1e-5
@@ -101,11 +102,16 @@ def test_disturbance_acts_like_the_jacobian_transpose_of_its_force():
         assert np.max(np.abs(plant.positions - pose)) > 1e-3
 
 
-def test_thesis_fig_6_13_load_is_two_kilograms_at_the_hand_at_time_zero():
-    """The Fig. 6-13 preset is 2 kg on the tip of link 4 (frame hand) from t = 0."""
+def test_thesis_fig_6_13_load_is_two_kilograms_on_link_4_at_time_zero():
+    """The Fig. 6-13 preset is fig6_13.yaml's event: 2 kg at link 4's centre of mass, t = 0."""
     payload = Payload.thesis_fig_6_13()
     assert (payload.time_s, payload.link, payload.mass_kg, payload.offset_m) == (
-        0.0, 'hand', 2.0, (0.0, 0.0, 0.0))
+        0.0, 'link4', 2.0, (0.0, 0.0, -0.15))
+    with open(os.path.join(ROOT, 'config', 'scenarios', 'fig6_13.yaml')) as stream:
+        event = yaml.safe_load(stream)['events'][0]
+    configured = EventSchedule.from_config([event]).events[0]
+    assert (configured.time_s, configured.link, configured.mass_kg, configured.offset_m) == (
+        payload.time_s, payload.link, payload.mass_kg, payload.offset_m)
 
 
 def test_event_configuration_errors_name_their_field():

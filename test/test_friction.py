@@ -28,18 +28,39 @@ def test_friction_opposes_motion_and_vanishes_at_rest():
     assert fast == pytest.approx([-(0.3 + 0.1), 1.0], rel=1e-12)
 
 
-def test_cap_never_reverses_a_velocity_within_a_substep():
-    """With the cap, ω + dt·(R⁻¹)ᵢᵢ·τ_f keeps the sign of ω (or reaches exactly 0)."""
+def test_stepped_law_never_reverses_a_velocity_within_a_substep():
+    """Decoupled joints: ω + dt·(R⁻¹)ᵢᵢ·τ_f keeps the sign of ω (or reaches exactly 0)."""
     friction = Friction(5.0, 2.0, smoothing_rad_s=1e-3, channel_count=3)
     rng = np.random.default_rng(2)
     for _ in range(500):
         velocity = rng.normal(scale=rng.choice([1e-5, 1e-3, 0.1, 10.0]), size=3)
         inverse_inertia = rng.uniform(1.0, 1e3, size=3)
         dt = rng.choice([1e-4, 1e-3, 1e-2])
-        torque = friction.torque(velocity, dt, inverse_inertia)
+        torque = friction.torque(velocity, dt, np.diag(inverse_inertia))
         after = velocity + dt * inverse_inertia * torque
         assert np.all(after * velocity >= -1e-15 * velocity ** 2)
         assert np.all(np.abs(after) <= np.abs(velocity) * (1.0 + 1e-12))
+
+
+def test_coupled_joints_stick_together_and_the_rest_slip_at_f_max():
+    """Coupled R⁻¹: joints within F_c end the substep exactly at rest; the others give ±F_max."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        root = rng.normal(size=(4, 4))
+        inverse_inertia = root @ root.T + 0.5 * np.eye(4)
+        velocity = rng.normal(scale=1e-3, size=4)
+        load = rng.normal(scale=2.0, size=4)  # a = R^-1 (tau_t - h)
+        coulomb = rng.choice([0.0, 0.5, 50.0], size=4)
+        friction = Friction(coulomb, 0.1, channel_count=4)
+        dt = 1e-3
+        torque = friction.torque(velocity, dt, inverse_inertia, load)
+        after = velocity + dt * (load + inverse_inertia @ torque)
+        limit = coulomb + 0.1 * np.abs(velocity)
+        slipping = np.isclose(np.abs(torque), limit, rtol=1e-12, atol=0.0) & (limit > 0)
+        assert np.all(np.abs(torque) <= limit * (1 + 1e-12))
+        np.testing.assert_allclose(after[~slipping], 0.0, atol=1e-12)
+        if coulomb.min() >= 50.0:
+            assert not slipping.any()
 
 
 def test_coulomb_friction_brings_a_spinning_joint_to_rest_without_reversal():
@@ -57,7 +78,7 @@ def test_coulomb_friction_brings_a_spinning_joint_to_rest_without_reversal():
         for _ in range(300):
             arm.apply(np.zeros(4), 0.001)
             velocity = plant.velocities[0]
-            assert 0.0 <= velocity <= previous
+            assert -1e-15 <= velocity <= previous + 1e-15  # 0 up to rounding once stopped
             if velocity < 1e-9 and stop_time_s is None:
                 stop_time_s = plant.time_s
             previous = velocity
@@ -65,6 +86,24 @@ def test_coulomb_friction_brings_a_spinning_joint_to_rest_without_reversal():
         assert stop_time_s == pytest.approx(expected, abs=0.003)
         assert abs(plant.velocities[0]) < 1e-9
         assert arm.last_applied.friction_torque_nm.tolist() == [0.0] * 4
+
+
+def test_coulomb_friction_holds_a_gravity_load_below_f_c_without_creep():
+    """Karnopp: with F_c above each joint's gravity torque and no command, the arm sticks.
+
+    S.I at q = (0, 0.3, 0.3, 0.3) needs g = (0, 12.1, 6.0, 1.2) N·m to hold;
+    F_c = (1, 15, 10, 5) N·m holds it: after 2 s every joint has moved < 1e-9 rad.
+    With F_c = (1, 10, 10, 5) joint 2's load exceeds F_c and the arm falls.
+    """
+    q0 = np.array([0.0, 0.3, 0.3, 0.3])
+    for coulomb, holds in (([1.0, 15.0, 10.0, 5.0], True), ([1.0, 10.0, 10.0, 5.0], False)):
+        with Plant(SI_URDF) as plant:
+            plant.reset_state(q0, np.zeros(4))
+            arm = EmulatedArm(plant, {'friction': {'coulomb_nm': coulomb}})
+            for _ in range(2000):
+                arm.apply(np.zeros(4), 0.001)
+            moved = np.max(np.abs(plant.positions - q0))
+            assert (moved < 1e-9) == holds, (coulomb, moved)
 
 
 def test_viscous_friction_decays_a_spin_at_rate_b_over_inertia():

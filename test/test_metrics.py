@@ -54,8 +54,9 @@ def test_overshoot_of_a_wrapped_angle_is_taken_on_the_reference_branch():
     turn = np.minimum(T / 1.5, 1.0) * 2.0 * np.pi + np.pi
     y_unwrapped = turn + 0.032 * 2.0 * np.pi * np.exp(-((T - 1.7) / 0.1) ** 2)
     wrapped = np.remainder(y_unwrapped + np.pi, 2.0 * np.pi) - np.pi
-    series = TimeSeries(dict(t_s=T, y=wrapped[:, None], y_ref=turn[:, None]), ('phi',),
-                        ('j1',), {'period_s': 0.001, 'periodic_components': ['phi']})
+    columns = {'t_s': T, 'y': wrapped[:, None], 'y_ref': turn[:, None]}
+    series = TimeSeries(columns, ('phi',), ('j1',),
+                        {'period_s': 0.001, 'periodic_components': ['phi']})
     metrics = compute_metrics(series)['components']['phi']
     assert metrics['overshoot'] == pytest.approx(0.032, rel=1e-3)
     assert metrics['max_error'] == pytest.approx(0.032 * 2.0 * np.pi, rel=1e-3)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from sim_bridge.device_config import DeviceConfig
 from sim_bridge.potentiometer import Potentiometer
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 
@@ -40,6 +41,17 @@ def test_noise_is_seeded_and_deterministic():
     assert np.all(np.abs(steps - np.round(steps)) < 1e-9)
     spread = np.std(a - angles, axis=0)
     assert np.all(np.abs(spread - math.hypot(1e-3, RESOLUTION / math.sqrt(12))) < 1e-4)
+
+
+def test_crank_potentiometer_does_not_draw_the_joints_noise_by_default():
+    """DeviceConfig: with default seeds the crank sensor's noise is not joint 1's noise."""
+    config = DeviceConfig.from_dict({'potentiometer': {'noise_std_rad': 1e-3},
+                                     'crank_potentiometer': {'noise_std_rad': 1e-3}},
+                                    joint_count=1)
+    joints, crank = config.build('potentiometer', 1), config.build('crank_potentiometer', 1)
+    joint_noise = [joints.read([0.0])[0] for _ in range(200)]
+    crank_noise = [crank.read([0.0])[0] for _ in range(200)]
+    assert joint_noise != crank_noise
 
 
 def test_zero_resolution_is_unquantised_and_offset_is_added():
