@@ -451,6 +451,7 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
     adaptive = config.adaptive is not None
     lockstep = mode == 'lockstep'
     trace = scenario.draws_hand_trace
+    stiffness = config.adaptive.K2 if adaptive else None  # K2 in use, adaptive runs
     for i, t_ns in enumerate(stamps):
         y, y_dot = recording.task_states[t_ns]
         row = {'t_s': t_s[i], 'y': y, 'y_dot': y_dot}
@@ -472,13 +473,16 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
         gains = recording.adaptive.get(t_ns)
         if gains is not None:
             row.update(gains)
+        used_stiffness = stiffness
+        if gains is not None:
+            stiffness = gains['K2']
         reference = recording.references.get(t_ns)
         if reference is not None:
             row['y_ref'], row['y_ref_dot'], row['y_ref_ddot'] = reference
             error = wrap_periodic(y - reference[0], periodic)
             row['error'] = error
             if adaptive:
-                W = None if gains is None else gains['K2']  # after the cycle's update (5-11)
+                W = used_stiffness  # the K2 this cycle's torque used: before its update (5-11)
             else:
                 W = schedule.stiffness(t_ns)
             if W is not None and W.shape == (len(names), len(names)):

@@ -36,6 +36,11 @@ def _model_command(arguments):
     return 0
 
 
+def _number(value):
+    """A metric for the summary: 3 significant digits, or 'null' when it has none."""
+    return 'null' if value is None else f'{value:.3g}'
+
+
 def _print_run_summary(metrics, out_dir):
     print(f"scenario {metrics['scenario']['name']}: outputs in {os.path.abspath(out_dir)}")
     if os.path.isdir(os.path.join(out_dir, 'bag')):
@@ -48,8 +53,9 @@ def _print_run_summary(metrics, out_dir):
         print(f"  {ros['mode']} over ROS: {ros['real_time_factor']:.3g} x real time "
               f"({ros['cycles_recorded']} cycles in {ros['wall_time_s']:.3g} s)")
     for name, component in metrics['components'].items():
-        print(f"  {name:>8}: final error {component['final_error']:.3g}, "
-              f"max error {component['max_error']:.3g}, rms {component['rms_error']:.3g}")
+        print(f"  {name:>8}: final error {_number(component['final_error'])}, "
+              f"max error {_number(component['max_error'])}, "
+              f"rms {_number(component['rms_error'])}")
     for key, result in metrics['pass']['criteria'].items():
         verdict = 'pass' if result['passed'] else 'FAIL'
         bounds = ', '.join(f'{b} {result[b]}' for b in ('min', 'max') if b in result)

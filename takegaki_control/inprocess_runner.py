@@ -284,6 +284,7 @@ def _loop(scenario, servo, io):
             'error': record.error, 'integral': record.integral,
             'potential_energy': record.potential_energy, 'kinetic_energy': kinetic,
             'lyapunov': lyapunov, 'cycle_latency_s': latency,
+            'missed': False,  # in-process runs have no deadline: the plant waits for the servo
         }
         if record.adaptive is not None:
             row.update(record.adaptive)

@@ -6,6 +6,7 @@ import numpy as np
 
 from takegaki_control.analysis import (plot_lyapunov, plot_response, plot_xy_trace, TimeSeries,
                                        write_figures)
+from takegaki_control.analysis.figures import _same_curve
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
@@ -45,6 +46,19 @@ def test_each_plot_writes_a_png(tmp_path):
     ]
     for path in paths:
         assert _is_png(path), path
+
+
+def test_a_comparison_with_its_own_reference_gets_it_drawn(tmp_path):
+    """A comparison whose reference differs (e.g. a smooth start) is drawn against its own."""
+    series = _circle_series()
+    t = series.t_s
+    assert _same_curve(t, series['y_ref'][:, 1], t, series['y_ref'][:, 1].copy())
+    assert not _same_curve(t, series['y_ref'][:, 1], t, series['y_ref'][:, 1] + 1e-3)
+    assert not _same_curve(t, series['y_ref'][:, 1], t[:-1], series['y_ref'][:-1, 1])
+    shift = np.array([0.0, 0.1])
+    late = TimeSeries({'t_s': t, 'y': series['y'] - shift, 'y_ref': series['y_ref'] - shift},
+                      ('r', 'phi'), (), {})
+    assert _is_png(plot_response(series, str(tmp_path / 'response.png'), compare=late))
 
 
 def test_write_figures_picks_what_the_series_supports(tmp_path):

@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from takegaki_control.analysis import TimeSeries
+from takegaki_control.analysis import compute_metrics, TimeSeries
 from takegaki_control.errors import ConfigError
 from takegaki_control.inprocess_runner import (component_units, run_inprocess,
                                                run_scenario_inprocess)
@@ -77,6 +77,8 @@ def test_series_layout():
     np.testing.assert_allclose(series['y'][0], [0.5887073, 0.0, -0.7546197, 1.57], atol=1e-6)
     assert result.real_time_factor > 0.0 and result.cycle_wall_time_s > 0.0
     assert np.all(series['cycle_latency_s'] > 0.0)
+    assert not series['missed'].any()  # no deadline in-process, whatever the host's load
+    assert compute_metrics(series)['run']['missed_cycles'] == 0
 
 
 def test_kinetic_energy_uses_the_model_inertia():

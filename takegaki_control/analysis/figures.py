@@ -35,13 +35,20 @@ def _title(series, text):
     return f'{name}: {text}' if name else text
 
 
+def _same_curve(t_a, a, t_b, b):
+    """Whether two sampled curves coincide (same times, values within rounding)."""
+    return (t_a.shape == t_b.shape and np.allclose(t_a, t_b)
+            and np.allclose(a, b, rtol=1e-9, atol=1e-12))
+
+
 def plot_response(series, path, compare=None, labels=('run', 'compare')):
     """Each task component and its reference over time.
 
     Args:
         series: ``TimeSeries`` with ``y`` and ``y_ref``.
         path: PNG file to write.
-        compare: Optional second ``TimeSeries`` (same components) drawn thick.
+        compare: Optional second ``TimeSeries`` (same components) drawn thick,
+            with its own reference dotted where that differs from this run's.
         labels: Legend names of ``series`` and ``compare``.
 
     Returns:
@@ -57,7 +64,11 @@ def plot_response(series, path, compare=None, labels=('run', 'compare')):
         axis.plot(t_s, series['y_ref'][:, i], 'k--', linewidth=1.0, label='reference')
         if compare is not None:
             j = compare.component_index(name)
-            axis.plot(compare.t_s, compare['y_ref'][:, j] + compare.task_error()[:, j],
+            compare_reference = compare['y_ref'][:, j]
+            if not _same_curve(compare.t_s, compare_reference, t_s, series['y_ref'][:, i]):
+                axis.plot(compare.t_s, compare_reference, ':', color='0.35', linewidth=1.0,
+                          label=f'reference ({labels[1]})')
+            axis.plot(compare.t_s, compare_reference + compare.task_error()[:, j],
                       color='0.35', linewidth=2.6, label=labels[1])
         axis.plot(t_s, response[:, i], color='C0', linewidth=1.1, label=labels[0])
         axis.set_ylabel(_label(series, name))
@@ -116,9 +127,10 @@ def plot_lyapunov(series, path):
     axis = figure.subplots()
     t_s = series.t_s
     axis.plot(t_s, series['lyapunov'], color='C0', linewidth=1.4, label='H')
-    for name, style in (('kinetic_energy', 'C1'), ('potential_energy', 'C2')):
+    for name, style, label in (('kinetic_energy', 'C1', r'kinetic $\dot{x}^T R \dot{x}/2$'),
+                               ('potential_energy', 'C2', r'spring $e^T W e/2$')):
         if name in series:
-            axis.plot(t_s, series[name], color=style, linewidth=0.8, label=name)
+            axis.plot(t_s, series[name], color=style, linewidth=0.8, label=label)
     axis.set_xlabel('t [s]')
     axis.set_ylabel('J')
     axis.grid(True, linewidth=0.3)
