@@ -67,8 +67,8 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (make_executor, shut_down, spin_until_stopped,
-                                           StopRequest)
+from takegaki_control.node_runtime import (GuardedParameterService, make_executor, shut_down,
+                                           spin_until_stopped, StopRequest)
 from takegaki_control.resources import resolve_path
 import yaml
 
@@ -425,7 +425,10 @@ class BridgeNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__('bridge', **kwargs)
+        start_services = kwargs.pop('start_parameter_services', True)
+        super().__init__('bridge', start_parameter_services=False, **kwargs)
+        if start_services:
+            self._parameter_service = GuardedParameterService(self)
         values = {}
         for name, (default, description) in PARAMETERS.items():
             values[name] = self.declare_parameter(name, default, ParameterDescriptor(

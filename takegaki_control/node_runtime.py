@@ -1,9 +1,12 @@
-"""What every node process of the package shares: its executor and its stop signals."""
+"""What every node process of the package shares: executor, stop signals, parameter services."""
 
 import signal
 
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_service import ParameterService
 
 
 def make_executor(kind='events'):
@@ -60,3 +63,46 @@ def shut_down(executor, node):
     executor.shutdown(timeout_sec=0.0)
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+def malformed_parameters(messages):
+    """Reasons of the ``rcl_interfaces/Parameter`` messages rclpy cannot convert, by index."""
+    reasons = {}
+    for index, message in enumerate(messages):
+        try:
+            Parameter.from_parameter_msg(message)
+        except (TypeError, ValueError) as error:
+            reasons[index] = f'{message.name}: not a usable parameter value ({error})'
+    return reasons
+
+
+class GuardedParameterService(ParameterService):
+    """rclpy's parameter services, rejecting a malformed parameter instead of raising.
+
+    rclpy converts every requested parameter with ``Parameter.from_parameter_msg``,
+    which raises ``ValueError`` for a value of unknown type; raised inside the
+    service callback, that ends the executor's spin and the node, leaving the
+    arm without commands. Here such a parameter gets ``successful: false`` with
+    the reason; the others of the request are handled as rclpy does.
+    """
+
+    def _set_parameters_callback(self, request, response):
+        malformed = malformed_parameters(request.parameters)
+        if not malformed:
+            return super()._set_parameters_callback(request, response)
+        for index, message in enumerate(request.parameters):
+            if index in malformed:
+                response.results.append(SetParametersResult(successful=False,
+                                                            reason=malformed[index]))
+            else:
+                response.results.extend(super()._set_parameters_callback(
+                    type(request)(parameters=[message]), type(response)()).results)
+        return response
+
+    def _set_parameters_atomically_callback(self, request, response):
+        malformed = malformed_parameters(request.parameters)
+        if malformed:
+            response.result = SetParametersResult(
+                successful=False, reason='; '.join(malformed[i] for i in sorted(malformed)))
+            return response
+        return super()._set_parameters_atomically_callback(request, response)

@@ -32,8 +32,8 @@ from rclpy.signals import SignalHandlerOptions
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (make_executor, shut_down, spin_until_stopped,
-                                           StopRequest)
+from takegaki_control.node_runtime import (GuardedParameterService, make_executor, shut_down,
+                                           spin_until_stopped, StopRequest)
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
@@ -158,7 +158,10 @@ class RecorderNode(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__('recorder', **kwargs)
+        start_services = kwargs.pop('start_parameter_services', True)
+        super().__init__('recorder', start_parameter_services=False, **kwargs)
+        if start_services:
+            self._parameter_service = GuardedParameterService(self)
         read_only = {'read_only': True}
         output_dir = self.declare_parameter(
             'output_dir', '', ParameterDescriptor(

@@ -43,13 +43,13 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.parameter_service import ParameterService
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
-from takegaki_control.node_runtime import (make_executor, shut_down, spin_until_stopped,
+from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
+                                           malformed_parameters, shut_down, spin_until_stopped,
                                            StopRequest)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
@@ -127,7 +127,7 @@ def _shared_field(message, field, size):
     return np.frombuffer(getattr(message, field), dtype=np.float64)
 
 
-class _CombinedParameterService(ParameterService):
+class _CombinedParameterService(GuardedParameterService):
     """Parameter services whose multi-parameter ``set_parameters`` validates the combination.
 
     The writable parameters of a request with several are first tried
@@ -138,6 +138,8 @@ class _CombinedParameterService(ParameterService):
     """
 
     def _set_parameters_callback(self, request, response):
+        if malformed_parameters(request.parameters):
+            return super()._set_parameters_callback(request, response)
         node = self._get_node()
         parameters = [Parameter.from_parameter_msg(p) for p in request.parameters]
         writable = [p for p in parameters if node.has_parameter(p.name)
@@ -362,11 +364,23 @@ class ServoNode(Node):
             q_dot = np.asarray(velocity, dtype=np.float64)[self._index]
         return q, q_dot
 
+    def _check_stamp_lead(self, stamp):
+        limit_s = self._values['max_stamp_lead_s']
+        if limit_s <= 0.0:
+            return
+        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        lead_s = (stamp_ns - self.get_clock().now().nanoseconds) * 1e-9
+        if lead_s > limit_s:
+            raise InputError('joint_states.header.stamp', stamp_ns * 1e-9,
+                             f"{lead_s:.3f} s ahead of this node's clock (max_stamp_lead_s = "
+                             f'{limit_s:g}); under use_sim_time, is /clock published?')
+
     def _on_joint_state(self, msg):
         started_ns = time.perf_counter_ns()
         servo = self.servo
         stamp = msg.header.stamp
         try:
+            self._check_stamp_lead(stamp)
             q, q_dot = self._read_state(msg)
             measured = None
             if self._needs:

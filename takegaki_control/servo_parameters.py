@@ -198,6 +198,10 @@ PARAMETERS = (
        'true: RELIABLE depth-10 QoS on the state and command topics (no state dropped, '
        'for a lock-stepped bridge); false: SensorData QoS (best effort, latest wins)',
        apply='startup'),
+    _p('max_stamp_lead_s', 'double', 1.0, 's',
+       'a state stamped more than this ahead of the node clock is rejected (one state from '
+       'the future would otherwise block every later one); 0 = off',
+       minimum=0.0, maximum=3600.0, apply='node'),
     _p('diagnostics_period_s', 'double', 1.0, 's',
        'period of /diagnostics (steady clock)', minimum=0.1, maximum=10.0, apply='node'),
 )

@@ -19,6 +19,9 @@ from conftest import ROOT, SI_URDF
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Parameter as ParameterMessage
+from rcl_interfaces.msg import ParameterValue
+from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -254,6 +257,27 @@ def test_bad_inputs_are_rejected_counted_and_unanswered(harness):
     assert values['rejected.joint_states.velocity'] == '1'
     assert values['rejected.stamp'] == '2'
     assert 'stamp' in values['last_rejection']
+
+
+def test_future_stamp_and_malformed_parameter_neither_lock_out_nor_stop_the_servo(harness):
+    """A state 100 s in the future is rejected; a parameter of unknown type is refused.
+
+    Later states are still answered, and the node keeps serving after the
+    malformed request (its reason names the value's type).
+    """
+    h = harness()
+    h.step(5.0)
+    h.publish_state(time.time() + 100.0)
+    client = h.node.create_client(SetParameters, '/servo/set_parameters')
+    assert client.wait_for_service(timeout_sec=WAIT_S)
+    malformed = ParameterMessage(name='W', value=ParameterValue(type=77))
+    result = h.wait_future(client.call_async(SetParameters.Request(parameters=[malformed])))
+    assert not result.results[0].successful and '77' in result.results[0].reason
+    _, command = h.step(6.0)
+    assert [c.header.stamp.sec for c in h.commands] == [5, 6]
+    values = h.latest_diagnostics(
+        lambda v: v.get('rejected.joint_states.header.stamp') == '1')
+    assert 'ahead of this node' in values['last_rejection']
 
 
 def test_parameter_client_gain_set_takes_effect_at_the_next_state(harness, model):
