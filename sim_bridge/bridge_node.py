@@ -165,6 +165,20 @@ def _string(field, value):
     return value
 
 
+#: Longest diagnostics period, s: the per-step latency samples of a window are kept until
+#: its report.
+MAX_DIAGNOSTICS_PERIOD_S = 60.0
+
+
+def _diagnostics_period(value):
+    period_s = as_real('diagnostics_period_s', value, 0.0, strict=True)
+    if period_s > MAX_DIAGNOSTICS_PERIOD_S:
+        raise ConfigError('diagnostics_period_s', value,
+                          f'expected at most {MAX_DIAGNOSTICS_PERIOD_S:g} s (the samples of a '
+                          'report are kept until it is published)')
+    return period_s
+
+
 def _choice(field, value, choices):
     if _string(field, value) not in choices:
         raise ConfigError(field, value, f'expected one of {list(choices)}')
@@ -313,8 +327,7 @@ class BridgeConfig:
             duration_s=duration_s,
             duration_ns=round(duration_s * NANOSECONDS_PER_SECOND),
             gravity_mps2=as_real('gravity_mps2', v['gravity_mps2'], 0.0),
-            diagnostics_period_s=as_real('diagnostics_period_s', v['diagnostics_period_s'],
-                                         0.0, strict=True),
+            diagnostics_period_s=_diagnostics_period(v['diagnostics_period_s']),
             executor=_choice('executor', v['executor'], EXECUTORS),
         )
 

@@ -339,7 +339,9 @@ class ServoNode(Node):
     def _map_names(self, names):
         positions = {}
         for index, name in enumerate(names):
-            positions.setdefault(name, index)
+            if name in positions:
+                raise InputError('joint_states.name', list(names), f'joint {name!r} twice')
+            positions[name] = index
         missing = [name for name in self.joint_names if name not in positions]
         if missing:
             raise InputError('joint_states.name', list(names), f'missing joint(s) {missing}')

@@ -87,6 +87,7 @@ def test_stamps_round_trip_in_integer_nanoseconds():
     ({'devices': '{a: [1, 2'}, 'devices'),
     ({'crank_centre_world': [0.0, 1.0]}, 'crank_centre_world'),
     ({'initial_positions': [0.0, 'x']}, 'initial_positions[1]'),
+    ({'diagnostics_period_s': 3600.0}, 'diagnostics_period_s'),
 ])
 def test_config_names_the_bad_parameter(values, field):
     """An invalid parameter raises an error whose field is the parameter's name."""

@@ -234,11 +234,12 @@ def test_shuffled_joint_order_and_extra_joints_map_by_name(harness, model):
 
 
 def test_bad_inputs_are_rejected_counted_and_unanswered(harness):
-    """NaN, missing joint, bad lengths and stale/reordered stamps: no command, counted."""
+    """NaN, missing or doubled joint, bad lengths, stale/reordered stamps: unanswered, counted."""
     h = harness()
     h.step(5.0)
     bad = [(5.1, np.array([0.1, math.nan, 0.2, 0.3]), Q_DOT_A, JOINTS),
            (5.2, Q_A[:3], Q_DOT_A[:3], JOINTS[:3]),
+           (5.25, np.append(Q_A, 0.0), np.append(Q_DOT_A, 0.0), list(JOINTS) + [JOINTS[0]]),
            (5.3, Q_A, Q_DOT_A[:2], JOINTS),
            (5.0, Q_A, Q_DOT_A, JOINTS),
            (4.9, Q_A, Q_DOT_A, JOINTS)]
@@ -251,9 +252,9 @@ def test_bad_inputs_are_rejected_counted_and_unanswered(harness):
     _, command = h.step(6.0)  # reliable and in order: the bad ones were handled before it
     assert [c.header.stamp.sec for c in h.commands] == [5, 6]
     assert command.header.stamp.nanosec == 0
-    values = h.latest_diagnostics(lambda v: v.get('rejected_inputs_total') == '5')
+    values = h.latest_diagnostics(lambda v: v.get('rejected_inputs_total') == '6')
     assert values['rejected.position'] == '1'
-    assert values['rejected.joint_states.name'] == '1'
+    assert values['rejected.joint_states.name'] == '2'  # a missing joint, a joint twice
     assert values['rejected.joint_states.velocity'] == '1'
     assert values['rejected.stamp'] == '2'
     assert 'stamp' in values['last_rejection']

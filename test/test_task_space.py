@@ -126,6 +126,7 @@ def test_presets():
     (['nonsense'], 'servo_system'),
     ([{'name': 't', 'weights': {'jointX': 1}}], 'servo_system.t.weights'),
     ([{'name': 't', 'type': 'spline'}], 'servo_system.t.type'),
+    ([{'name': 't', 'weights': {'joint2': 1}, 'typ': 'measured_crank'}], 'servo_system.t.typ'),
     ([], 'servo_system'),
 ])
 def test_bad_specs_name_the_field(spec, field):

@@ -42,7 +42,12 @@ def _component(model, spec, cylinder_centre):
         if not isinstance(name, str):
             raise ConfigError('servo_system[].name', name, 'every component needs a name')
         if kind == 'linear':
-            return LinearJointMap.from_weights(model, name, spec.pop('weights', {}))
+            weights = spec.pop('weights', {})
+            if spec:
+                key = sorted(spec)[0]
+                raise ConfigError(f'servo_system.{name}.{key}', spec[key],
+                                  'unknown key; a linear component takes name and weights')
+            return LinearJointMap.from_weights(model, name, weights)
         if kind == 'measured_crank':
             unknown = sorted(set(spec) - {'radius_m', 'zero_angle_rad'})
             if unknown:
