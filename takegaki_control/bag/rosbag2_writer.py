@@ -32,7 +32,10 @@ from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 #: Header ``library`` string of the MCAP files written here.
 LIBRARY = f'takegaki_control rosbag2_writer; {LIBRARY_IDENTIFIER}'
 
-DEFAULT_CHUNK_SIZE_BYTES = 64 * 1024
+#: rosbag2's own MCAP default. The writer keeps one index entry (about 1 KiB) per
+#: chunk until the summary is written, so small chunks make a long recording's
+#: memory grow: 64 KiB chunks at 1 kHz grew the recorder by 0.36 MiB per minute.
+DEFAULT_CHUNK_SIZE_BYTES = 768 * 1024
 DEFAULT_CHUNK_INTERVAL_S = 1.0
 
 # opcode (1) + record length (8) + channel id (2) + sequence (4) + log and publish time (16)
