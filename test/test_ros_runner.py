@@ -37,8 +37,9 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
-from takegaki_control import cli  # noqa: E402
+from takegaki_control import cli, ros_runner  # noqa: E402
 from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.bag_replay import (CUSTOM_DATA_SCENARIO, series_from_bag,  # noqa: E402
@@ -251,6 +252,10 @@ class Tuner(threading.Thread):
         while target_publisher.get_subscription_count() < 2:
             assert time.monotonic() < deadline, 'servo and recorder never subscribed the target'
             executor.spin_once(timeout_sec=0.02)
+        # The bridge waits for this subscription before it steps (tuned_run), so the
+        # plan's sim times hold however long the set-up above took.
+        node.create_subscription(JointState, '/joint_states', lambda message: None,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.ready.set()
         plan = [(INVALID_AT_S, 'invalid', BAD_W), (VALID_AT_S, 'valid', NEW_W),
                 (TARGET_AT_S, 'target', None)]
@@ -282,8 +287,17 @@ def tuned_run(tmp_path_factory):
     tuner = Tuner(TUNED_DOMAIN, target)
     tuner.start()
     out = str(tmp_path_factory.mktemp('tuned'))
+    bridge_parameters = ros_runner.bridge_parameters
+
+    def waiting_for_the_tuner(*args, **kwargs):
+        parameters = bridge_parameters(*args, **kwargs)
+        parameters['wait_for_subscribers'] += 1  # the tuner's /joint_states
+        return parameters
+
     try:
-        result = run_ros(scenario, out, domain_id=TUNED_DOMAIN)
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(ros_runner, 'bridge_parameters', waiting_for_the_tuner)
+            result = run_ros(scenario, out, domain_id=TUNED_DOMAIN)
     finally:
         tuner.stop.set()
         tuner.join(timeout=WAIT_S)
