@@ -35,6 +35,15 @@ def _title(series, text):
     return f'{name}: {text}' if name else text
 
 
+def _save(figure, axis, series, title, path):
+    """Legend and title on ``axis``, then lay the figure out and write it to ``path``."""
+    axis.legend(loc='best', fontsize='small')
+    axis.set_title(_title(series, title))
+    figure.tight_layout()
+    figure.savefig(path)
+    return path
+
+
 def _same_curve(t_a, a, t_b, b):
     """Whether two sampled curves coincide (same times, values within rounding)."""
     return (t_a.shape == t_b.shape and np.allclose(t_a, t_b)
@@ -73,12 +82,8 @@ def plot_response(series, path, compare=None, labels=('run', 'compare')):
         axis.plot(t_s, response[:, i], color='C0', linewidth=1.1, label=labels[0])
         axis.set_ylabel(_label(series, name))
         axis.grid(True, linewidth=0.3)
-    axes[0].legend(loc='best', fontsize='small')
     axes[-1].set_xlabel('t [s]')
-    axes[0].set_title(_title(series, 'response'))
-    figure.tight_layout()
-    figure.savefig(path)
-    return path
+    return _save(figure, axes[0], series, 'response', path)
 
 
 def plot_xy_trace(series, path, compare=None, labels=('run', 'compare')):
@@ -110,11 +115,7 @@ def plot_xy_trace(series, path, compare=None, labels=('run', 'compare')):
     axis.set_xlabel('X [m]')
     axis.set_ylabel('Y [m]')
     axis.grid(True, linewidth=0.3)
-    axis.legend(loc='best', fontsize='small')
-    axis.set_title(_title(series, 'hand trace in the X-Y plane'))
-    figure.tight_layout()
-    figure.savefig(path)
-    return path
+    return _save(figure, axis, series, 'hand trace in the X-Y plane', path)
 
 
 def plot_lyapunov(series, path):
@@ -134,11 +135,7 @@ def plot_lyapunov(series, path):
     axis.set_xlabel('t [s]')
     axis.set_ylabel('J')
     axis.grid(True, linewidth=0.3)
-    axis.legend(loc='best', fontsize='small')
-    axis.set_title(_title(series, 'Lyapunov function'))
-    figure.tight_layout()
-    figure.savefig(path)
-    return path
+    return _save(figure, axis, series, 'Lyapunov function', path)
 
 
 def write_figures(series, out_dir, compare=None, labels=('run', 'compare')):
