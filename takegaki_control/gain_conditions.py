@@ -153,8 +153,19 @@ def controlled_components(gains, g_matrix, names):
             'ungained': [names[i] for i in np.flatnonzero(~gained & gravity)]}
 
 
-def _subsystem(space, dynamics, gravity_bias, gains):
-    """C, G_bar and the gains restricted to the controlled components (module docstring)."""
+def _subsystem(model, task_space, q, gravity_bias, gains):
+    """C, C^-1, G_bar and the gains at ``q``, restricted to the controlled components.
+
+    Args:
+        model, task_space, q, gravity_bias: As the public conditions take them.
+        gains: (name, value) pairs, each validated as an m x m gain matrix.
+
+    Returns:
+        tuple: (C, C^-1, G_bar, list of the gains, info), see the module docstring.
+    """
+    space = _task_space(model, task_space)
+    gains = [gain_matrix(name, value, space.dimension) for name, value in gains]
+    dynamics = task_dynamics(model, space, q)
     g_matrix = g_bar(dynamics, gravity_bias)
     parts = controlled_components(gains, g_matrix, list(space.names))
     index = parts['controlled']
@@ -203,14 +214,8 @@ def integral_gain_condition(model, task_space, W, Q, S, q, gravity_bias='target'
     Raises:
         ConfigError: Bad gains or configuration; every component free.
     """
-    space = _task_space(model, task_space)
-    m = space.dimension
-    W = gain_matrix('W', W, m)
-    Q = gain_matrix('Q', Q, m)
-    S = gain_matrix('S', S, m)
-    dynamics = task_dynamics(model, space, q)
-    c_matrix, _, g_matrix, (W, Q, S), info = _subsystem(space, dynamics, gravity_bias,
-                                                        [W, Q, S])
+    c_matrix, _, g_matrix, (W, Q, S), info = _subsystem(
+        model, task_space, q, gravity_bias, [('W', W), ('Q', Q), ('S', S)])
     m = len(W)
     q_m, w_m, s_m_small = _extreme(Q), _extreme(W), _extreme(S)
     g_m, c_m, s_big = _extreme(g_matrix), _extreme(c_matrix), _extreme(S, smallest=False)
@@ -280,12 +285,8 @@ def tracking_optimality_conditions(model, task_space, W, Q, q, gravity_bias='tar
     Raises:
         ConfigError: Bad gains or configuration; every component free.
     """
-    space = _task_space(model, task_space)
-    m = space.dimension
-    k2 = gain_matrix('W', W, m)
-    k1 = gain_matrix('Q', Q, m)
-    dynamics = task_dynamics(model, space, q)
-    _, inertia, g_matrix, (k2, k1), info = _subsystem(space, dynamics, gravity_bias, [k2, k1])
+    c_matrix, inertia, g_matrix, (k2, k1), info = _subsystem(
+        model, task_space, q, gravity_bias, [('W', W), ('Q', Q)])
     m = len(k2)
     k1_min = _extreme(k1)
     result = {
@@ -308,7 +309,7 @@ def tracking_optimality_conditions(model, task_space, W, Q, q, gravity_bias='tar
     t22_min, t11_min, x_min = _extreme(t22), _extreme(t11), _extreme(x_matrix)
     scale = max(1.0, float(np.abs(t11).max()))
     # Riccati residual A^T X + X A - X B S^-1 B^T X + T with S^-1 = K1 (a self-check).
-    r_inverse = np.linalg.inv(inertia)
+    r_inverse = c_matrix  # R^-1 in task coordinates: C = J R^-1 J^T
     zero, identity = np.zeros((m, m)), np.eye(m)
     a_matrix = np.block([[zero, identity], [-r_inverse @ g_matrix, zero]])
     b_matrix = np.vstack([zero, r_inverse])
