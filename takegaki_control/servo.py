@@ -252,7 +252,8 @@ class Servo:
                                    and t_s > reference.start_time_s + reference.duration_s / 2)
             task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
                                                   acceleration_on)  # (5-4)
-            stiffness = self.adaptive.K2.copy()  # the K2 of this cycle's torque
+            stiffness = self.adaptive.K2
+        potential_energy = 0.5 * float(error @ stiffness @ error)  # before (5-11) moves K2
         if self.integral.started:
             task_force = task_force + gains.S @ self.integral.value  # (4-15)
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
@@ -278,7 +279,7 @@ class Servo:
         record = ServoRecord(
             t_s=t_s, y=y, y_dot=y_dot, y_ref=sample.position, y_ref_dot=sample.velocity,
             y_ref_ddot=sample.acceleration, error=error,
-            potential_energy=0.5 * float(error @ stiffness @ error),
+            potential_energy=potential_energy,
             joint_velocity=joint_velocity, integral=self.integral.value.copy(),
             integral_active=integral_on, torque_unclamped=torque_unclamped, torque=torque,
             saturated=saturated, adaptive=adaptive_state)
