@@ -46,16 +46,18 @@ import time
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+# The servo's own profiles: the driver offers and reads what the servo node does.
+from takegaki_control.node_runtime import LATEST_QOS, RELIABLE_QOS  # noqa: E402
 
 JOINT_NAMES = ['joint1', 'joint2', 'joint3', 'joint4']
 #: The bridge's initial S.I positions (rad) of config/params/cacs_si.yaml.
@@ -65,15 +67,6 @@ SWAY_RAD, SWAY_HZ = 0.01, 0.5
 #: First stamp (s); stamps are FIRST_STAMP_S + k / rate.
 FIRST_STAMP_S = 1.0
 ECHO_DOMAIN_ID, SERVO_DOMAIN_ID = 231, 232
-
-#: Driver's state publisher, real time: best effort, latest wins (what the servo reads).
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=ReliabilityPolicy.BEST_EFFORT,
-                       durability=DurabilityPolicy.VOLATILE)
-#: Driver's command reader (and lock-step state writer): reliable depth 10, as the bridge.
-RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
 
 PROBE_PERIOD_S = 0.05
 STOP_TIMEOUT_S = 5.0
@@ -202,7 +195,7 @@ class Driver:
         self.period_ns = round(1e9 / rate_hz)
         self.first_stamp_ns = round(FIRST_STAMP_S * 1e9)
         self.publisher = self.node.create_publisher(
-            JointState, 'joint_states', RELIABLE_QOS if lockstep else STATE_QOS)
+            JointState, 'joint_states', RELIABLE_QOS if lockstep else LATEST_QOS)
         self.node.create_subscription(JointState, 'joint_commands', self._on_command,
                                       RELIABLE_QOS)
         self.compute_windows = []

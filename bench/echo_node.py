@@ -26,10 +26,9 @@ from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from takegaki_control.node_runtime import (make_executor, shut_down,  # noqa: E402
+from takegaki_control.node_runtime import (LATEST_QOS, LATEST_RELIABLE_QOS,  # noqa: E402
+                                           make_executor, RELIABLE_QOS, shut_down,
                                            spin_until_stopped, StopRequest)
-from takegaki_control.servo_node import (LOCKSTEP_QOS, REALTIME_OUTPUT_QOS,  # noqa: E402
-                                         REALTIME_STATE_QOS)
 
 #: As the servo node's spin loop.
 
@@ -44,8 +43,8 @@ class EchoNode(Node):
 
     def __init__(self, lockstep=False):
         super().__init__('echo')
-        state_qos = LOCKSTEP_QOS if lockstep else REALTIME_STATE_QOS
-        output_qos = LOCKSTEP_QOS if lockstep else REALTIME_OUTPUT_QOS
+        state_qos = RELIABLE_QOS if lockstep else LATEST_QOS
+        output_qos = RELIABLE_QOS if lockstep else LATEST_RELIABLE_QOS
         self._answer = JointState()
         self._names = None
         self._publisher = self.create_publisher(JointState, 'joint_commands', output_qos)

@@ -57,7 +57,6 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
@@ -67,8 +66,9 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (GuardedParameterService, make_executor, shut_down,
-                                           spin_until_stopped, StopRequest)
+from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
+                                           RELIABLE_QOS, shut_down, spin_until_stopped,
+                                           StopRequest)
 from takegaki_control.resources import resolve_path
 import yaml
 
@@ -84,12 +84,6 @@ CRANK_GRIPS = ('point', 'fixed')
 CRANK_OPTIONS = ('max_grip_offset_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg',
                  'damping_nm_s_per_rad', 'initial_angle_rad')
 NANOSECONDS_PER_SECOND = 1_000_000_000
-
-#: States, commands, clock and diagnostics: reliable keep-last, so a lock-stepped
-#: servo loses nothing; a reliable writer also serves best-effort readers.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
 
 _START_POLL_PERIOD_S = 0.02
 _WAITING_REPORT_PERIOD_S = 1.0
@@ -464,20 +458,20 @@ class BridgeNode(Node):
         self._parser = CommandParser(self._joint_names)
         self._diagnostics_every = max(1, round(config.diagnostics_period_s / config.period_s))
 
-        self._clock_publisher = self.create_publisher(ClockMessage, '/clock', STREAM_QOS)
-        self._state_publisher = self.create_publisher(JointState, 'joint_states', STREAM_QOS)
+        self._clock_publisher = self.create_publisher(ClockMessage, '/clock', RELIABLE_QOS)
+        self._state_publisher = self.create_publisher(JointState, 'joint_states', RELIABLE_QOS)
         self._crank_publisher = None
         self._true_state_publisher = None
         if config.publish_true_state:
             self._true_state_publisher = self.create_publisher(
-                JointState, 'bridge/true_joint_states', STREAM_QOS)
+                JointState, 'bridge/true_joint_states', RELIABLE_QOS)
         if self._crank is not None:
             self._crank_publisher = self.create_publisher(JointState, 'crank/joint_states',
-                                                          STREAM_QOS)
+                                                          RELIABLE_QOS)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                                            STREAM_QOS)
+                                                            RELIABLE_QOS)
         self._command_subscription = self.create_subscription(
-            JointState, 'joint_commands', self._on_command, STREAM_QOS,
+            JointState, 'joint_commands', self._on_command, RELIABLE_QOS,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible))
 
         self._state = JointState(name=list(self._joint_names))

@@ -1,4 +1,4 @@
-"""What every node process of the package shares: executor, stop signals, parameter services."""
+"""What every node process of the package shares: QoS, executor, stop signals, parameters."""
 
 import signal
 
@@ -7,6 +7,22 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Reliable keep-last 10: states, commands and clock in lock-step, targets and
+#: diagnostics; nothing is dropped, and a reliable writer also serves best-effort readers.
+RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+#: SensorData-style best effort keep-last 1: a real-time state, only the latest matters.
+LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+#: Reliable keep-last 1: real-time outputs, which best-effort and reliable readers
+#: (e.g. a ros2_control forward_command_controller) both accept.
+LATEST_RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                 reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.VOLATILE)
 
 
 def make_executor(kind='events'):

@@ -43,14 +43,14 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
-from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
-                                           malformed_parameters, shut_down, spin_until_stopped,
-                                           StopRequest)
+from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
+                                           LATEST_RELIABLE_QOS, make_executor,
+                                           malformed_parameters, RELIABLE_QOS, shut_down,
+                                           spin_until_stopped, StopRequest)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
@@ -67,24 +67,6 @@ _PARAMETER_TYPES = {
     'string': Parameter.Type.STRING,
     'double_array': Parameter.Type.DOUBLE_ARRAY,
 }
-
-#: State and command QoS in lock-step: no state or command is dropped.
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-#: State QoS in real time: SensorData-style best effort, only the latest state matters.
-REALTIME_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                                reliability=ReliabilityPolicy.BEST_EFFORT,
-                                durability=DurabilityPolicy.VOLATILE)
-#: Output QoS in real time: reliable keep-last, which best-effort and reliable readers
-#: (e.g. a ros2_control forward_command_controller) both accept.
-REALTIME_OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                                 reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.VOLATILE)
-#: /servo/target and /diagnostics: reliable, default depth.
-EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
 
 #: Lock-step: poll period (steady) for the command publisher's first match.
 _DEFER_POLL_S = 0.005
@@ -212,8 +194,8 @@ class ServoNode(Node):
         self._defer_timer = None
         self._answer_matched = not lockstep
         self._last_stamp_ns = None
-        self._state_qos = LOCKSTEP_QOS if lockstep else REALTIME_STATE_QOS
-        output_qos = LOCKSTEP_QOS if lockstep else REALTIME_OUTPUT_QOS
+        self._state_qos = RELIABLE_QOS if lockstep else LATEST_QOS
+        output_qos = RELIABLE_QOS if lockstep else LATEST_RELIABLE_QOS
         n = len(self.joint_names)
         self._command = JointState()
         self._command.name = list(self.joint_names)
@@ -234,10 +216,10 @@ class ServoNode(Node):
         self._reference_publisher = self.create_publisher(JointState, 'servo/reference',
                                                           output_qos)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, 'diagnostics',
-                                                            EVENT_QOS)
+                                                            RELIABLE_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  self._state_qos)
-        self.create_subscription(Float64MultiArray, 'servo/target', self._on_target, EVENT_QOS)
+        self.create_subscription(Float64MultiArray, 'servo/target', self._on_target, RELIABLE_QOS)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog_timer = None
         self._diagnostics_timer = None

@@ -31,8 +31,9 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control import ConfigError, RobotModel
+from takegaki_control.node_runtime import RELIABLE_QOS
 from takegaki_control.servo import Servo
-from takegaki_control.servo_node import LOCKSTEP_QOS, ServoNode
+from takegaki_control.servo_node import ServoNode
 from takegaki_control.servo_parameters import config_from_parameters
 import yaml
 
@@ -80,18 +81,18 @@ class Harness:
             [], [], [], [], [])
         subscriptions = [
             self.node.create_subscription(JointState, 'joint_commands', self.commands.append,
-                                          LOCKSTEP_QOS),
+                                          RELIABLE_QOS),
             self.node.create_subscription(Float64MultiArray, 'effort_controller/commands',
-                                          self.efforts.append, LOCKSTEP_QOS),
+                                          self.efforts.append, RELIABLE_QOS),
             self.node.create_subscription(JointState, 'servo/task_state', self.tasks.append,
-                                          LOCKSTEP_QOS),
+                                          RELIABLE_QOS),
             self.node.create_subscription(JointState, 'servo/reference',
-                                          self.references.append, LOCKSTEP_QOS),
+                                          self.references.append, RELIABLE_QOS),
             self.node.create_subscription(DiagnosticArray, 'diagnostics',
                                           self.diagnostics.append, 10),
         ]
         self.state_publisher = self.node.create_publisher(JointState, 'joint_states',
-                                                          LOCKSTEP_QOS)
+                                                          RELIABLE_QOS)
         self.target_publisher = self.node.create_publisher(Float64MultiArray, 'servo/target', 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.servo_node)
@@ -454,7 +455,7 @@ def test_crank_component_uses_the_crank_reading(harness, model):
     """A crank component waits for /crank/joint_states, then steps with measured = crank."""
     values = dict(BASE, servo_system='[x, y, z, crank]', target=[])
     h = harness(values)
-    crank = h.node.create_publisher(JointState, 'crank/joint_states', LOCKSTEP_QOS)
+    crank = h.node.create_publisher(JointState, 'crank/joint_states', RELIABLE_QOS)
     assert h.spin_until(lambda: crank.get_subscription_count() > 0)
     h.publish_state(1.0)
     h.latest_diagnostics(lambda v: v.get('rejected.crank/joint_states') == '1')
