@@ -2,10 +2,10 @@
 
 The least a servo node can do: each JointState is answered by a JointState
 with the same names, ``effort`` = zeros and the state's ``header.stamp``. It
-uses the servo node's QoS profiles (imported from
-``takegaki_control.servo_node``, so the two cannot drift) and its executor
-loop (``node_runtime.make_executor`` spun once at a time, signals setting a
-flag), so the servo node's extra round trip is its own work.
+uses the servo node's QoS profiles and its spin loop (both from
+``takegaki_control.node_runtime``, so the two cannot drift: the default
+executor spun one callback at a time, signals setting a flag), so the servo
+node's extra round trip is its own work.
 
 Run (started by ``bench/bench_servo_roundtrip.py``)::
 
@@ -22,13 +22,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from takegaki_control.node_runtime import (LATEST_QOS, LATEST_RELIABLE_QOS,  # noqa: E402
-                                           make_executor, RELIABLE_QOS, shut_down,
-                                           spin_until_stopped, StopRequest)
+                                           RELIABLE_QOS, spin_node, StopRequest)
 
 #: As the servo node's spin loop.
 
@@ -69,14 +67,7 @@ def main(args=None):
     stop = StopRequest()
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = EchoNode(lockstep=arguments.lockstep)
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        spin_until_stopped(executor, stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        shut_down(executor, node)
+    spin_node(node, stop)
     return 0
 
 

@@ -4,7 +4,7 @@ import signal
 
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -72,6 +72,21 @@ def spin_until_stopped(executor, stop, done=None):
     """Spin ``executor`` one callback at a time until a stop request, ``done()`` or shutdown."""
     while not stop.requested and rclpy.ok() and not (done is not None and done()):
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+
+def spin_node(node, stop):
+    """Spin ``node`` alone on the default executor until a stop request, then tear down.
+
+    Ctrl-C and an external rclpy shutdown end the spin like a stop request.
+    """
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        spin_until_stopped(executor, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        shut_down(executor, node)
 
 
 def shut_down(executor, node):

@@ -40,7 +40,6 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -48,9 +47,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
-                                           LATEST_RELIABLE_QOS, make_executor,
-                                           malformed_parameters, RELIABLE_QOS, shut_down,
-                                           spin_until_stopped, StopRequest)
+                                           LATEST_RELIABLE_QOS, malformed_parameters,
+                                           RELIABLE_QOS, spin_node, StopRequest)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
@@ -699,14 +697,7 @@ def main(args=None):
         rclpy.logging.get_logger('servo').error(f'not starting: {error}')
         rclpy.try_shutdown()
         return EXIT_CONFIG_ERROR
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        spin_until_stopped(executor, stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        shut_down(executor, node)
+    spin_node(node, stop)
     return 0
 
 
