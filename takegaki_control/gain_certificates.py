@@ -23,34 +23,47 @@ never increases for any W, Q >= 0 (SPEC §2.2): they are skipped, saying so. In
 (4-13), (4-20) and the linearised (4-16) G_bar = d2V/dy2 at the target with a
 constant bias and 0 with 'current' (gravity cancels); the report says which.
 
-Configuration, one of these shapes (flat keys may be added to the others and
-win)::
+Configuration: a mapping, or a YAML/JSON file (a path, or the name of a
+file shipped in config/scenarios or config/params, e.g. ``fig6_2.yaml``), of
+one of three shapes, each read by the reader that already exists for it, so
+that every error ``takegaki run`` or the servo node gives, check-gains gives
+too (exit 2, naming the field):
 
-    {urdf, servo_system, gains: {W, Q1, Q2, S}, target, gravity_bias, configuration}
-    {arm: {urdf, initial_positions, ...}, servo: {system, gains, reference: {target},
-     gravity_bias}, ...}                              # a scenario file
-    {servo: {ros__parameters: {...}}, bridge: {ros__parameters: {initial_positions}}}
+- a scenario (``{name, arm, servo, duration_s, ...}``): ``Scenario.from_dict``,
+  as ``takegaki run`` reads it (every section is validated; ``arm`` and
+  ``servo`` are used, with ``servo.reference``'s target or delta from
+  ``arm.initial_positions``);
+- a ROS parameter file (``servo: {ros__parameters: ...}``, or a top-level
+  ``ros__parameters``): ``model_from_parameters`` and
+  ``config_from_parameters`` (through ``section_from_parameters``), as the
+  servo node reads its parameters; the bridge's ``initial_positions`` are the
+  start; other nodes' sections are ignored;
+- check-gains's own flat shape ``{urdf, servo_system, gains: {W, Q1, Q2, S},
+  target | target_joint | delta, gravity_bias, cylinder_centre, base_link,
+  tip_link, gravity_mps2, initial_positions, initial_positions_frame}`` (top-level
+  W, Q, Q1, Q2, S win over ``gains``'), read as a scenario's ``arm`` and
+  ``servo`` sections by ``Scenario.from_dict``; errors name the flat keys.
 
-A ROS-parameter file (the servo node's parameters, also as a top-level
-``ros__parameters``) is read through ``servo_parameters.section_from_parameters``
-like a scenario's ``servo`` section, with the bridge's ``initial_positions``
-as the start. Unknown top-level keys of the flat shape are errors; a scenario's
-other sections (events, devices, pass_criteria, ...) and other nodes'
-parameters are ignored.
+``target`` is in task coordinates (in the flat shape a list of joint
+positions is accepted when its length is the joint count but not the task
+dimension, or as ``target_joint``); a ``delta`` is taken from the initial
+positions (q = 0 if none are given; the report says so). ``W`` must be given
+in the flat and scenario shapes. ``Q`` is accepted for ``Q2`` (task damping,
+which is (3-36)'s Q on y_dot); in (4-20)/(4-13) the damping is
+Q2 + J^-T Q1 J^-1.
 
-``target`` is in task coordinates (a list of joint positions is accepted when
-its length is the joint count but not the task dimension, or as
-``target_joint``); ``reference.delta`` is taken from the initial positions
-(q = 0 if none are given; the report says so). ``configuration`` is where
-(4-20)/(4-13) are evaluated (default the target's joint positions). ``Q`` is
-accepted for ``Q2`` (task damping, which is (3-36)'s Q on y_dot); in
-(4-20)/(4-13) the damping is Q2 + J^-T Q1 J^-1.
+check-gains's own settings may be added at the top level of every shape:
+``configuration`` (where (4-20)/(4-13) are evaluated, default the target's
+joint positions; also the start of the inverse kinematics of a task target),
+``box`` {lower, upper} and ``resolution_rad`` of the (3-40) search,
+``half_width`` of the 3.5 box, ``max_boxes`` (command-line values win).
 
 Verdict: ``passed`` when at least one check ran and every check that ran
 holds; when every check was skipped the verdict is 'nothing checked' and the
 command exits 1, as for a failed check (the skip reasons say what is missing).
 """
 
+from dataclasses import dataclass
 import json
 import os
 import time
@@ -65,30 +78,31 @@ from takegaki_control.pd_certificate import (DEFAULT_RESOLUTION_RAD, joint_box,
 from takegaki_control.region_of_attraction import (region_of_attraction, RegionOfAttraction,
                                                    torus_box_reason)
 from takegaki_control.resources import resolve_path
-from takegaki_control.robot_model import RobotModel
-from takegaki_control.scenario import (absolute_to_joint, ARM_KEYS, POSITION_FRAMES,
-                                       SCENARIO_KEYS)
-from takegaki_control.servo_config import GRAVITY_BIAS, joint_space_map, ServoConfig
-from takegaki_control.servo_parameters import checked_parameters, section_from_parameters
+from takegaki_control.scenario import ARM_KEYS, Scenario
+from takegaki_control.servo_config import joint_space_map, ServoConfig
+from takegaki_control.servo_parameters import (coerce_parameter, config_from_parameters,
+                                               model_from_parameters)
 from takegaki_control.task import TaskSpace
 from takegaki_control.trig_potential import TrigPotential
-from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix,
-                                         mapping)
+from takegaki_control.validation import finite_float, float_vector, mapping
 import yaml
 
 __all__ = ['PdCertificate', 'RegionOfAttraction', 'add_check_gains_subcommand', 'check_gains',
            'format_report', 'integral_gain_condition', 'joint_pd_certificate',
            'region_of_attraction', 'tracking_optimality_conditions']
 
-FLAT_KEYS = ('urdf', 'base_link', 'tip_link', 'gravity_mps2', 'servo_system',
-             'cylinder_centre', 'gains', 'target', 'target_joint', 'delta', 'configuration',
-             'initial_positions', 'initial_positions_frame', 'gravity_bias', 'box',
-             'half_width', 'max_boxes', 'resolution_rad')
+FLAT_KEYS = ('urdf', 'base_link', 'tip_link', 'gravity_mps2', 'initial_positions',
+             'initial_positions_frame', 'servo_system', 'cylinder_centre', 'gains',
+             'gravity_bias', 'target', 'target_joint', 'delta')
 GAIN_KEYS = ('W', 'Q', 'Q1', 'Q2', 'S')
+#: check-gains's own settings, accepted at the top level of every shape.
+OPTION_KEYS = ('configuration', 'box', 'half_width', 'max_boxes', 'resolution_rad')
 BOX_KEYS = ('lower', 'upper')
 PARAMETERS_KEY = 'ros__parameters'
 # Parameters every ROS node has; not the servo's own.
 ROS_NODE_PARAMETERS = ('use_sim_time',)
+#: Stand-ins for the scenario fields check-gains has no use for (flat shape only).
+FLAT_SCENARIO = {'name': 'check-gains', 'duration_s': 1.0}
 IK_ITERATIONS = 200
 IK_TOLERANCE = 1e-10
 CURRENT_BIAS_REASON = (
@@ -104,28 +118,55 @@ REFERENCE_BIAS_NOTE = ("gravity_bias 'reference': g(x_ref(t)) is the constant g(
                        '(3-36) once the reference has ended; this holds from then on')
 
 
-def _load(config):
+@dataclass(frozen=True)
+class _Setup:
+    """What the checks need from a configuration, as the configuration's reader made it.
+
+    Attributes:
+        urdf: Path of the arm's URDF, or '(robot_description)'.
+        model: ``RobotModel``.
+        servo: ``ServoConfig`` (system, cylinder centre, gains, gravity bias).
+        initial: Joint positions at the start, rad.
+        initial_given: Whether the configuration gave them (else q = 0).
+        goal: (kind, value, field) of the final target, kind 'target' (task
+            coordinates), 'delta' (from the start) or 'joint' (joint positions);
+            None when none is given.
+    """
+
+    urdf: str
+    model: object
+    servo: ServoConfig
+    initial: np.ndarray
+    initial_given: bool
+    goal: tuple
+
+
+def _read(config):
+    """(what the checks need, check-gains's own settings) from a configuration of any shape."""
+    base_dir = source = None
     if isinstance(config, (str, os.PathLike)):
-        path = os.fspath(config)
-        if not os.path.exists(path):
-            raise ConfigError('config', path, 'no such file')
+        source = resolve_path(config, 'scenarios', 'params', field='config')
+        base_dir = os.path.dirname(source)
         try:
-            with open(path, encoding='utf-8') as stream:
+            with open(source, encoding='utf-8') as stream:
                 config = yaml.safe_load(stream)
+        except OSError as error:
+            raise ConfigError('config', source, f'cannot read it ({error})') from None
         except yaml.YAMLError as error:
-            raise ConfigError('config', path, f'not YAML/JSON: {error}') from None
+            raise ConfigError('config', source, f'not valid YAML ({error})') from None
     if not isinstance(config, dict):
         raise ConfigTypeError('config', config, 'a mapping')
-    return config
+    options = {key: config[key] for key in OPTION_KEYS if key in config}
+    values = {key: value for key, value in config.items() if key not in OPTION_KEYS}
+    if _parameters(values)[0] is not None:
+        return _from_parameters(values), options
+    if 'arm' in values or 'servo' in values:
+        return _from_scenario(values, base_dir, source), options
+    return _from_flat(values, base_dir), options
 
 
-def _node_sections(config):
-    return {key: value for key, value in config.items()
-            if isinstance(value, dict) and isinstance(value.get(PARAMETERS_KEY), dict)}
-
-
-def _parameter_shape(config):
-    """The servo's parameters and their prefix, or (None, None) if not a parameter file."""
+def _parameters(config):
+    """The servo's parameters and their dotted prefix, or (None, None) if not a parameter file."""
     if isinstance(config.get(PARAMETERS_KEY), dict):
         return config[PARAMETERS_KEY], PARAMETERS_KEY
     servo = config.get('servo')
@@ -134,116 +175,115 @@ def _parameter_shape(config):
     return None, None
 
 
-def _from_parameters(values, prefix, flat, fields):
-    """Read the servo node's parameters like a scenario's ``servo`` section."""
-    values = {key: value for key, value in values.items() if key not in ROS_NODE_PARAMETERS}
-    try:
-        parameters = checked_parameters(values)
-        section = section_from_parameters(values)
-    except (ConfigError, ConfigTypeError) as error:
-        raise error.prefixed(prefix) from None
-    flat['_parameters'] = (values, prefix)
-    description = parameters['robot_description'].strip()
-    flat['urdf'] = description or parameters['urdf_path']
-    fields['urdf'] = f"{prefix}.{'robot_description' if description else 'urdf_path'}"
-    if parameters['tip_link']:
-        flat['tip_link'] = parameters['tip_link']
-    for key, source, name in (('servo_system', 'system', 'servo_system'),
-                              ('cylinder_centre', 'cylinder_centre', 'cylinder_centre'),
-                              ('gravity_bias', 'gravity_bias', 'gravity_bias')):
-        flat[key] = section[source]
-        fields[key] = f'{prefix}.{name}'
-    flat['gains'] = section['gains']
-    fields['gains'] = prefix
-    reference = section['reference']
-    # No target and no delta: the servo holds the first state, which is not known here.
-    for key in ('target', 'delta'):
-        if parameters[key]:
-            flat[key] = reference[key]
-            fields[key] = f'{prefix}.{key}'
-
-
-def _from_scenario(config, flat, fields):
-    arm = mapping('arm', config.get('arm'), ARM_KEYS)
-    for key, value in arm.items():
-        flat[key], fields[key] = value, f'arm.{key}'
-    servo = mapping('servo', config.get('servo'), ServoConfig.KEYS)
-    for source, key in (('system', 'servo_system'), ('cylinder_centre', 'cylinder_centre'),
-                        ('gains', 'gains'), ('gravity_bias', 'gravity_bias')):
-        if source in servo:
-            flat[key], fields[key] = servo[source], f'servo.{source}'
-    reference = servo.get('reference')
-    if reference is not None and not isinstance(reference, dict):
-        raise ConfigTypeError('servo.reference', reference, 'a mapping {kind, target|delta}')
-    for key in ('target', 'delta'):
-        if (reference or {}).get(key) is not None:
-            flat[key], fields[key] = reference[key], f'servo.reference.{key}'
-
-
-def _normalise(config):
-    """One flat dict, and the dotted name of each value's source, from any of the shapes."""
-    config = _load(config)
-    flat, fields = {}, {}
-    parameters, prefix = _parameter_shape(config)
-    nodes = _node_sections(config)
-    if parameters is not None:
-        valid = FLAT_KEYS + GAIN_KEYS + (PARAMETERS_KEY,) + tuple(nodes)
-        _from_parameters(parameters, prefix, flat, fields)
-        bridge = nodes.get('bridge', {}).get(PARAMETERS_KEY, {})
-        if bridge.get('initial_positions'):
-            flat['initial_positions'] = bridge['initial_positions']
-            fields['initial_positions'] = f'bridge.{PARAMETERS_KEY}.initial_positions'
-    elif 'arm' in config or 'servo' in config:
-        valid = SCENARIO_KEYS + FLAT_KEYS + GAIN_KEYS  # check-gains reads arm and servo
-        _from_scenario(config, flat, fields)
-    else:
-        valid = FLAT_KEYS + GAIN_KEYS
+def _unknown_keys(config, valid):
     unknown = sorted(set(config) - set(valid), key=str)
     if unknown:
         raise ConfigError(str(unknown[0]), config[unknown[0]],
-                          f'unknown key; valid keys are {sorted(valid)}')
-    for key in FLAT_KEYS:
-        if key in config:
-            flat[key], fields[key] = config[key], key
-    if 'gains' in config:
-        flat.pop('_parameters', None)   # the flat gains replace the parameters' ones
-    # Top-level W, Q, Q1, Q2, S override single gains of any shape.
-    flat['_gain_overrides'] = {key: config[key] for key in GAIN_KEYS if key in config}
-    flat = {key: value for key, value in flat.items() if value is not None}
-    if 'urdf' not in flat:
+                          f'unknown key; valid keys are {sorted(valid, key=str)}')
+
+
+def _from_scenario(values, base_dir, source):
+    """A scenario, read by the reader of ``takegaki run`` (``Scenario.from_dict``)."""
+    scenario = Scenario.from_dict(values, base_dir=base_dir, source_path=source)
+    section = values['servo']
+    if 'W' not in (section.get('gains') or {}):
+        raise ConfigError('servo.gains.W', None, 'W is needed for every check')
+    goal = None
+    if 'reference' in section:
+        reference = scenario.servo.reference
+        key = 'target' if reference.target is not None else 'delta'
+        goal = (key, getattr(reference, key), f'servo.reference.{key}')
+    return _Setup(scenario.urdf_path, scenario.model, scenario.servo,
+                  scenario.initial_positions, 'initial_positions' in values['arm'], goal)
+
+
+def _from_parameters(values):
+    """A ROS parameter file, read as the servo node reads its parameters.
+
+    The model by ``model_from_parameters`` and the servo by
+    ``config_from_parameters`` (which reads them with ``section_from_parameters``),
+    the values coerced as the node's declarations take them; the bridge's
+    ``initial_positions`` are the start.
+    """
+    parameters, prefix = _parameters(values)
+    nodes = [key for key, value in values.items()
+             if isinstance(value, dict) and isinstance(value.get(PARAMETERS_KEY), dict)]
+    _unknown_keys(values, (PARAMETERS_KEY,) + tuple(nodes) + OPTION_KEYS)
+    parameters = {key: value for key, value in parameters.items()
+                  if key not in ROS_NODE_PARAMETERS}
+    try:
+        parameters = {key: coerce_parameter(key, value) for key, value in parameters.items()}
+        urdf, model = model_from_parameters(parameters)
+        servo = config_from_parameters(parameters, model)
+    except (ConfigError, ConfigTypeError) as error:
+        raise error.prefixed(prefix) from None
+    bridge = (values.get('bridge') or {}).get(PARAMETERS_KEY) or {}
+    given = bool(bridge.get('initial_positions'))
+    initial = (float_vector(f'bridge.{PARAMETERS_KEY}.initial_positions',
+                            bridge['initial_positions'], model.dof)
+               if given else np.zeros(model.dof))
+    goal = None
+    # No target and no delta: the servo holds its first state, which is not known here.
+    for key in ('target', 'delta'):
+        if parameters.get(key):
+            goal = (key, getattr(servo.reference, key), f'{prefix}.{key}')
+    return _Setup(urdf, model, servo, initial, given, goal)
+
+
+def _from_flat(values, base_dir):
+    """check-gains's own shape, read as the ``arm`` and ``servo`` sections of a scenario."""
+    values = {key: value for key, value in values.items() if value is not None}
+    _unknown_keys(values, FLAT_KEYS + GAIN_KEYS + OPTION_KEYS)
+    if 'urdf' not in values:
         raise ConfigError('urdf', None, 'name the arm: urdf (or arm.urdf)')
-    return flat, fields
+    gains = values.get('gains', {})
+    if not isinstance(gains, dict):
+        raise ConfigTypeError('gains', gains, 'a mapping {W, Q1, Q2, S}')
+    overrides = {key: values[key] for key in GAIN_KEYS if key in values}
+    gains = dict(gains, **overrides)     # top-level W, Q, Q1, Q2, S win
+    fields = {key: key if key in overrides else f'gains.{key}' for key in gains}
+    if 'Q' in gains:
+        if 'Q2' in gains:
+            raise ConfigError(fields['Q'], gains['Q'], 'give Q2 (task damping) or its alias Q')
+        gains['Q2'], fields['Q2'] = gains.pop('Q'), fields.pop('Q')
+    if 'W' not in gains:
+        raise ConfigError('gains.W', None, 'W is needed for every check')
+    goals = [key for key in ('target', 'target_joint', 'delta') if key in values]
+    if len(goals) > 1:
+        raise ConfigError(goals[1], values[goals[1]],
+                          f'give one of target, target_joint or delta (also got {goals[0]})')
+    servo = {'system': values.get('servo_system', 'joint'), 'gains': gains}
+    servo.update({key: values[key] for key in ('cylinder_centre', 'gravity_bias')
+                  if key in values})
+    arm = {key: values[key] for key in ARM_KEYS if key in values}
+    try:
+        scenario = Scenario.from_dict(dict(FLAT_SCENARIO, arm=arm, servo=servo),
+                                      base_dir=base_dir)
+    except (ConfigError, ConfigTypeError) as error:
+        raise _flat_error(error, fields) from None
+    goal = None
+    if goals:
+        key = goals[0]
+        goal = ('joint' if key == 'target_joint' else key, values[key], key)
+    return _Setup(scenario.urdf_path, scenario.model, scenario.servo,
+                  scenario.initial_positions, 'initial_positions' in values, goal)
 
 
-def _field(fields, key):
-    return fields.get(key, key)
-
-
-def _model(flat, fields):
-    urdf = flat['urdf']
-    if not isinstance(urdf, str):
-        raise ConfigTypeError(_field(fields, 'urdf'), urdf, 'a URDF path or shipped name')
-    gravity = finite_float(_field(fields, 'gravity_mps2'), flat.get('gravity_mps2', 9.8),
-                           minimum=0.0)
-    if urdf.lstrip().startswith('<'):
-        path = '(robot_description)'
-    else:
-        path = urdf = resolve_path(urdf, 'urdf', field=_field(fields, 'urdf'))
-    return path, RobotModel.from_urdf(urdf, base_link=flat.get('base_link'),
-                                      tip_link=flat.get('tip_link'),
-                                      gravity_world=(0.0, 0.0, -gravity))
-
-
-def _initial(flat, fields, model):
-    """(initial joint positions, whether they were given)."""
-    given = 'initial_positions' in flat
-    initial = float_vector(_field(fields, 'initial_positions'),
-                           flat.get('initial_positions', [0.0] * model.dof), model.dof)
-    frame = choice(_field(fields, 'initial_positions_frame'),
-                   flat.get('initial_positions_frame', 'joint'), POSITION_FRAMES)
-    if frame == 'absolute':
-        initial = absolute_to_joint(model, initial)
-    return initial, given
+def _flat_error(error, gain_fields):
+    """A scenario reader's error named as in the flat shape (``servo.gains.W`` -> ``gains.W``)."""
+    field = str(error.field)
+    if field.startswith('servo.gains.'):
+        name = field[len('servo.gains.'):]
+        field = gain_fields.get(name, f'gains.{name}')
+    elif field.startswith('servo.system'):
+        field = 'servo_system' + field[len('servo.system'):]
+    elif field.startswith(('arm.', 'servo.')):
+        field = field.split('.', 1)[1]
+    renamed = type(error).__new__(type(error))
+    renamed.__dict__.update(error.__dict__)
+    renamed.field = field
+    renamed.args = (f'{field}: {error.reason} (got {error.value!r})',)
+    return renamed
 
 
 def _inverse_kinematics(space, target, start, field):
@@ -262,75 +302,29 @@ def _inverse_kinematics(space, target, start, field):
                       'inverse kinematics did not reach it; give configuration (joint positions)')
 
 
-def _targets(flat, fields, model, space, joint_map, initial):
-    """(task target, joint target) from target / target_joint / delta, or (None, None)."""
-    m, n = space.dimension, model.dof
-    target = flat.get('target')
-    joint_target = flat.get('target_joint')
-    joint_field = _field(fields, 'target_joint')
-    if target is not None and joint_target is None and m != n and np.size(target) == n:
-        target, joint_target, joint_field = None, target, _field(fields, 'target')
-    if joint_target is not None:
-        joint_target = float_vector(joint_field, joint_target, n)
-        return space.value(joint_target), joint_target
-    target_field = _field(fields, 'target')
-    if target is None and flat.get('delta') is not None:
-        target_field = _field(fields, 'delta')
-        target = space.value(initial) + float_vector(target_field, flat['delta'], m)
-    if target is None:
+def _targets(setup, space, joint_map, configuration):
+    """(task target, joint target) of the setup's goal, or (None, None)."""
+    if setup.goal is None:
         return None, None
-    target = float_vector(target_field, target, m)
+    kind, value, field = setup.goal
+    m, n = space.dimension, setup.model.dof
+    if kind == 'target' and m != n and np.size(value) == n:
+        kind = 'joint'      # a list of joint positions (flat shape)
+    if kind == 'joint':
+        joint_target = float_vector(field, value, n)
+        return space.value(joint_target), joint_target
+    target = float_vector(field, value, m)
+    if kind == 'delta':
+        target = space.value(setup.initial) + target
     if joint_map is not None:
         return target, np.linalg.solve(joint_map, target)
-    start = flat.get('configuration', initial)
-    start = float_vector(_field(fields, 'configuration'), start, n)
-    return target, _inverse_kinematics(space, target, start, target_field)
+    start = setup.initial if configuration is None else configuration
+    return target, _inverse_kinematics(space, target, start, field)
 
 
-def _gains(flat, fields, model, space):
-    m, n = space.dimension, model.dof
-    gains = flat.get('gains') or {}
-    prefix = _field(fields, 'gains')
-    if not isinstance(gains, dict):
-        raise ConfigTypeError(prefix, gains, 'a mapping {W, Q1, Q2, S}')
-    if '_parameters' in flat:
-        # Again with the sizes known, so that m*m / n*n entries read as full matrices.
-        values, parameter_prefix = flat['_parameters']
-        try:
-            gains = section_from_parameters(values, m, n)['gains']
-        except (ConfigError, ConfigTypeError) as error:
-            raise error.prefixed(parameter_prefix) from None
-    overrides = flat.get('_gain_overrides', {})
-    gains = dict(gains, **overrides)
-    names = {key: key if key in overrides else f'{prefix}.{key}' for key in gains}
-    unknown = sorted(set(gains) - set(GAIN_KEYS), key=str)
-    if unknown:
-        raise ConfigError(names[unknown[0]], gains[unknown[0]],
-                          f'unknown gain; valid: {list(GAIN_KEYS)}')
-    if 'W' not in gains:
-        raise ConfigError(f'{prefix}.W', None, 'W is needed for every check')
-    if 'Q' in gains and 'Q2' in gains:
-        raise ConfigError(names['Q'], gains['Q'], 'give Q2 (task damping) or its alias Q')
-    damping = 'Q2' if 'Q2' in gains else 'Q'
-    return {
-        'W': gain_matrix(names['W'], gains['W'], m),
-        'Q1': gain_matrix(names.get('Q1', 'Q1'), gains.get('Q1', 0.0), n),
-        'Q2': gain_matrix(names.get(damping, 'Q2'), gains.get(damping, 0.0), m),
-        'S': (None if gains.get('S') is None
-              else gain_matrix(names['S'], gains['S'], m)),
-    }
-
-
-def _gravity_bias(flat, fields, joint_map):
-    field = _field(fields, 'gravity_bias')
-    bias = flat.get('gravity_bias', 'current')
-    if not isinstance(bias, str):
-        raise ConfigTypeError(field, bias, f'a string, one of {list(GRAVITY_BIAS)}')
-    choice(field, bias, GRAVITY_BIAS)
-    if bias != 'current' and joint_map is None:
-        raise ConfigError(field, bias, "'target' and 'reference' need a joint servo system "
-                          '(components that are an invertible linear map of the joints)')
-    return bias
+def _gains(servo):
+    gains = servo.gains
+    return {'W': gains.W, 'Q1': gains.Q1, 'Q2': gains.Q2, 'S': gains.S}
 
 
 def _budget(field, value):
@@ -339,35 +333,37 @@ def _budget(field, value):
     return value
 
 
-def _options(flat, fields, model, space, max_boxes, resolution_rad):
+def _options(values, model, space, max_boxes, resolution_rad):
     """The search settings, validated here so that a bad one is a ConfigError up front.
 
     Command-line values (``max_boxes``, ``resolution_rad``) win over the file's.
     """
     options = {'max_boxes': None, 'resolution_rad': DEFAULT_RESOLUTION_RAD,
-               'lower': None, 'upper': None, 'half_width': None}
-    field = 'max_boxes' if max_boxes is not None else _field(fields, 'max_boxes')
-    max_boxes = max_boxes if max_boxes is not None else flat.get('max_boxes')
+               'lower': None, 'upper': None, 'half_width': None, 'configuration': None}
+    max_boxes = max_boxes if max_boxes is not None else values.get('max_boxes')
     if max_boxes is not None:
-        options['max_boxes'] = _budget(field, max_boxes)
-    field = 'resolution_rad' if resolution_rad is not None else _field(fields, 'resolution_rad')
-    resolution_rad = resolution_rad if resolution_rad is not None else flat.get('resolution_rad')
+        options['max_boxes'] = _budget('max_boxes', max_boxes)
+    resolution_rad = resolution_rad if resolution_rad is not None else values.get(
+        'resolution_rad')
     if resolution_rad is not None:
-        options['resolution_rad'] = finite_float(field, resolution_rad, minimum=1e-9)
-    if 'box' in flat:
-        box = flat['box']
+        options['resolution_rad'] = finite_float('resolution_rad', resolution_rad,
+                                                 minimum=1e-9)
+    if values.get('box') is not None:
+        box = values['box']
         if not isinstance(box, dict):
             raise ConfigTypeError('box', box, 'a mapping {lower, upper} of joint positions')
         box = mapping('box', box, BOX_KEYS)
         if box:
             options['lower'], options['upper'] = joint_box(
                 model, box.get('lower'), box.get('upper'), field_prefix='box.')
-    if 'half_width' in flat:
-        half = float_vector(_field(fields, 'half_width'), flat['half_width'], space.dimension)
+    if values.get('half_width') is not None:
+        half = float_vector('half_width', values['half_width'], space.dimension)
         if np.any(half <= 0.0):
-            raise ConfigError(_field(fields, 'half_width'), flat['half_width'],
-                              'entries must be > 0')
+            raise ConfigError('half_width', values['half_width'], 'entries must be > 0')
         options['half_width'] = half
+    if values.get('configuration') is not None:
+        options['configuration'] = float_vector('configuration', values['configuration'],
+                                                model.dof)
     return options
 
 
@@ -404,20 +400,16 @@ def check_gains(config, max_boxes=None, resolution_rad=None):
             the search settings (``max_boxes``, ``resolution_rad``, ``box``,
             ``half_width``); ``field`` is its dotted name.
     """
-    flat, fields = _normalise(config)
-    path, model = _model(flat, fields)
-    centre = tuple(float_vector(_field(fields, 'cylinder_centre'),
-                                flat.get('cylinder_centre', [0.0] * 3), 3))
-    space = TaskSpace.from_spec(model, flat.get('servo_system', 'joint'), centre)
+    setup, values = _read(config)
+    model, servo = setup.model, setup.servo
+    space = TaskSpace.from_spec(model, servo.system, servo.cylinder_centre)
     joint_map = joint_space_map(space)
-    gains = _gains(flat, fields, model, space)
-    bias = _gravity_bias(flat, fields, joint_map)
-    initial, initial_given = _initial(flat, fields, model)
-    target, joint_target = _targets(flat, fields, model, space, joint_map, initial)
-    configuration = flat.get('configuration')
-    configuration = (float_vector(_field(fields, 'configuration'), configuration, model.dof)
-                     if configuration is not None else joint_target)
-    options = _options(flat, fields, model, space, max_boxes, resolution_rad)
+    gains = _gains(servo)
+    bias = servo.gravity_bias
+    options = _options(values, model, space, max_boxes, resolution_rad)
+    target, joint_target = _targets(setup, space, joint_map, options['configuration'])
+    configuration = (joint_target if options['configuration'] is None
+                     else options['configuration'])
     timings, checks = {}, {}
     potential = TrigPotential(model)
     names = list(space.names)
@@ -434,10 +426,10 @@ def check_gains(config, max_boxes=None, resolution_rad=None):
     ran = [check for check in checks.values() if 'skipped' not in check]
     passed = bool(ran) and all(_passed(check) for check in ran)
     return {
-        'model': {'urdf': path, 'joint_names': list(model.joint_names),
+        'model': {'urdf': setup.urdf, 'joint_names': list(model.joint_names),
                   'gravity_mps2': float(np.linalg.norm(model.gravity_world))},
         'servo_system': names,
-        'cylinder_centre': list(centre),
+        'cylinder_centre': list(servo.cylinder_centre),
         'joint_map': None if joint_map is None else joint_map.tolist(),
         'gravity_bias': bias,
         'gains': {name: (None if value is None else value.tolist())
@@ -445,10 +437,9 @@ def check_gains(config, max_boxes=None, resolution_rad=None):
         'target': None if target is None else target.tolist(),
         'target_joint': None if joint_target is None else joint_target.tolist(),
         'configuration': None if configuration is None else configuration.tolist(),
-        'initial_positions': initial.tolist(),
-        'initial_positions_given': initial_given,
-        'target_from_delta': 'delta' in flat and 'target' not in flat
-                             and 'target_joint' not in flat,
+        'initial_positions': setup.initial.tolist(),
+        'initial_positions_given': setup.initial_given,
+        'target_from_delta': setup.goal is not None and setup.goal[0] == 'delta',
         'checks': checks,
         'verdict': 'nothing checked' if not ran else ('pass' if passed else 'fail'),
         'passed': passed,

@@ -49,12 +49,10 @@ from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
                                            LATEST_RELIABLE_QOS, malformed_parameters,
                                            RELIABLE_QOS, spin_node, StopRequest)
-from takegaki_control.resources import resolve_path
-from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
 from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
                                                config_from_parameters, descriptor_fields,
-                                               PARAMETERS, SPECS)
+                                               model_from_parameters, PARAMETERS, SPECS)
 
 #: Exit status for an invalid configuration (as the recorder's).
 EXIT_CONFIG_ERROR = 2
@@ -262,13 +260,7 @@ class ServoNode(Node):
         return check_parameter(spec.name, parameter.value)
 
     def _load_model(self):
-        tip_link = self._values['tip_link'] or None
-        description = self._values['robot_description']
-        if description.strip():
-            return RobotModel.from_urdf(description, tip_link=tip_link)
-        urdf = resolve_path(self._values['urdf_path'], 'urdf', field='urdf_path')
-        return RobotModel.from_urdf(urdf,
-                                    tip_link=tip_link)
+        return model_from_parameters(self._values)[1]
 
     def _install_servo(self, config):
         """Make a new Servo current; its reference starts from the y of the next state."""

@@ -16,6 +16,8 @@ import numpy as np
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
 from takegaki_control.references import REFERENCE_KINDS
 from takegaki_control.references.factory import reference_parameters
+from takegaki_control.resources import resolve_path
+from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo_config import (AdaptiveConfig, GRAVITY_BIAS, INTEGRAL_STARTS,
                                            ServoConfig, VELOCITY_SOURCES)
 from takegaki_control.task import PRESETS, TaskSpace
@@ -441,6 +443,28 @@ def _task_names(model, section):
     except TakegakiError as error:
         raise ConfigError(parameter_for_field(error.field), section['system'],
                           error.reason) from None
+
+
+def model_from_parameters(values):
+    """The servo's RobotModel: ``robot_description``, else the ``urdf_path`` file or shipped name.
+
+    Args:
+        values: Parameter name -> value; missing names take their defaults.
+
+    Returns:
+        (str, RobotModel): The URDF's path ('(robot_description)' for XML) and the model.
+
+    Raises:
+        ConfigError: ``urdf_path`` is neither a file nor a shipped name.
+        ModelError: The URDF is not a usable serial chain.
+    """
+    p = checked_parameters(values)
+    tip_link = p['tip_link'] or None
+    if p['robot_description'].strip():
+        return '(robot_description)', RobotModel.from_urdf(p['robot_description'],
+                                                           tip_link=tip_link)
+    path = resolve_path(p['urdf_path'], 'urdf', field='urdf_path')
+    return path, RobotModel.from_urdf(path, tip_link=tip_link)
 
 
 def config_from_parameters(values, model):

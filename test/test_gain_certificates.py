@@ -5,18 +5,21 @@ import json
 import math
 
 import os
+import subprocess
+import sys
 
 from conftest import ARM6_URDF, ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, RobotModel
 from takegaki_control.cli import main
-from takegaki_control.errors import ConfigTypeError
+from takegaki_control.errors import ConfigTypeError, TakegakiError
 from takegaki_control.gain_certificates import (add_check_gains_subcommand, check_gains,
                                                 format_report, integral_gain_condition,
                                                 joint_pd_certificate, region_of_attraction,
                                                 tracking_optimality_conditions)
 from takegaki_control.gain_conditions import task_dynamics
+from takegaki_control.scenario import deep_merge, Scenario
 from takegaki_control.trig_potential import TrigPotential
 import yaml
 
@@ -359,7 +362,9 @@ def test_tracking_optimality_conditions(pendulum):
 # Fig. 6-2's law is (3-36): the gravity bias g(x_bar) is held at the target.
 FLAT_G1 = {'urdf': 'si_4dof.urdf', 'servo_system': ABSOLUTE_SYSTEM,
            'gains': {'W': G1_W, 'Q2': G1_Q}, 'target': THETA_TARGET, 'gravity_bias': 'target'}
-SCENARIO_G1 = {'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0, 0, 0, 0]},
+# A scenario as `takegaki run` reads it: name and duration_s are needed there too.
+SCENARIO = {'name': 'check', 'duration_s': 1.0}
+SCENARIO_G1 = {**SCENARIO, 'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0, 0, 0, 0]},
                'servo': {'system': ABSOLUTE_SYSTEM, 'gains': {'W': G1_W, 'Q2': G1_Q},
                          'reference': {'kind': 'step', 'target': THETA_TARGET},
                          'gravity_bias': 'target'}}
@@ -398,7 +403,8 @@ def test_check_gains_certifies_large_gains_and_cartesian():
     """Twice the gravity bound passes (3-40); a Cartesian servo skips (3-40) and runs (4-13)."""
     config = dict(FLAT_G1, gains={'W': [0.0, 2 * G2, 2 * G3, 2 * G4], 'Q': [0, 20, 10, 5]})
     assert check_gains(config)['checks']['(3-40)']['certified_globally']
-    cartesian = {'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0.0, -0.3, 1.2, 1.57],
+    cartesian = {**SCENARIO,
+                 'arm': {'urdf': 'si_4dof.urdf', 'initial_positions': [0.0, -0.3, 1.2, 1.57],
                          'initial_positions_frame': 'absolute'},
                  'servo': {'system': ['x', 'y', 'z', ABSOLUTE_SYSTEM[3]],
                            'gains': {'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5],
@@ -540,7 +546,7 @@ def test_gravity_bias_decides_the_law():
         check_gains(cartesian)
     assert error.value.field == 'gravity_bias'
     with pytest.raises(ConfigError) as error:
-        check_gains({'arm': {'urdf': 'si_4dof.urdf'},
+        check_gains({**SCENARIO, 'arm': {'urdf': 'si_4dof.urdf'},
                      'servo': {'gains': {'W': 1.0}, 'gravity_bias': 'constant'}})
     assert error.value.field == 'servo.gravity_bias'
 
@@ -628,17 +634,143 @@ def test_config_errors_raise(tmp_path, key, value):
     assert main(['check-gains', _write(tmp_path, 'c.yaml', yaml.safe_dump(config))]) == 2
 
 
-def test_scenario_sections_are_accepted():
-    """A scenario's other sections are ignored; unknown keys of arm/servo are errors."""
-    scenario = dict(SCENARIO_G1, events=[{'t_s': 1.0, 'kind': 'payload'}],
-                    pass_criteria={'x': 1}, devices={}, compare={}, analysis={})
-    assert check_gains(scenario, max_boxes=200)['checks']['(3-40)']['verdict']
+FIG6_2 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_2.yaml')
+# Edits of fig6_2.yaml that `takegaki run` rejects, and the field it names (deep-merged;
+# None deletes a key). Issue 8 item 9 found check-gains passing the first three.
+BAD_SCENARIOS = {
+    'period_s 0': ({'period_s': 0}, 'period_s'),
+    'kind stpe': ({'servo': {'reference': {'kind': 'stpe'}}}, 'servo.reference.kind'),
+    'duration_s four': ({'duration_s': 'four'}, 'duration_s'),
+    'no duration_s': ({'duration_s': None}, 'duration_s'),
+    'no name': ({'name': None}, 'name'),
+    'unknown section': ({'extra': 1}, 'scenario.extra'),
+    'physics step above the period': ({'physics_step_s': 0.01}, 'physics_step_s'),
+    'negative delay': ({'computation_delay_cycles': -1}, 'computation_delay_cycles'),
+    'event without type': ({'events': [{'time_s': 1.0, 'link': 'link4', 'mass_kg': 1.0}]},
+                           'events[0].type'),
+    'criterion of no component': ({'pass_criteria': {'theta9.final_error': {'max': 1.0}}},
+                                  'pass_criteria.theta9.final_error'),
+    'unknown device': ({'devices': {'amplifer': {}}}, 'devices.amplifer'),
+    'compare with a bad gain': ({'compare': {'servo': {'gains': {'W': [0, -1, 1, 1]}}}},
+                                'compare.servo.gains.W'),
+    'no such urdf': ({'arm': {'urdf': 'no_such_arm.urdf'}}, 'arm.urdf'),
+    'short initial_positions': ({'arm': {'initial_positions': [0.0, 0.0]}},
+                                'arm.initial_positions'),
+    'unknown servo key': ({'servo': {'gravity_bais': 'target'}}, 'servo.gravity_bais'),
+}
+
+
+def _fig6_2(edit):
+    with open(FIG6_2, encoding='utf-8') as stream:
+        return deep_merge(yaml.safe_load(stream), edit)
+
+
+@pytest.mark.parametrize('edit, field', list(BAD_SCENARIOS.values()), ids=list(BAD_SCENARIOS))
+def test_check_gains_rejects_what_run_rejects(tmp_path, capsys, edit, field):
+    """A scenario `takegaki run` rejects gets the same error from check-gains: field, reason, 2.
+
+    Both transports of `takegaki run` and check-gains print the same message and exit 2;
+    the scenario loader's own error is the reference.
+    """
+    path = _write(tmp_path, 'bad.yaml', yaml.safe_dump(_fig6_2(edit)))
+    with pytest.raises(TakegakiError) as expected:
+        Scenario.from_file(path)
+    assert expected.value.field == field
+    with pytest.raises(TakegakiError) as error:
+        check_gains(path)
+    assert type(error.value) is type(expected.value)
+    assert (error.value.field, error.value.reason) == (field, expected.value.reason)
+    capsys.readouterr()
+    messages = {}
+    for command in (['run', path, '--transport', 'inprocess', '--out', str(tmp_path / 'a')],
+                    ['run', path, '--out', str(tmp_path / 'b')], ['check-gains', path]):
+        assert main(command) == 2, command
+        messages[' '.join(command)] = capsys.readouterr().err.split(': ', 1)[1]
+    assert set(messages.values()) == {f'{expected.value}\n'}, messages
+
+
+def test_valid_scenario_sections_are_read_and_used():
+    """A scenario's events, criteria, devices and compare are read; the result is unchanged."""
+    scenario = dict(SCENARIO_G1, events=[{'type': 'payload', 'time_s': 1.0, 'link': 'link4',
+                                          'mass_kg': 1.0}],
+                    pass_criteria={'theta2.final_error': {'max': 1e-3}}, devices={},
+                    compare={'servo': {'gains': {'W': [0.0, 30.0, 20.0, 6.0]}}}, analysis={})
+    plain = check_gains(SCENARIO_G1, max_boxes=200)
+    full = check_gains(scenario, max_boxes=200)
+    assert full['checks']['(3-40)'] == plain['checks']['(3-40)']
+    assert full['checks']['(3-40)']['verdict'] == 'violated'
+
+
+# Edits of cacs_si.yaml's servo parameters that the servo node rejects, and the parameter.
+BAD_PARAMETERS = {
+    'reference_kind stpe': ({'reference_kind': 'stpe'}, 'reference_kind'),
+    'negative W': ({'W': [30.0, -30.0, 30.0, 5.0]}, 'W'),
+    'W of 2 entries': ({'W': [30.0, 30.0]}, 'W'),
+    'gravity_bias constant': ({'gravity_bias': 'constant'}, 'gravity_bias'),
+    'target and delta': ({'target': [0.5, 0.3, 0.4, 1.0]}, 'target'),
+    'no such urdf': ({'urdf_path': 'no_such_arm.urdf'}, 'urdf_path'),
+    'servo_system typo': ({'servo_system': 'cartesain'}, 'servo_system'),
+    'duration in reference_params': ({'reference_params': 'duration_s: 2'},
+                                     'reference_params'),
+    'unknown parameter': ({'gravity_bais': 'current'}, 'gravity_bais'),
+    'velocity_cutoff_hz a string': ({'velocity_cutoff_hz': 'high'}, 'velocity_cutoff_hz'),
+}
+
+
+def _cacs(tmp_path, edit):
+    with open(os.path.join(PARAMS, 'cacs_si.yaml'), encoding='utf-8') as stream:
+        values = yaml.safe_load(stream)
+    values['servo']['ros__parameters'].update(edit)
+    return _write(tmp_path, 'params.yaml', yaml.safe_dump(values))
+
+
+@pytest.mark.parametrize('edit, field', list(BAD_PARAMETERS.values()), ids=list(BAD_PARAMETERS))
+def test_check_gains_rejects_what_the_servo_node_rejects(tmp_path, capsys, edit, field):
+    """A parameter file the servo node rejects is an error naming the parameter (exit 2)."""
+    path = _cacs(tmp_path, edit)
+    with pytest.raises(TakegakiError) as error:
+        check_gains(path)
+    assert error.value.field == f'servo.ros__parameters.{field}'
+    capsys.readouterr()
+    assert main(['check-gains', path]) == 2
+    assert f'servo.ros__parameters.{field}: ' in capsys.readouterr().err
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('name', ['reference_kind stpe', 'negative W', 'no such urdf'])
+def test_the_servo_node_gives_check_gains_reason(tmp_path, name):
+    """The servo node started on the same bad file exits 2 with the reason check-gains gives."""
+    edit, field = BAD_PARAMETERS[name]
+    path = _cacs(tmp_path, edit)
+    with pytest.raises(TakegakiError) as error:
+        check_gains(path)
+    environment = dict(os.environ, ROS_DOMAIN_ID='96', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                       PYTHONPATH=ROOT)
+    node = subprocess.run([sys.executable, '-m', 'takegaki_control.servo_node', '--ros-args',
+                           '--params-file', path], env=environment, capture_output=True,
+                          text=True, timeout=120, cwd=str(tmp_path))
+    output = node.stdout + node.stderr
+    assert node.returncode == 2, output
+    assert f'{field}: {error.value.reason}' in output
+
+
+def test_parameters_are_coerced_as_the_servo_node_declares_them(tmp_path):
+    """integral_start: 1.6 (a number for a string parameter), which the node takes, is read."""
+    path = _cacs(tmp_path, {'S': [1.0, 1.0, 1.0, 0.1], 'integral_start': 1.6})
+    result = check_gains(path)
+    assert result['gains']['S'][0][0] == 1.0
+    assert 'holds' in result['checks']['(4-20)']
+
+
+def test_shipped_names_are_found(tmp_path, monkeypatch):
+    """check-gains takes a shipped scenario or parameter file by name, from any directory."""
+    monkeypatch.chdir(tmp_path)
+    assert check_gains('fig6_2.yaml', max_boxes=100)['servo_system'][1] == 'theta2'
+    assert check_gains('cacs_si.yaml')['gravity_bias'] == 'current'
     with pytest.raises(ConfigError) as error:
-        check_gains(dict(SCENARIO_G1, servo=dict(SCENARIO_G1['servo'], gravity_bais='x')))
-    assert error.value.field == 'servo.gravity_bais'
-    with pytest.raises(ConfigError) as error:
-        check_gains(dict(SCENARIO_G1, extra=1))
-    assert error.value.field == 'extra'
+        check_gains('fig6_99.yaml')
+    assert error.value.field == 'config'
+    assert 'config/scenarios or config/params' in error.value.reason
 
 
 def test_free_components_are_left_out_of_4_13_and_4_20(si):
