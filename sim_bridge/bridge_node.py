@@ -275,11 +275,7 @@ class BridgeConfig:
         urdf_path = _string('urdf_path', v['urdf_path'])
         if not robot_description.strip():
             robot_description = ''
-            try:
-                urdf_path = resolve_path(urdf_path, 'urdf')
-            except ConfigError:
-                raise ConfigError('urdf_path', v['urdf_path'],
-                                  'no such file, nor a URDF shipped in config/urdf') from None
+            urdf_path = resolve_path(urdf_path, 'urdf', field='urdf_path')
         period_s = as_real('period_s', v['period_s'], 0.0, strict=True)
         period_ns = _whole_nanoseconds('period_s', period_s)
         duration_s = as_real('duration_s', v['duration_s'], 0.0)

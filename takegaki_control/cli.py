@@ -82,7 +82,7 @@ def _run_command(arguments):
 
 def _analyze_command(arguments):
     from takegaki_control.bag_replay import write_bag_outputs
-    bag = os.path.abspath(arguments.bag)
+    bag = resolve_path(arguments.bag, field='bag')
     out = arguments.out if arguments.out is not None else os.path.dirname(bag)
     metrics = write_bag_outputs(bag, out)
     print(f'recomputed from {bag}')

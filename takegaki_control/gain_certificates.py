@@ -712,9 +712,11 @@ def add_check_gains_subcommand(subparsers):
         'LQ-optimality conditions (4-13). (3-40) and 3.5 need gravity_bias target or '
         'reference (law (3-36)). Exit 0: every check that ran passes; 1: one does not, or '
         'nothing could be checked; 2: the configuration is unusable.')
-    parser.add_argument('config', help='YAML/JSON: {urdf, servo_system, gains, target, '
-                        'gravity_bias, configuration}, a scenario file (arm/servo sections) '
-                        'or a ROS parameter file (servo: {ros__parameters: ...})')
+    parser.add_argument('config', help='YAML/JSON file, or the name of a shipped one '
+                        '(fig6_2.yaml, cacs_si.yaml): a scenario (read as `takegaki run` reads '
+                        'it), a ROS parameter file (servo: {ros__parameters: ...}, read as the '
+                        'servo node reads it) or {urdf, servo_system, gains, target, '
+                        'gravity_bias, configuration}')
     parser.add_argument('--json', action='store_true', help='print the JSON report')
     parser.add_argument('--max-boxes', type=int, default=None,
                         help='box budget of each branch-and-bound search')

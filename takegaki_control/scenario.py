@@ -298,11 +298,7 @@ class Scenario:
             candidate = os.path.join(base_dir, urdf)
             if os.path.isfile(candidate):
                 return os.path.abspath(candidate)
-        try:
-            return resolve_path(urdf, 'urdf')
-        except ConfigError:
-            raise ConfigError('arm.urdf', urdf,
-                              'no such file (nor a URDF shipped in config/urdf/)') from None
+        return resolve_path(urdf, 'urdf', field='arm.urdf')
 
     @staticmethod
     def _crank(values):
