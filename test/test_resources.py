@@ -37,8 +37,8 @@ def venv(tmp_path_factory):
     subprocess.run([sys.executable, '-m', 'venv', '--without-pip', str(root)], check=True,
                    timeout=120)
     python = str(root / 'bin' / 'python')
-    site = subprocess.run([python, '-c', "import sysconfig; print(sysconfig.get_paths()"
-                           "['purelib'])"], check=True, capture_output=True, text=True,
+    code = 'import sysconfig; print(sysconfig.get_path("purelib"))'
+    site = subprocess.run([python, '-c', code], check=True, capture_output=True, text=True,
                           timeout=60).stdout.strip()
     shutil.copytree(os.path.join(ROOT, PACKAGE), os.path.join(site, PACKAGE),
                     ignore=shutil.ignore_patterns('__pycache__'))
@@ -87,8 +87,8 @@ def test_a_source_checkout_reads_its_own_config(tmp_path, monkeypatch):
     _prefix(tmp_path / 'overlay', 'overlay copy')
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path / 'overlay'))
     assert config_dir() == os.path.join(ROOT, 'config')
-    assert resolve_path('si_4dof.urdf', 'urdf') == os.path.join(ROOT, 'config', 'urdf',
-                                                                 'si_4dof.urdf')
+    source = os.path.join(ROOT, 'config', 'urdf', 'si_4dof.urdf')
+    assert resolve_path('si_4dof.urdf', 'urdf') == source
     monkeypatch.setattr(resources, 'source_config_dir', lambda: None)
     assert resolve_path('si_4dof.urdf', 'urdf') == str(
         tmp_path / 'overlay' / 'share' / PACKAGE / 'config' / 'urdf' / 'si_4dof.urdf')
