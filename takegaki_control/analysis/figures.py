@@ -1,20 +1,265 @@
-"""PNG figures of a run in the thesis's style (Figs. 6-2 … 6-13).
+"""PNG figures of a run in the thesis's style (Figs. 6-2 … 6-13), readable at a glance.
 
-- :func:`plot_response`: each task component against its reference over
-  time, one panel per component (reference dashed; with a comparison run,
-  as in Figs. 6-10 … 6-13, the comparison thick and this run thin).
-- :func:`plot_xy_trace`: the hand's trace in the X-Y plane (Fig. 6-7), with
-  the reference circle where the series knows its centre.
-- :func:`plot_lyapunov`: H(t) and its kinetic and spring parts.
+Every run gets (:func:`write_figures`):
 
-Only matplotlib's object API with the Agg canvas is used: no pyplot state,
-no display needed.
+- ``summary.png``: one page with everything below, small.
+- ``response.png``: each task component against its reference, one panel
+  each (with a comparison run, as in Figs. 6-10 … 6-13, that run thick grey).
+- ``errors.png``: |y - y_ref| on a log axis, one panel per unit (m, rad),
+  the tolerance band (1 mm for positions by default) and each component's
+  settling time (``metrics.settling_time_s``) marked where it enters its band.
+- ``torques.png``: the joint torques in N m, and as a fraction of their
+  limits (the servo's effort limits, or the amplifier's if lower) with
+  the limits at ±1 and the clamped cycles marked.
+- ``xy_trace.png``: the hand's trace in the X-Y plane with its reference
+  (the circle of Fig. 6-7, the Cartesian or joint reference mapped to the hand).
+- ``lyapunov.png``: H(t) and its kinetic and spring parts on a log axis (a
+  linear axis hides the monotone tail).
+
+Each figure's title names the thesis figure, the scenario and the law; a
+caption line gives the gains; every panel has a legend. What the figures say
+about the run besides the series (law, gains, limits, settling times) is a
+:class:`FigureInfo`, built from the scenario and the metrics by
+:meth:`FigureInfo.from_scenario` (or from the series metadata alone).
+
+The ``*_figure`` functions return the matplotlib ``Figure`` (object API, Agg
+canvas: no pyplot state, no display needed); the ``plot_*`` functions write it.
 """
 
+from dataclasses import dataclass, field
+import math
 import os
+import re
+import textwrap
 
 import numpy as np
 
+from takegaki_control.analysis.metrics import DEFAULT_TOLERANCE, SETTLING_BAND_FRACTION
+
+FIGURE_FILES = ('summary.png', 'response.png', 'errors.png', 'torques.png', 'xy_trace.png',
+                'lyapunov.png')
+COMPARE_COLOUR = '0.45'
+LIMIT_COLOUR = 'firebrick'
+CAPTION_CHARS_PER_IN = 19  # 8 pt text
+_FIGURE_NUMBER = re.compile(r'^\s*(Figs?\.\s*\d+-\d+(?:\s*(?:,|and|…|\.\.\.)\s*\d+-\d+)*)')
+_SCENARIO_NUMBER = re.compile(r'^fig(\d+)_(\d+)')
+
+
+# --- what the figures say about a run ----------------------------------------------------
+
+@dataclass(frozen=True)
+class FigureInfo:
+    """What the figures say about a run besides its series.
+
+    Attributes:
+        scenario: Scenario name.
+        thesis_figure: The thesis figure reproduced (``'Fig. 6-5'``), or ''.
+        law: The control law with its thesis equation numbers and servo system.
+        compare_law: The comparison run's law, or ''.
+        caption: The gains (and the comparison's changes), one line or a few.
+        effort_limits_nm: (n,) the torque limit of each joint (N m or N), or None.
+        limit_source: What the limits are (``'effort limits'``, ``'amplifier'``).
+        tolerance: Component -> tolerance band, task units (the 1 mm band).
+        settling_time_s: Component -> ``settling_time_s`` of the metrics
+            (None: not settled at the end); empty if unknown.
+        compare_settling_time_s: The same for the comparison run.
+        lyapunov_max_increase: ``lyapunov_max_increase`` of the metrics, J, or None.
+    """
+
+    scenario: str = ''
+    thesis_figure: str = ''
+    law: str = ''
+    compare_law: str = ''
+    caption: str = ''
+    effort_limits_nm: tuple = None
+    limit_source: str = 'effort limits'
+    tolerance: dict = field(default_factory=dict)
+    settling_time_s: dict = field(default_factory=dict)
+    compare_settling_time_s: dict = field(default_factory=dict)
+    lyapunov_max_increase: float = None
+
+    @classmethod
+    def from_series(cls, series, metrics=None, tolerance=DEFAULT_TOLERANCE):
+        """What the series metadata and the metrics tell (no law, gains or limits).
+
+        Args:
+            series: ``TimeSeries`` (metadata ``scenario``, ``description``,
+                optional ``effort_limits_nm``).
+            metrics: Output of ``compute_metrics`` (with ``compare``), or None.
+            tolerance: Scalar or mapping component -> band, task units.
+        """
+        metadata = series.metadata
+        name = metadata.get('scenario') or ''
+        limits = metadata.get('effort_limits_nm')
+        return cls(scenario=name,
+                   thesis_figure=thesis_figure(name, metadata.get('description', '')),
+                   effort_limits_nm=None if limits is None else tuple(limits),
+                   **_from_metrics(series.component_names, metrics, tolerance))
+
+    @classmethod
+    def from_scenario(cls, scenario, metrics=None, compared=None):
+        """What the scenario, its comparison and the metrics tell.
+
+        Args:
+            scenario: The run's ``Scenario``.
+            metrics: Output of ``compute_metrics`` (with ``compare``), or None.
+            compared: ``scenario.compared()`` if it has a comparison run, or None.
+        """
+        servo = scenario.servo
+        limits = np.asarray(scenario.model.effort_limits if servo.effort_limits is None
+                            else servo.effort_limits, dtype=float)
+        source = 'effort limits'
+        amplifier = getattr(scenario.devices, 'amplifier', None)
+        if amplifier and amplifier.get('current_limit_a') is not None:
+            device = np.broadcast_to(
+                np.asarray(amplifier['torque_constant_nm_per_a'], dtype=float)
+                * np.asarray(amplifier['current_limit_a'], dtype=float), limits.shape)
+            if np.any(device < limits):
+                limits, source = np.minimum(limits, device), 'effort / amplifier limits'
+        caption = f'{gains_caption(servo)}; servo period {scenario.period_s * 1e3:g} ms'
+        compare_law = ''
+        if compared is not None:
+            compare_law = law_name(compared)
+            label = scenario.compare_label
+            note = scenario.compare.get('description') or compare_law
+            caption += f'.  Compare "{label}": {note.strip()}'
+        return cls(scenario=scenario.name,
+                   thesis_figure=thesis_figure(scenario.name, scenario.description),
+                   law=law_name(scenario), compare_law=compare_law, caption=caption,
+                   effort_limits_nm=tuple(float(v) for v in limits), limit_source=source,
+                   **_from_metrics(scenario.component_names, metrics,
+                                   scenario.analysis['tolerance']))
+
+    def band(self, name):
+        """float: The tolerance band of component ``name``."""
+        return float(self.tolerance.get(name, DEFAULT_TOLERANCE))
+
+
+def _from_metrics(names, metrics, tolerance):
+    def settling(section):
+        if not section:
+            return {}
+        return {name: values.get('settling_time_s')
+                for name, values in section.get('components', {}).items()}
+
+    metrics = metrics or {}
+    if isinstance(tolerance, dict):
+        bands = {name: float(tolerance.get(name, DEFAULT_TOLERANCE)) for name in names}
+    else:
+        bands = dict.fromkeys(names, float(tolerance))
+    return {'tolerance': bands, 'settling_time_s': settling(metrics),
+            'compare_settling_time_s': settling(metrics.get('compare')),
+            'lyapunov_max_increase': metrics.get('run', {}).get('lyapunov_max_increase')}
+
+
+def thesis_figure(name, description=''):
+    """The thesis figure a scenario reproduces: ``'Figs. 6-7, 6-8'`` from its description.
+
+    Falls back to the scenario name (``fig6_5`` -> ``'Fig. 6-5'``); '' if neither tells.
+    """
+    match = _FIGURE_NUMBER.match(description or '')
+    if match:
+        return re.sub(r'\s+', ' ', match.group(1))
+    match = _SCENARIO_NUMBER.match(name or '')
+    return f'Fig. {match.group(1)}-{match.group(2)}' if match else ''
+
+
+def _servo_system(scenario):
+    from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition,
+                                       MeasuredCrankAngle, TaskSpace)
+    servo = scenario.servo
+    task = TaskSpace.from_spec(scenario.model, servo.system, servo.cylinder_centre)
+    kinds = {type(coordinate) for coordinate in task.coordinates}
+    if Cylindrical in kinds:
+        system = 'cylindrical'
+    elif HandPosition in kinds:
+        system = 'Cartesian'
+    elif HandOrientation in kinds or MeasuredCrankAngle in kinds:
+        system = 'task'
+    else:
+        system = 'joint'
+    if HandOrientation in kinds:
+        system += ' + orientation'
+    if MeasuredCrankAngle in kinds:
+        system += ' + crank'
+    return f'{system} ({", ".join(task.names)})'
+
+
+def law_name(scenario):
+    """The scenario's control law in the thesis's equation numbers, with its servo system.
+
+    E.g. ``'(3-19) task-space regulation, Cartesian (x, y, z, theta4)'``.
+    """
+    servo = scenario.servo
+    adaptive = servo.adaptive
+    tracking = servo.reference.kind != 'step'
+    if adaptive is not None:
+        rates = np.asarray(adaptive.gamma_alpha) + np.asarray(adaptive.gamma_beta)
+        adapted = [name for name, rate in zip(('K1', 'K2', 'K3', 'k'), rates) if rate > 0.0]
+        if adapted:
+            law = f'(5-4) adaptive, (5-11) adapting {", ".join(adapted)}'
+        else:
+            law = '(5-4) with fixed gains (no adaptation)'
+        if adaptive.k3_cutoff:
+            law += ', K3 cut off after T/2'
+    elif servo.gravity_bias == 'target':
+        law = r'(3-36) PD with gravity bias $g(\bar{x})$'
+    elif tracking and servo.velocity_feedforward:
+        law = '(4-3) tracking'
+    else:
+        law = '(3-19) task-space regulation'
+        if tracking:
+            law += f' of a moving ({servo.reference.kind}) reference'
+    if servo.gravity_bias == 'reference':
+        law += r', gravity bias $g(\bar{x}(t))$'
+    if np.any(servo.gains.S) and servo.integral.start != 'never':
+        law += ' + (4-15) integral'
+    return f'{law}, {_servo_system(scenario)}'
+
+
+def _number(value):
+    return f'{value:.4g}'
+
+
+def _matrix_text(name, matrix):
+    matrix = np.atleast_1d(np.asarray(matrix, dtype=float))
+    if not np.any(matrix):
+        return f'{name} = 0'
+    if matrix.ndim == 1:
+        return f'{name} = ({", ".join(_number(v) for v in matrix)})'
+    diagonal = np.diag(matrix)
+    values = ', '.join(_number(v) for v in diagonal)
+    if np.any(matrix - np.diag(diagonal)):
+        return f'{name} = full {matrix.shape[0]}×{matrix.shape[1]}, diag({values})'
+    if np.all(diagonal == diagonal[0]) and diagonal.size > 1:
+        return f'{name} = {_number(diagonal[0])} I'
+    return f'{name} = diag({values})'
+
+
+def gains_caption(servo):
+    """The servo's gains as one caption line (``'W = diag(30, 30, 30, 5), Q1 = 0, …'``)."""
+    gains = servo.gains
+    parts = []
+    adaptive = servo.adaptive
+    if adaptive is None:
+        parts += [_matrix_text('W', gains.W), _matrix_text('Q2', gains.Q2)]
+    else:
+        parts += [_matrix_text('K1(0)', adaptive.K1), _matrix_text('K2(0)', adaptive.K2),
+                  _matrix_text('K3(0)', adaptive.K3), _matrix_text('k(0)', adaptive.k),
+                  _matrix_text('γα', adaptive.gamma_alpha),
+                  _matrix_text('γβ', adaptive.gamma_beta),
+                  _matrix_text('Λ1', np.diag(adaptive.lambda1)),
+                  _matrix_text('Λ2', np.diag(adaptive.lambda2))]
+    parts.append(_matrix_text('Q1', gains.Q1))
+    if np.any(gains.S) and servo.integral.start != 'never':
+        start = servo.integral.start
+        when = {'after_reference': 'from t = T', 'always': 'from t = 0'}.get(
+            start, f'from t = {start} s' if not isinstance(start, str) else start)
+        parts.append(f'{_matrix_text("S", gains.S)} {when}')
+    return 'Gains: ' + ', '.join(parts)
+
+
+# --- drawing helpers ------------------------------------------------------------------
 
 def _figure(width_in, height_in):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -25,21 +270,56 @@ def _figure(width_in, height_in):
     return figure
 
 
+def _unit(series, name):
+    return series.metadata.get('component_units', {}).get(name, '')
+
+
 def _label(series, name):
-    unit = series.metadata.get('component_units', {}).get(name, '')
+    unit = _unit(series, name)
     return f'{name} [{unit}]' if unit else name
 
 
-def _title(series, text):
-    name = series.metadata.get('scenario', '')
-    return f'{name}: {text}' if name else text
+def _unit_groups(series):
+    """Component indices grouped by unit, in order of first appearance: [(unit, [i, ...])]."""
+    groups = {}
+    for i, name in enumerate(series.component_names):
+        groups.setdefault(_unit(series, name), []).append(i)
+    return list(groups.items())
 
 
-def _save(figure, axis, series, title, path):
-    """Legend and title on ``axis``, then lay the figure out and write it to ``path``."""
-    axis.legend(loc='best', fontsize='small')
-    axis.set_title(_title(series, title))
-    figure.tight_layout()
+def _legend(axis, **options):
+    options.setdefault('fontsize', 'small')
+    options.setdefault('loc', 'best')
+    axis.legend(**options)
+
+
+def _legend_outside(axes):
+    """Move each axis's legend to the right of it, off the curves."""
+    for axis in axes:
+        axis.legend(*axis.get_legend_handles_labels(), loc='upper left', fontsize='small',
+                    bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
+def _finish(figure, info, what, caption_in=None):
+    """Title (thesis figure, scenario, law), caption (gains) and layout."""
+    head = ' · '.join(part for part in (info.thesis_figure, info.scenario) if part)
+    title = f'{head}: {what}' if head else what
+    if info.law:
+        title += f'\n{info.law}'
+    height_in = figure.get_figheight()
+    width = int(figure.get_figwidth() * CAPTION_CHARS_PER_IN)
+    lines = textwrap.wrap(info.caption, width) if info.caption else []
+    if caption_in is None:
+        caption_in = 0.05 + 0.16 * len(lines)
+    if lines:
+        figure.text(0.01, 0.02 / height_in, '\n'.join(lines), fontsize=8, va='bottom',
+                    ha='left', color='0.2')
+    figure.suptitle(title, fontsize=11)  # tight_layout makes room for it
+    figure.tight_layout(rect=(0.0, caption_in / height_in, 1.0, 1.0))
+    return figure
+
+
+def _save(figure, path):
     figure.savefig(path)
     return path
 
@@ -50,106 +330,470 @@ def _same_curve(t_a, a, t_b, b):
             and np.allclose(a, b, rtol=1e-9, atol=1e-12))
 
 
-def plot_response(series, path, compare=None, labels=('run', 'compare')):
-    """Each task component and its reference over time.
+def _positive(values):
+    """``values`` with the non-positive and non-finite ones as NaN (for a log axis)."""
+    values = np.array(values, dtype=float)
+    values[~(np.isfinite(values) & (values > 0.0))] = np.nan
+    return values
 
-    Args:
-        series: ``TimeSeries`` with ``y`` and ``y_ref``.
-        path: PNG file to write.
-        compare: Optional second ``TimeSeries`` (same components) drawn thick,
-            with its own reference dotted where that differs from this run's.
-        labels: Legend names of ``series`` and ``compare``.
 
-    Returns:
-        str: ``path``.
-    """
-    names = series.component_names
-    figure = _figure(7.0, 1.9 * len(names) + 0.8)
-    axes = figure.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+def _log_floor(axis, values, floor):
+    """Bottom of a log axis: the smallest positive value, not below ``floor``, to a decade."""
+    finite = [v[np.isfinite(v)] for v in values]
+    finite = np.concatenate(finite) if finite else np.zeros(0)
+    if finite.size == 0:
+        return
+    low = max(float(finite.min()), floor)
+    high = float(finite.max())
+    bottom = 10.0 ** math.floor(math.log10(low))
+    top = 10.0 ** math.ceil(math.log10(high)) if high > 0.0 else 1.0
+    axis.set_ylim(bottom, max(top, bottom * 10.0))
+
+
+# --- panels ---------------------------------------------------------------------------
+
+def _draw_response(axis, series, indices, compare=None, labels=('run', 'compare')):
+    """Components ``indices`` and their references over time (one unit per axis)."""
     t_s = series.t_s
     # y drawn as y_ref + error, so a periodic component (phi) follows its unwrapped reference.
     response = series['y_ref'] + series.task_error()
-    for i, (name, axis) in enumerate(zip(names, axes)):
-        axis.plot(t_s, series['y_ref'][:, i], 'k--', linewidth=1.0, label='reference')
-        if compare is not None:
+    several = len(indices) > 1
+    for i in indices:
+        name = series.component_names[i]
+        colour = f'C{i}' if several else 'C0'
+        suffix = f' {name}' if several else ''
+        axis.plot(t_s, series['y_ref'][:, i], '--', color='k', linewidth=0.9,
+                  label=f'reference{suffix}' if not several or i == indices[0] else None)
+        if compare is not None and name in compare.component_names:
             j = compare.component_index(name)
             compare_reference = compare['y_ref'][:, j]
             if not _same_curve(compare.t_s, compare_reference, t_s, series['y_ref'][:, i]):
-                axis.plot(compare.t_s, compare_reference, ':', color='0.35', linewidth=1.0,
-                          label=f'reference ({labels[1]})')
+                axis.plot(compare.t_s, compare_reference, ':', color=COMPARE_COLOUR,
+                          linewidth=1.0, label=f'reference ({labels[1]}){suffix}')
             axis.plot(compare.t_s, compare_reference + compare.task_error()[:, j],
-                      color='0.35', linewidth=2.6, label=labels[1])
-        axis.plot(t_s, response[:, i], color='C0', linewidth=1.1, label=labels[0])
-        axis.set_ylabel(_label(series, name))
-        axis.grid(True, linewidth=0.3)
-    axes[-1].set_xlabel('t [s]')
-    return _save(figure, axes[0], series, 'response', path)
+                      color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7,
+                      label=f'{labels[1]}{suffix}')
+        axis.plot(t_s, response[:, i], color=colour, linewidth=1.2,
+                  label=f'{labels[0]}{suffix}' if not several else name)
+    unit = _unit(series, series.component_names[indices[0]])
+    if several:
+        axis.set_ylabel(f'y [{unit}]' if unit else 'y')
+    else:
+        axis.set_ylabel(_label(series, series.component_names[indices[0]]))
+    axis.grid(True, linewidth=0.3)
+    _legend(axis)
 
 
-def plot_xy_trace(series, path, compare=None, labels=('run', 'compare')):
-    """The hand's trace in the X-Y plane (needs the ``hand_position`` column).
+def _settling_label(name, settling_s, band, tolerance, unit):
+    if settling_s is None:
+        return f'{name}: not settled'
+    if settling_s == 0.0:
+        return f'{name}: never left its band'
+    text = f'{name} settles {settling_s:.2f} s'
+    if not math.isclose(band, tolerance):
+        text += f' (band {_band_text(band, unit)} = 2 % Δy)'
+    return text
 
-    With ``metadata['xy_reference']`` = ``{centre_world, radius, angle}`` the
-    reference (r, phi) is drawn as a dashed trace about that centre.
 
-    Returns:
-        str: ``path``.
+def _band_text(band, unit):
+    if unit == 'm':
+        return f'{band * 1e3:.3g} mm'
+    return f'{band:.3g} {unit}'.strip()
+
+
+def _draw_errors(axis, series, indices, info, compare=None, labels=('run', 'compare')):
+    """|e| of components ``indices`` on a log axis, tolerance band, settling times marked.
+
+    The settling times are the metrics' (``info.settling_time_s``); each is
+    drawn as a vertical dotted line and a marker where |e| enters the
+    settling band max(2 % of |Δy|, tolerance) of ``metrics``.
     """
-    figure = _figure(5.5, 5.5)
-    axis = figure.subplots()
+    t_s = series.t_s
+    signed = series.task_error()
+    error = np.abs(signed)
+    y_ref = series['y_ref']
+    start = t_s[0] if t_s.size else 0.0
+    unit = _unit(series, series.component_names[indices[0]])
+    drawn = []
+    for i in indices:
+        name = series.component_names[i]
+        colour = f'C{i}'
+        values = _positive(error[:, i])
+        label = name if np.any(np.isfinite(values)) else f'{name}: |e| = 0 throughout'
+        if compare is not None and name in compare.component_names:
+            j = compare.component_index(name)
+            other = _positive(np.abs(compare.task_error()[:, j]))
+            axis.plot(compare.t_s, other, '--', color=colour, linewidth=1.0, alpha=0.75,
+                      label=f'{name} ({labels[1]})')
+            drawn.append(other)
+        axis.plot(t_s, values, color=colour, linewidth=1.2, label=label)
+        drawn.append(values)
+        if name not in info.settling_time_s or not t_s.size:
+            continue
+        settling_s = info.settling_time_s[name]
+        tolerance = info.band(name)
+        delta = y_ref[-1, i] - (y_ref[0, i] + signed[0, i])  # Δy as in metrics
+        band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
+        label = _settling_label(name, settling_s, band, tolerance, unit)
+        if settling_s:
+            axis.axvline(start + settling_s, color=colour, linestyle=':', linewidth=1.2)
+            axis.plot([start + settling_s], [band], 'v', color=colour, markersize=7,
+                      label=label)
+        else:
+            axis.plot([], [], 'v', color=colour, label=label)
+    bands = sorted({info.band(series.component_names[i]) for i in indices})
+    for band in bands:
+        axis.axhline(band, color='k', linestyle='--', linewidth=1.0,
+                     label=f'{_band_text(band, unit)} band')
+    _log_floor(axis, drawn, floor=min(bands) * 1e-4)
+    axis.set_yscale('log')
+    axis.set_ylabel(f'|y - ȳ| [{unit}]' if unit else '|y - ȳ|')
+    axis.grid(True, which='major', linewidth=0.3)
+    axis.grid(True, which='minor', linewidth=0.15, alpha=0.5)
+    _legend(axis, ncols=2 if len(indices) > 2 else 1)
+
+
+def _limits(series, info):
+    if info.effort_limits_nm is None or 'torque' not in series:
+        return None
+    limits = np.asarray(info.effort_limits_nm, dtype=float)
+    if limits.shape != (series['torque'].shape[1],):
+        return None
+    return limits
+
+
+def _joint_names(series):
+    count = series['torque'].shape[1]
+    names = series.joint_names
+    return names if len(names) == count else tuple(f'joint {j + 1}' for j in range(count))
+
+
+def _draw_torques(axis, series, info):
+    """Joint torques in N m; each limit drawn as a dashed line where it is in range."""
+    t_s, torque = series.t_s, series['torque']
+    limits = _limits(series, info)
+    peak = float(np.nanmax(np.abs(torque))) if torque.size else 0.0
+    shown = []
+    for j, name in enumerate(_joint_names(series)):
+        colour = f'C{j}'
+        label = name
+        if limits is not None and math.isfinite(limits[j]):
+            label += f' (limit ±{limits[j]:g})'
+        axis.plot(t_s, torque[:, j], color=colour, linewidth=1.1, label=label)
+        if limits is not None and math.isfinite(limits[j]) and limits[j] <= 1.5 * peak:
+            for sign in (1.0, -1.0):
+                axis.axhline(sign * limits[j], color=colour, linestyle='--', linewidth=0.9)
+            shown.append(limits[j])
+    if shown:
+        axis.plot([], [], '--', color='0.3', linewidth=0.9, label=info.limit_source)
+    elif limits is not None:
+        axis.plot([], [], ' ', label=f'{info.limit_source}: off scale, see the τ/limit panel')
+    axis.set_ylabel('τ [N m]')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis, ncols=2 if torque.shape[1] > 3 else 1)
+
+
+def _draw_torque_fraction(axis, series, info):
+    """Torques over their limits with the limits at ±1 and the clamped cycles marked."""
+    t_s, torque = series.t_s, series['torque']
+    limits = _limits(series, info)
+    if limits is None:
+        axis.text(0.5, 0.5, 'no torque limits known', transform=axis.transAxes,
+                  ha='center', va='center')
+        axis.plot([], [], ' ', label='no limits')
+        _legend(axis)
+        return
+    saturated = series.get('saturated')
+    for j, name in enumerate(_joint_names(series)):
+        if not (math.isfinite(limits[j]) and limits[j] > 0.0):
+            continue
+        fraction = torque[:, j] / limits[j]
+        peak = float(np.nanmax(np.abs(torque[:, j]))) if torque.size else 0.0
+        label = f'{name}: peak {peak:.3g} of {limits[j]:g}'
+        if saturated is not None and saturated.shape == torque.shape:
+            clamped = saturated[:, j]
+            if np.any(clamped):
+                label += f', clamped {100.0 * np.mean(clamped):.1f} %'
+                axis.plot(t_s[clamped], fraction[clamped], '.', color=f'C{j}', markersize=3)
+        axis.plot(t_s, fraction, color=f'C{j}', linewidth=1.1, label=label)
+    for sign in (1.0, -1.0):
+        axis.axhline(sign, color=LIMIT_COLOUR, linestyle='--', linewidth=1.2,
+                     label=f'{info.limit_source} ±1' if sign > 0 else None)
+    axis.set_ylim(-1.15, 1.15)
+    axis.set_ylabel('τ / limit')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis, ncols=2 if torque.shape[1] > 3 else 1)
+
+
+def _reference_trace(series):
+    """(x, y) of the hand's reference, or None: the circle of metadata, else ``hand_reference``."""
     reference = series.metadata.get('xy_reference')
     if reference is not None:
         centre = np.asarray(reference['centre_world'], dtype=float)
         radius = series['y_ref'][:, series.component_index(reference['radius'])]
         angle = series['y_ref'][:, series.component_index(reference['angle'])]
-        axis.plot(centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle), 'k--',
-                  linewidth=1.0, label='reference')
-        axis.plot([centre[0]], [centre[1]], 'k+')
+        return centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle), centre
+    if 'hand_reference' in series:
+        hand = series['hand_reference']
+        return hand[:, 0], hand[:, 1], None
+    return None
+
+
+def _draw_xy(axis, series, compare=None, labels=('run', 'compare')):
+    """The hand's X-Y trace, its reference, start and end; the comparison thick grey."""
+    trace = _reference_trace(series)
+    if trace is not None:
+        x_ref, y_ref, centre = trace
+        if np.ptp(x_ref) + np.ptp(y_ref) > 0.0:  # a step's reference is its target alone
+            axis.plot(x_ref, y_ref, 'k--', linewidth=1.0, label='reference')
+        if centre is not None:
+            axis.plot([centre[0]], [centre[1]], 'k+', markersize=9, label='circle centre')
+        else:
+            axis.plot([x_ref[-1]], [y_ref[-1]], 'k*', markersize=9, label='target')
     if compare is not None and 'hand_position' in compare:
         hand = compare['hand_position']
-        axis.plot(hand[:, 0], hand[:, 1], color='0.35', linewidth=2.6, label=labels[1])
+        axis.plot(hand[:, 0], hand[:, 1], color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7,
+                  label=labels[1])
     hand = series['hand_position']
-    axis.plot(hand[:, 0], hand[:, 1], color='C0', linewidth=1.1, label=labels[0])
-    axis.plot([hand[0, 0]], [hand[0, 1]], 'o', color='C0', markersize=4)
+    axis.plot(hand[:, 0], hand[:, 1], color='C0', linewidth=1.2, label=labels[0])
+    axis.plot([hand[0, 0]], [hand[0, 1]], 'o', color='C0', markersize=5, label='start')
+    axis.plot([hand[-1, 0]], [hand[-1, 1]], 's', color='C3', markersize=5, label='end')
     axis.set_aspect('equal', adjustable='datalim')
     axis.set_xlabel('X [m]')
     axis.set_ylabel('Y [m]')
     axis.grid(True, linewidth=0.3)
-    return _save(figure, axis, series, 'hand trace in the X-Y plane', path)
+    _legend(axis)
 
 
-def plot_lyapunov(series, path):
-    """H(t) with its kinetic and spring parts (needs the ``lyapunov`` column).
-
-    Returns:
-        str: ``path``.
-    """
-    figure = _figure(7.0, 3.2)
-    axis = figure.subplots()
+def _draw_lyapunov(axis, series, info, compare=None, labels=('run', 'compare')):
+    """H(t), its kinetic and spring parts on a log axis (non-positive values left out)."""
     t_s = series.t_s
-    axis.plot(t_s, series['lyapunov'], color='C0', linewidth=1.4, label='H')
-    for name, style, label in (('kinetic_energy', 'C1', r'kinetic $\dot{x}^T R \dot{x}/2$'),
+    drawn = []
+    if compare is not None and 'lyapunov' in compare:
+        other = _positive(compare['lyapunov'])
+        axis.plot(compare.t_s, other, color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7,
+                  label=f'H ({labels[1]})')
+        drawn.append(other)
+    label = 'H'
+    if info.lyapunov_max_increase is not None:
+        label += f' (largest rise {info.lyapunov_max_increase:.2g} J)'
+    values = _positive(series['lyapunov'])
+    axis.plot(t_s, values, color='C0', linewidth=1.6, label=label)
+    drawn.append(values)
+    for name, colour, text in (('kinetic_energy', 'C1', r'kinetic $\dot{x}^T R \dot{x}/2$'),
                                ('potential_energy', 'C2', r'spring $e^T W e/2$')):
         if name in series:
-            axis.plot(t_s, series[name], color=style, linewidth=0.8, label=label)
+            values = _positive(series[name])
+            axis.plot(t_s, values, color=colour, linewidth=0.8, label=text)
+            drawn.append(values)
+    peak = max((float(np.nanmax(v)) for v in drawn if np.any(np.isfinite(v))), default=1.0)
+    _log_floor(axis, drawn, floor=peak * 1e-10)
+    axis.set_yscale('log')
     axis.set_xlabel('t [s]')
-    axis.set_ylabel('J')
-    axis.grid(True, linewidth=0.3)
-    return _save(figure, axis, series, 'Lyapunov function', path)
+    axis.set_ylabel('H [J]')
+    axis.grid(True, which='major', linewidth=0.3)
+    _legend(axis)
 
 
-def write_figures(series, out_dir, compare=None, labels=('run', 'compare')):
-    """Write every figure the series supports into ``out_dir``.
+# --- figures --------------------------------------------------------------------------
+
+def _info(series, info):
+    return FigureInfo.from_series(series) if info is None else info
+
+
+def response_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """Each task component and its reference over time, one panel each.
+
+    Args:
+        series: ``TimeSeries`` with ``y`` and ``y_ref``.
+        compare: Optional second ``TimeSeries`` (same components) drawn thick,
+            with its own reference dotted where that differs from this run's.
+        labels: Legend names of ``series`` and ``compare``.
+        info: ``FigureInfo``; default from the series metadata.
 
     Returns:
-        list of str: Paths written (``response.png``, ``xy_trace.png`` if the
-        series has hand positions, ``lyapunov.png`` if it has H).
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    count = len(series.component_names)
+    figure = _figure(11.0, 2.0 * count + 1.3)
+    axes = figure.subplots(count, 1, sharex=True, squeeze=False)[:, 0]
+    for i, axis in enumerate(axes):
+        _draw_response(axis, series, [i], compare, labels)
+    axes[-1].set_xlabel('t [s]')
+    _legend_outside(axes)
+    return _finish(figure, info, 'response y(t) and reference ȳ(t)')
+
+
+def errors_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """|y - y_ref| on a log axis, one panel per unit, tolerance band and settling times.
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    groups = _unit_groups(series)
+    figure = _figure(11.0, 3.2 * len(groups) + 1.3)
+    axes = figure.subplots(len(groups), 1, sharex=True, squeeze=False)[:, 0]
+    for axis, (_, indices) in zip(axes, groups):
+        _draw_errors(axis, series, indices, info, compare, labels)
+    axes[-1].set_xlabel('t [s]')
+    _legend_outside(axes)
+    return _finish(figure, info, 'task errors |y - ȳ| (log), band and settling times')
+
+
+def torques_figure(series, info=None):
+    """Joint torques in N m and as fractions of their limits (needs ``torque``).
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    figure = _figure(11.0, 6.6)
+    top, bottom = figure.subplots(2, 1, sharex=True)
+    _draw_torques(top, series, info)
+    _draw_torque_fraction(bottom, series, info)
+    bottom.set_xlabel('t [s]')
+    _legend_outside((top, bottom))
+    return _finish(figure, info, 'joint torques and their limits')
+
+
+def xy_trace_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """The hand's trace in the X-Y plane (needs the ``hand_position`` column).
+
+    The reference is drawn from ``metadata['xy_reference']`` =
+    ``{centre_world, radius, angle}`` (a circle about that centre) or from a
+    ``hand_reference`` column (the reference mapped to the hand).
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    figure = _figure(7.0, 7.0)
+    _draw_xy(figure.subplots(), series, compare, labels)
+    return _finish(figure, info, 'hand trace in the X-Y plane')
+
+
+def lyapunov_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """H(t) with its kinetic and spring parts on a log axis (needs ``lyapunov``).
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    figure = _figure(11.0, 4.6)
+    axis = figure.subplots()
+    _draw_lyapunov(axis, series, info, compare, labels)
+    _legend_outside((axis,))
+    return _finish(figure, info, 'Lyapunov function H(t) (log)')
+
+
+def _has_hand(series):
+    return 'hand_position' in series and np.all(np.isfinite(series['hand_position']))
+
+
+def _has_lyapunov(series):
+    return 'lyapunov' in series and np.any(np.isfinite(series['lyapunov']))
+
+
+def summary_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """One page: responses and errors per unit, torques over limits, H and the X-Y trace.
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    groups = _unit_groups(series)
+    bottom = [name for name, present in (('torques', 'torque' in series),
+                                         ('lyapunov', _has_lyapunov(series)),
+                                         ('xy', _has_hand(series))) if present]
+    columns = math.lcm(len(groups), max(len(bottom), 1))
+    figure = _figure(15.0, 12.0)
+    grid = figure.add_gridspec(3 if bottom else 2, columns)
+    span = columns // len(groups)
+    for k, (_, indices) in enumerate(groups):
+        response = figure.add_subplot(grid[0, k * span:(k + 1) * span])
+        _draw_response(response, series, indices, compare, labels)
+        response.set_title('response and reference', fontsize=10)
+        errors = figure.add_subplot(grid[1, k * span:(k + 1) * span], sharex=response)
+        _draw_errors(errors, series, indices, info, compare, labels)
+        errors.set_title('|error| (log), band, settling times', fontsize=10)
+        errors.set_xlabel('t [s]')
+    span = columns // max(len(bottom), 1)
+    for k, name in enumerate(bottom):
+        axis = figure.add_subplot(grid[2, k * span:(k + 1) * span])
+        if name == 'torques':
+            _draw_torque_fraction(axis, series, info)
+            axis.set_title('joint torques over their limits', fontsize=10)
+            axis.set_xlabel('t [s]')
+        elif name == 'lyapunov':
+            _draw_lyapunov(axis, series, info, compare, labels)
+            axis.set_title('H(t) (log)', fontsize=10)
+        else:
+            _draw_xy(axis, series, compare, labels)
+            axis.set_title('hand in the X-Y plane', fontsize=10)
+    return _finish(figure, info, 'summary')
+
+
+# --- writing --------------------------------------------------------------------------
+
+def plot_response(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`response_figure` to ``path``; return ``path``."""
+    return _save(response_figure(series, compare, labels, info), path)
+
+
+def plot_errors(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`errors_figure` to ``path``; return ``path``."""
+    return _save(errors_figure(series, compare, labels, info), path)
+
+
+def plot_torques(series, path, info=None):
+    """Write :func:`torques_figure` to ``path``; return ``path``."""
+    return _save(torques_figure(series, info), path)
+
+
+def plot_xy_trace(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`xy_trace_figure` to ``path``; return ``path``."""
+    return _save(xy_trace_figure(series, compare, labels, info), path)
+
+
+def plot_lyapunov(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`lyapunov_figure` to ``path``; return ``path``."""
+    return _save(lyapunov_figure(series, compare, labels, info), path)
+
+
+def plot_summary(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`summary_figure` to ``path``; return ``path``."""
+    return _save(summary_figure(series, compare, labels, info), path)
+
+
+def write_figures(series, out_dir, compare=None, labels=('run', 'compare'), info=None):
+    """Write every figure the series supports into ``out_dir``.
+
+    Args:
+        series: ``TimeSeries`` of the run.
+        out_dir: Directory (created if missing).
+        compare: ``TimeSeries`` of the comparison run, or None.
+        labels: Legend names of the run and the comparison.
+        info: ``FigureInfo``; default from the series metadata.
+
+    Returns:
+        list of str: Paths written, in the order of ``FIGURE_FILES``:
+        ``summary.png``, ``response.png``, ``errors.png``, ``torques.png``
+        (with a ``torque`` column), ``xy_trace.png`` (with finite hand
+        positions), ``lyapunov.png`` (with H).
     """
     os.makedirs(out_dir, exist_ok=True)
-    paths = [plot_response(series, os.path.join(out_dir, 'response.png'), compare, labels)]
-    if 'hand_position' in series and np.all(np.isfinite(series['hand_position'])):
-        paths.append(plot_xy_trace(series, os.path.join(out_dir, 'xy_trace.png'), compare,
-                                   labels))
-    if 'lyapunov' in series and np.any(np.isfinite(series['lyapunov'])):
-        paths.append(plot_lyapunov(series, os.path.join(out_dir, 'lyapunov.png')))
-    return paths
+    info = _info(series, info)
+    compare_hand = compare if compare is not None and _has_hand(compare) else None
+    writers = [
+        ('summary.png', True, lambda p: plot_summary(series, p, compare, labels, info)),
+        ('response.png', True, lambda p: plot_response(series, p, compare, labels, info)),
+        ('errors.png', True, lambda p: plot_errors(series, p, compare, labels, info)),
+        ('torques.png', 'torque' in series, lambda p: plot_torques(series, p, info)),
+        ('xy_trace.png', _has_hand(series),
+         lambda p: plot_xy_trace(series, p, compare_hand, labels, info)),
+        ('lyapunov.png', _has_lyapunov(series),
+         lambda p: plot_lyapunov(series, p, compare, labels, info)),
+    ]
+    return [write(os.path.join(out_dir, name)) for name, wanted, write in writers if wanted]

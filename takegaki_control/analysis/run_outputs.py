@@ -18,8 +18,11 @@ their run into a ``TimeSeries`` and call :func:`write_run_outputs`.
 import json
 import os
 
-from takegaki_control.analysis.figures import write_figures
+import numpy as np
+
+from takegaki_control.analysis.figures import FigureInfo, write_figures
 from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.analysis.time_series import TimeSeries
 
 
 def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra=None):
@@ -58,8 +61,17 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
     metrics['pass'] = evaluate_criteria(metrics, criteria, series.component_names)
     figures = scenario is None or scenario.analysis['figures']
     if figures:
-        paths = write_figures(series, out_dir, compare_series,
-                              labels=(metrics['scenario']['name'] or 'run', label))
+        if scenario is None:
+            info = FigureInfo.from_series(series, metrics, tolerance)
+            drawn, compare_drawn = series, compare_series
+        else:
+            compared = None if compare_series is None else scenario.compared()
+            info = FigureInfo.from_scenario(scenario, metrics, compared)
+            drawn = with_hand_trace(series, scenario)
+            compare_drawn = (None if compare_series is None
+                             else with_hand_trace(compare_series, compared))
+        paths = write_figures(drawn, out_dir, compare_drawn,
+                              labels=(metrics['scenario']['name'] or 'run', label), info=info)
         metrics['figures'] = [os.path.basename(path) for path in paths]
     if scenario is None or scenario.analysis['save_series']:
         series.save(os.path.join(out_dir, 'series.npz'))
@@ -73,3 +85,54 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
         json.dump(metrics, stream, indent=2, allow_nan=False)
         stream.write('\n')
     return metrics
+
+
+def with_hand_trace(series, scenario):
+    """``series`` with the hand's X-Y trace and its reference, for the figures.
+
+    Adds ``hand_position`` (from the joint positions) where the series lacks
+    it, and ``hand_reference`` (N, 3) where the reference maps to the hand
+    without inverse kinematics: a joint servo system (the hand at
+    M^-1 y_ref) or Cartesian x, y components (z NaN unless given). A circle
+    keeps its ``xy_reference`` metadata. The saved series is not changed.
+
+    Args:
+        series: ``TimeSeries`` of the run (``q`` needed for ``hand_position``).
+        scenario: Its ``Scenario`` (model, servo system).
+
+    Returns:
+        TimeSeries: ``series`` itself if nothing could be added.
+    """
+    from takegaki_control.servo_config import joint_space_map
+    from takegaki_control.task import HandPosition, TaskSpace
+
+    model = scenario.model
+    columns = {}
+    if 'hand_position' not in series and 'q' in series:
+        q = series['q']
+        if q.ndim == 2 and q.shape[1] == model.dof and np.all(np.isfinite(q)):
+            columns['hand_position'] = np.array(
+                [model.kinematics(row).hand_position for row in q])
+    if 'xy_reference' not in series.metadata and 'y_ref' in series:
+        servo = scenario.servo
+        task = TaskSpace.from_spec(model, servo.system, servo.cylinder_centre)
+        y_ref = series['y_ref']
+        matrix = joint_space_map(task)
+        names = series.component_names
+        hand_axes = {name for coordinate in task.coordinates
+                     if isinstance(coordinate, HandPosition) for name in coordinate.names}
+        if matrix is not None and np.all(np.isfinite(y_ref)):
+            q_ref = np.linalg.solve(matrix, y_ref.T).T
+            columns['hand_reference'] = np.array(
+                [model.kinematics(row).hand_position for row in q_ref])
+        elif {'x', 'y'} <= hand_axes:
+            reference = np.full((len(series), 3), np.nan)
+            for k, axis in enumerate('xyz'):
+                if axis in hand_axes:
+                    reference[:, k] = y_ref[:, names.index(axis)]
+            columns['hand_reference'] = reference
+    if not columns:
+        return series
+    merged = {name: series[name] for name in series.columns}
+    merged.update(columns)
+    return TimeSeries(merged, series.component_names, series.joint_names, series.metadata)
