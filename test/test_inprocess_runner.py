@@ -204,7 +204,8 @@ def test_run_scenario_inprocess_writes_outputs(tmp_path):
     soft = metrics['pass']['criteria']['compare.x.max_error']  # the comparison's own criterion
     assert soft['passed'] is False
     assert soft['value'] == metrics['compare']['components']['x']['max_error']
-    assert metrics['figures'] == ['response.png', 'lyapunov.png']
+    assert metrics['figures'] == ['summary.png', 'response.png', 'errors.png', 'torques.png',
+                                  'xy_trace.png', 'lyapunov.png']
     assert metrics['inprocess']['real_time_factor'] > 0.0
     for name in metrics['figures'] + ['series.npz', 'series_soft.npz']:
         assert (out / name).stat().st_size > 0

@@ -30,6 +30,7 @@ def test_outputs_without_a_scenario(tmp_path):
     assert metrics['run']['cycle']['p99_s'] == 2e-4
     assert metrics['run']['missed_cycles'] == 0
     assert metrics['source'] == 'bag'
-    assert metrics['figures'] == ['response.png', 'lyapunov.png']
-    for name in ('response.png', 'lyapunov.png', 'series.npz', 'series_compare.npz'):
+    assert metrics['figures'] == ['summary.png', 'response.png', 'errors.png', 'torques.png',
+                                  'lyapunov.png']
+    for name in metrics['figures'] + ['series.npz', 'series_compare.npz']:
         assert (tmp_path / name).stat().st_size > 0

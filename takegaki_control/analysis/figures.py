@@ -40,7 +40,7 @@ FIGURE_FILES = ('summary.png', 'response.png', 'errors.png', 'torques.png', 'xy_
                 'lyapunov.png')
 COMPARE_COLOUR = '0.45'
 LIMIT_COLOUR = 'firebrick'
-CAPTION_CHARS_PER_IN = 19  # 8 pt text
+CAPTION_CHARS_PER_IN = 17  # 8 pt text
 _FIGURE_NUMBER = re.compile(r'^\s*(Figs?\.\s*\d+-\d+(?:\s*(?:,|and|…|\.\.\.)\s*\d+-\d+)*)')
 _SCENARIO_NUMBER = re.compile(r'^fig(\d+)_(\d+)')
 
@@ -56,6 +56,7 @@ class FigureInfo:
         thesis_figure: The thesis figure reproduced (``'Fig. 6-5'``), or ''.
         law: The control law with its thesis equation numbers and servo system.
         compare_law: The comparison run's law, or ''.
+        compare_label: The comparison run's name in the legends, or ''.
         caption: The gains (and the comparison's changes), one line or a few.
         effort_limits_nm: (n,) the torque limit of each joint (N m or N), or None.
         limit_source: What the limits are (``'effort limits'``, ``'amplifier'``).
@@ -70,6 +71,7 @@ class FigureInfo:
     thesis_figure: str = ''
     law: str = ''
     compare_law: str = ''
+    compare_label: str = ''
     caption: str = ''
     effort_limits_nm: tuple = None
     limit_source: str = 'effort limits'
@@ -117,7 +119,7 @@ class FigureInfo:
             if np.any(device < limits):
                 limits, source = np.minimum(limits, device), 'effort / amplifier limits'
         caption = f'{gains_caption(servo)}; servo period {scenario.period_s * 1e3:g} ms'
-        compare_law = ''
+        compare_law = label = ''
         if compared is not None:
             compare_law = law_name(compared)
             label = scenario.compare_label
@@ -125,7 +127,8 @@ class FigureInfo:
             caption += f'.  Compare "{label}": {note.strip()}'
         return cls(scenario=scenario.name,
                    thesis_figure=thesis_figure(scenario.name, scenario.description),
-                   law=law_name(scenario), compare_law=compare_law, caption=caption,
+                   law=law_name(scenario), compare_law=compare_law, compare_label=label,
+                   caption=caption,
                    effort_limits_nm=tuple(float(v) for v in limits), limit_source=source,
                    **_from_metrics(scenario.component_names, metrics,
                                    scenario.analysis['tolerance']))
@@ -290,6 +293,7 @@ def _unit_groups(series):
 def _legend(axis, **options):
     options.setdefault('fontsize', 'small')
     options.setdefault('loc', 'best')
+    options.setdefault('framealpha', 0.75)
     axis.legend(**options)
 
 
@@ -306,6 +310,8 @@ def _finish(figure, info, what, caption_in=None):
     title = f'{head}: {what}' if head else what
     if info.law:
         title += f'\n{info.law}'
+    if info.compare_law and info.compare_law != info.law:
+        title += f'\ncompare "{info.compare_label}": {info.compare_law}'
     height_in = figure.get_figheight()
     width = int(figure.get_figwidth() * CAPTION_CHARS_PER_IN)
     lines = textwrap.wrap(info.caption, width) if info.caption else []
@@ -325,9 +331,19 @@ def _save(figure, path):
 
 
 def _same_curve(t_a, a, t_b, b):
-    """Whether two sampled curves coincide (same times, values within rounding)."""
-    return (t_a.shape == t_b.shape and np.allclose(t_a, t_b)
-            and np.allclose(a, b, rtol=1e-9, atol=1e-12))
+    """Whether two sampled curves coincide (values within rounding).
+
+    Over the common samples (the same times) they must agree; where one run
+    is longer, its tail must hold the shorter one's last value (a held
+    component of a longer comparison run).
+    """
+    n = min(t_a.size, t_b.size)
+    if n == 0 or not np.allclose(t_a[:n], t_b[:n]):
+        return False
+    if not np.allclose(a[:n], b[:n], rtol=1e-9, atol=1e-12):
+        return False
+    tail = a[n:] if t_a.size > n else b[n:]
+    return bool(np.allclose(tail, a[n - 1], rtol=1e-9, atol=1e-12))
 
 
 def _positive(values):
@@ -353,28 +369,38 @@ def _log_floor(axis, values, floor):
 # --- panels ---------------------------------------------------------------------------
 
 def _draw_response(axis, series, indices, compare=None, labels=('run', 'compare')):
-    """Components ``indices`` and their references over time (one unit per axis)."""
+    """Components ``indices`` (of one unit) and their references over time.
+
+    References dashed black; the comparison run thick grey, its own
+    reference dotted where it differs from this run's.
+    """
     t_s = series.t_s
     # y drawn as y_ref + error, so a periodic component (phi) follows its unwrapped reference.
     response = series['y_ref'] + series.task_error()
     several = len(indices) > 1
+    compare_error = None if compare is None else compare.task_error()
+    seen = set()
+
+    def once(label):
+        if label in seen:
+            return None
+        seen.add(label)
+        return label
+
     for i in indices:
         name = series.component_names[i]
-        colour = f'C{i}' if several else 'C0'
-        suffix = f' {name}' if several else ''
         axis.plot(t_s, series['y_ref'][:, i], '--', color='k', linewidth=0.9,
-                  label=f'reference{suffix}' if not several or i == indices[0] else None)
-        if compare is not None and name in compare.component_names:
+                  label=once('reference'))
+        if compare_error is not None and name in compare.component_names:
             j = compare.component_index(name)
             compare_reference = compare['y_ref'][:, j]
             if not _same_curve(compare.t_s, compare_reference, t_s, series['y_ref'][:, i]):
                 axis.plot(compare.t_s, compare_reference, ':', color=COMPARE_COLOUR,
-                          linewidth=1.0, label=f'reference ({labels[1]}){suffix}')
-            axis.plot(compare.t_s, compare_reference + compare.task_error()[:, j],
-                      color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7,
-                      label=f'{labels[1]}{suffix}')
-        axis.plot(t_s, response[:, i], color=colour, linewidth=1.2,
-                  label=f'{labels[0]}{suffix}' if not several else name)
+                          linewidth=1.0, label=once(f'reference ({labels[1]})'))
+            axis.plot(compare.t_s, compare_reference + compare_error[:, j],
+                      color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7, label=once(labels[1]))
+        axis.plot(t_s, response[:, i], color=f'C{i}' if several else 'C0', linewidth=1.2,
+                  label=name if several else labels[0])
     unit = _unit(series, series.component_names[indices[0]])
     if several:
         axis.set_ylabel(f'y [{unit}]' if unit else 'y')
@@ -384,12 +410,13 @@ def _draw_response(axis, series, indices, compare=None, labels=('run', 'compare'
     _legend(axis)
 
 
-def _settling_label(name, settling_s, band, tolerance, unit):
+def _settling_text(settling_s, band, tolerance, unit):
+    """What the legend says of a component's settling time (metrics ``settling_time_s``)."""
     if settling_s is None:
-        return f'{name}: not settled'
+        return 'not settled'
     if settling_s == 0.0:
-        return f'{name}: never left its band'
-    text = f'{name} settles {settling_s:.2f} s'
+        return 'never left its band'
+    text = f'settles {settling_s:.2f} s'
     if not math.isclose(band, tolerance):
         text += f' (band {_band_text(band, unit)} = 2 % Δy)'
     return text
@@ -406,41 +433,42 @@ def _draw_errors(axis, series, indices, info, compare=None, labels=('run', 'comp
 
     The settling times are the metrics' (``info.settling_time_s``); each is
     drawn as a vertical dotted line and a marker where |e| enters the
-    settling band max(2 % of |Δy|, tolerance) of ``metrics``.
+    settling band max(2 % of |Δy|, tolerance) of ``metrics``. The
+    comparison run's errors are dashed in the same colours.
     """
     t_s = series.t_s
     signed = series.task_error()
-    error = np.abs(signed)
     y_ref = series['y_ref']
     start = t_s[0] if t_s.size else 0.0
     unit = _unit(series, series.component_names[indices[0]])
+    compare_error = None if compare is None else np.abs(compare.task_error())
     drawn = []
+    marked = False
     for i in indices:
         name = series.component_names[i]
         colour = f'C{i}'
-        values = _positive(error[:, i])
+        values = _positive(np.abs(signed[:, i]))
         label = name if np.any(np.isfinite(values)) else f'{name}: |e| = 0 throughout'
-        if compare is not None and name in compare.component_names:
-            j = compare.component_index(name)
-            other = _positive(np.abs(compare.task_error()[:, j]))
-            axis.plot(compare.t_s, other, '--', color=colour, linewidth=1.0, alpha=0.75,
-                      label=f'{name} ({labels[1]})')
+        if compare_error is not None and name in compare.component_names:
+            other = _positive(compare_error[:, compare.component_index(name)])
+            axis.plot(compare.t_s, other, '--', color=colour, linewidth=1.0, alpha=0.75)
             drawn.append(other)
+        if name in info.settling_time_s and t_s.size and np.any(np.isfinite(values)):
+            settling_s = info.settling_time_s[name]
+            tolerance = info.band(name)
+            delta = y_ref[-1, i] - (y_ref[0, i] + signed[0, i])  # Δy as in metrics
+            band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
+            label += ': ' + _settling_text(settling_s, band, tolerance, unit)
+            if settling_s:
+                axis.axvline(start + settling_s, color=colour, linestyle=':', linewidth=1.2)
+                axis.plot([start + settling_s], [band], 'v', color=colour, markersize=7)
+                marked = True
         axis.plot(t_s, values, color=colour, linewidth=1.2, label=label)
         drawn.append(values)
-        if name not in info.settling_time_s or not t_s.size:
-            continue
-        settling_s = info.settling_time_s[name]
-        tolerance = info.band(name)
-        delta = y_ref[-1, i] - (y_ref[0, i] + signed[0, i])  # Δy as in metrics
-        band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
-        label = _settling_label(name, settling_s, band, tolerance, unit)
-        if settling_s:
-            axis.axvline(start + settling_s, color=colour, linestyle=':', linewidth=1.2)
-            axis.plot([start + settling_s], [band], 'v', color=colour, markersize=7,
-                      label=label)
-        else:
-            axis.plot([], [], 'v', color=colour, label=label)
+    if compare_error is not None:
+        axis.plot([], [], '--', color='0.3', linewidth=1.0, label=f'dashed: {labels[1]}')
+    if marked:
+        axis.plot([], [], 'v:', color='0.3', label='settling time (metrics)')
     bands = sorted({info.band(series.component_names[i]) for i in indices})
     for band in bands:
         axis.axhline(band, color='k', linestyle='--', linewidth=1.0,
@@ -450,7 +478,7 @@ def _draw_errors(axis, series, indices, info, compare=None, labels=('run', 'comp
     axis.set_ylabel(f'|y - ȳ| [{unit}]' if unit else '|y - ȳ|')
     axis.grid(True, which='major', linewidth=0.3)
     axis.grid(True, which='minor', linewidth=0.15, alpha=0.5)
-    _legend(axis, ncols=2 if len(indices) > 2 else 1)
+    _legend(axis)
 
 
 def _limits(series, info):
@@ -469,28 +497,33 @@ def _joint_names(series):
 
 
 def _draw_torques(axis, series, info):
-    """Joint torques in N m; each limit drawn as a dashed line where it is in range."""
+    """Joint torques in N m; each limit a dashed ±line where it is within 1.5x the peak.
+
+    A limit far above every torque would flatten the curves: its legend
+    entry says it is off scale instead (the fraction panel shows it).
+    """
     t_s, torque = series.t_s, series['torque']
     limits = _limits(series, info)
     peak = float(np.nanmax(np.abs(torque))) if torque.size else 0.0
-    shown = []
+    shown = False
     for j, name in enumerate(_joint_names(series)):
         colour = f'C{j}'
-        label = name
+        label = f'{name} (peak {np.nanmax(np.abs(torque[:, j])):.3g}'
         if limits is not None and math.isfinite(limits[j]):
-            label += f' (limit ±{limits[j]:g})'
-        axis.plot(t_s, torque[:, j], color=colour, linewidth=1.1, label=label)
-        if limits is not None and math.isfinite(limits[j]) and limits[j] <= 1.5 * peak:
-            for sign in (1.0, -1.0):
-                axis.axhline(sign * limits[j], color=colour, linestyle='--', linewidth=0.9)
-            shown.append(limits[j])
+            label += f' / ±{limits[j]:g}'
+            if limits[j] <= 1.5 * peak:
+                for sign in (1.0, -1.0):
+                    axis.axhline(sign * limits[j], color=colour, linestyle='--',
+                                 linewidth=0.9)
+                shown = True
+            else:
+                label += ', off scale'
+        axis.plot(t_s, torque[:, j], color=colour, linewidth=1.1, label=label + ')')
     if shown:
-        axis.plot([], [], '--', color='0.3', linewidth=0.9, label=info.limit_source)
-    elif limits is not None:
-        axis.plot([], [], ' ', label=f'{info.limit_source}: off scale, see the τ/limit panel')
+        axis.plot([], [], '--', color='0.3', linewidth=0.9, label=f'dashed: {info.limit_source}')
     axis.set_ylabel('τ [N m]')
     axis.grid(True, linewidth=0.3)
-    _legend(axis, ncols=2 if torque.shape[1] > 3 else 1)
+    _legend(axis, ncols=2 if torque.shape[1] > 4 else 1)
 
 
 def _draw_torque_fraction(axis, series, info):
@@ -509,7 +542,7 @@ def _draw_torque_fraction(axis, series, info):
             continue
         fraction = torque[:, j] / limits[j]
         peak = float(np.nanmax(np.abs(torque[:, j]))) if torque.size else 0.0
-        label = f'{name}: peak {peak:.3g} of {limits[j]:g}'
+        label = f'{name}: peak {100.0 * peak / limits[j]:.3g} % of ±{limits[j]:g}'
         if saturated is not None and saturated.shape == torque.shape:
             clamped = saturated[:, j]
             if np.any(clamped):
@@ -669,8 +702,10 @@ def xy_trace_figure(series, compare=None, labels=('run', 'compare'), info=None):
         matplotlib.figure.Figure
     """
     info = _info(series, info)
-    figure = _figure(7.0, 7.0)
-    _draw_xy(figure.subplots(), series, compare, labels)
+    figure = _figure(8.5, 6.8)
+    axis = figure.subplots()
+    _draw_xy(axis, series, compare, labels)
+    _legend_outside((axis,))
     return _finish(figure, info, 'hand trace in the X-Y plane')
 
 
@@ -696,35 +731,59 @@ def _has_lyapunov(series):
     return 'lyapunov' in series and np.any(np.isfinite(series['lyapunov']))
 
 
+def _moving(series, indices):
+    """The components of ``indices`` whose reference or response moves by more than 1 cm/rad."""
+    y_ref = series['y_ref']
+    error = series.task_error()
+    step = 10.0 * DEFAULT_TOLERANCE
+    return [i for i in indices
+            if np.nanmax(y_ref[:, i]) - np.nanmin(y_ref[:, i]) > step
+            or abs(y_ref[-1, i] - y_ref[0, i] - error[0, i]) > step]
+
+
 def summary_figure(series, compare=None, labels=('run', 'compare'), info=None):
-    """One page: responses and errors per unit, torques over limits, H and the X-Y trace.
+    """One page: the moving components, every error per unit, torques, H, X-Y trace.
+
+    Held components get no response panel (a flat line): their error panel
+    shows them.
 
     Returns:
         matplotlib.figure.Figure
     """
     info = _info(series, info)
-    groups = _unit_groups(series)
+    groups = [indices for _, indices in _unit_groups(series)]
+    moving = [shown for shown in (_moving(series, indices) for indices in groups) if shown]
+    if not moving:
+        moving = groups
+    held = [name for i, name in enumerate(series.component_names)
+            if not any(i in shown for shown in moving)]
     bottom = [name for name, present in (('torques', 'torque' in series),
                                          ('lyapunov', _has_lyapunov(series)),
                                          ('xy', _has_hand(series))) if present]
-    columns = math.lcm(len(groups), max(len(bottom), 1))
-    figure = _figure(15.0, 12.0)
+    columns = math.lcm(len(moving), len(groups), max(len(bottom), 1))
+    figure = _figure(15.0, 12.5)
     grid = figure.add_gridspec(3 if bottom else 2, columns)
-    span = columns // len(groups)
-    for k, (_, indices) in enumerate(groups):
-        response = figure.add_subplot(grid[0, k * span:(k + 1) * span])
-        _draw_response(response, series, indices, compare, labels)
-        response.set_title('response and reference', fontsize=10)
-        errors = figure.add_subplot(grid[1, k * span:(k + 1) * span], sharex=response)
-        _draw_errors(errors, series, indices, info, compare, labels)
-        errors.set_title('|error| (log), band, settling times', fontsize=10)
-        errors.set_xlabel('t [s]')
+    rows = ((0, moving, 'response and reference'
+             + (f' ({", ".join(held)} held: see errors)' if held else '')),
+            (1, groups, '|error| (log), band, settling times'))
+    first = None
+    for row, sets, title in rows:
+        span = columns // len(sets)
+        for k, indices in enumerate(sets):
+            axis = figure.add_subplot(grid[row, k * span:(k + 1) * span], sharex=first)
+            first = first or axis
+            if row == 0:
+                _draw_response(axis, series, indices, compare, labels)
+            else:
+                _draw_errors(axis, series, indices, info, compare, labels)
+                axis.set_xlabel('t [s]')
+            axis.set_title(title, fontsize=10)
     span = columns // max(len(bottom), 1)
     for k, name in enumerate(bottom):
         axis = figure.add_subplot(grid[2, k * span:(k + 1) * span])
         if name == 'torques':
-            _draw_torque_fraction(axis, series, info)
-            axis.set_title('joint torques over their limits', fontsize=10)
+            _draw_torques(axis, series, info)
+            axis.set_title('joint torques and their limits', fontsize=10)
             axis.set_xlabel('t [s]')
         elif name == 'lyapunov':
             _draw_lyapunov(axis, series, info, compare, labels)
