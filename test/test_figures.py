@@ -350,3 +350,21 @@ def test_run_outputs_of_a_cartesian_run_include_every_figure(tmp_path):
     assert metrics['figures'] == list(FIGURE_FILES)
     assert all(_is_png(str(tmp_path / name)) for name in metrics['figures'])
     assert 'hand_position' not in TimeSeries.load(str(tmp_path / 'series.npz'))
+
+
+def test_a_state_lost_in_the_bag_leaves_a_gap_in_the_hand_trace_not_no_trace(tmp_path):
+    """Rows without q (a bag's lost states) get NaN hand positions; the X-Y trace is drawn."""
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_5.yaml'))
+    series = _scenario_series(scenario)
+    columns = {name: series[name].copy() for name in series.columns}
+    columns['q'][50:60] = np.nan
+    gappy = TimeSeries(columns, series.component_names, series.joint_names, series.metadata)
+    traced = with_hand_trace(gappy, scenario)
+    hand = traced['hand_position']
+    assert np.all(np.isnan(hand[50:60])) and np.all(np.isfinite(np.delete(hand, range(50, 60),
+                                                                           axis=0)))
+    metrics = write_run_outputs(gappy, str(tmp_path), scenario)
+    assert 'xy_trace.png' in metrics['figures']
+    axis = xy_trace_figure(traced).axes[0]
+    end = next(line for line in axis.get_lines() if line.get_label() == 'end')
+    assert np.allclose([end.get_xdata()[0], end.get_ydata()[0]], hand[-1, :2])

@@ -577,20 +577,24 @@ def _draw_xy(axis, series, compare=None, labels=('run', 'compare')):
     trace = _reference_trace(series)
     if trace is not None:
         x_ref, y_ref, centre = trace
-        if np.ptp(x_ref) + np.ptp(y_ref) > 0.0:  # a step's reference is its target alone
-            axis.plot(x_ref, y_ref, 'k--', linewidth=1.0, label='reference')
+        known = np.flatnonzero(np.isfinite(x_ref) & np.isfinite(y_ref))
+        if known.size and np.ptp(x_ref[known]) + np.ptp(y_ref[known]) > 0.0:
+            axis.plot(x_ref, y_ref, 'k--', linewidth=1.0, label='reference')  # not for a step
         if centre is not None:
             axis.plot([centre[0]], [centre[1]], 'k+', markersize=9, label='circle centre')
-        else:
-            axis.plot([x_ref[-1]], [y_ref[-1]], 'k*', markersize=9, label='target')
+        elif known.size:
+            axis.plot([x_ref[known[-1]]], [y_ref[known[-1]]], 'k*', markersize=9,
+                      label='target')
     if compare is not None and 'hand_position' in compare:
         hand = compare['hand_position']
         axis.plot(hand[:, 0], hand[:, 1], color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7,
                   label=labels[1])
     hand = series['hand_position']
     axis.plot(hand[:, 0], hand[:, 1], color='C0', linewidth=1.2, label=labels[0])
-    axis.plot([hand[0, 0]], [hand[0, 1]], 'o', color='C0', markersize=5, label='start')
-    axis.plot([hand[-1, 0]], [hand[-1, 1]], 's', color='C3', markersize=5, label='end')
+    finite = np.flatnonzero(np.all(np.isfinite(hand[:, :2]), axis=1))
+    first, last = hand[finite[0]], hand[finite[-1]]
+    axis.plot([first[0]], [first[1]], 'o', color='C0', markersize=5, label='start')
+    axis.plot([last[0]], [last[1]], 's', color='C3', markersize=5, label='end')
     axis.set_aspect('equal', adjustable='datalim')
     axis.set_xlabel('X [m]')
     axis.set_ylabel('Y [m]')
@@ -724,7 +728,9 @@ def lyapunov_figure(series, compare=None, labels=('run', 'compare'), info=None):
 
 
 def _has_hand(series):
-    return 'hand_position' in series and np.all(np.isfinite(series['hand_position']))
+    """Whether the series has hand positions to draw (gaps where a bag lost states)."""
+    return ('hand_position' in series
+            and np.any(np.all(np.isfinite(series['hand_position'][:, :2]), axis=1)))
 
 
 def _has_lyapunov(series):
@@ -839,8 +845,8 @@ def write_figures(series, out_dir, compare=None, labels=('run', 'compare'), info
     Returns:
         list of str: Paths written, in the order of ``FIGURE_FILES``:
         ``summary.png``, ``response.png``, ``errors.png``, ``torques.png``
-        (with a ``torque`` column), ``xy_trace.png`` (with finite hand
-        positions), ``lyapunov.png`` (with H).
+        (with a ``torque`` column), ``xy_trace.png`` (with hand positions,
+        finite at one sample at least), ``lyapunov.png`` (with H).
     """
     os.makedirs(out_dir, exist_ok=True)
     info = _info(series, info)

@@ -90,8 +90,8 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
 def with_hand_trace(series, scenario):
     """``series`` with the hand's X-Y trace and its reference, for the figures.
 
-    Adds ``hand_position`` (from the joint positions) where the series lacks
-    it, and ``hand_reference`` (N, 3) where the reference maps to the hand
+    Adds ``hand_position`` (from the joint positions; NaN where a bag lost
+    the state) where the series lacks it, and ``hand_reference`` (N, 3) where the reference maps to the hand
     without inverse kinematics: a joint servo system (the hand at
     M^-1 y_ref) or Cartesian x, y components (z NaN unless given). A circle
     keeps its ``xy_reference`` metadata. The saved series is not changed.
@@ -110,9 +110,11 @@ def with_hand_trace(series, scenario):
     columns = {}
     if 'hand_position' not in series and 'q' in series:
         q = series['q']
-        if q.ndim == 2 and q.shape[1] == model.dof and np.all(np.isfinite(q)):
+        if q.ndim == 2 and q.shape[1] == model.dof and np.any(np.isfinite(q)):
+            # NaN where a bag lost the state: the trace shows a gap there
             columns['hand_position'] = np.array(
-                [model.kinematics(row).hand_position for row in q])
+                [model.kinematics(row).hand_position if np.all(np.isfinite(row))
+                 else np.full(3, np.nan) for row in q])
     if 'xy_reference' not in series.metadata and 'y_ref' in series:
         servo = scenario.servo
         task = TaskSpace.from_spec(model, servo.system, servo.cylinder_centre)
@@ -121,10 +123,11 @@ def with_hand_trace(series, scenario):
         names = series.component_names
         hand_axes = {name for coordinate in task.coordinates
                      if isinstance(coordinate, HandPosition) for name in coordinate.names}
-        if matrix is not None and np.all(np.isfinite(y_ref)):
+        if matrix is not None and np.any(np.isfinite(y_ref)):
             q_ref = np.linalg.solve(matrix, y_ref.T).T
             columns['hand_reference'] = np.array(
-                [model.kinematics(row).hand_position for row in q_ref])
+                [model.kinematics(row).hand_position if np.all(np.isfinite(row))
+                 else np.full(3, np.nan) for row in q_ref])
         elif {'x', 'y'} <= hand_axes:
             reference = np.full((len(series), 3), np.nan)
             for k, axis in enumerate('xyz'):
