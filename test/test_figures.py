@@ -361,8 +361,8 @@ def test_a_state_lost_in_the_bag_leaves_a_gap_in_the_hand_trace_not_no_trace(tmp
     gappy = TimeSeries(columns, series.component_names, series.joint_names, series.metadata)
     traced = with_hand_trace(gappy, scenario)
     hand = traced['hand_position']
-    assert np.all(np.isnan(hand[50:60])) and np.all(np.isfinite(np.delete(hand, range(50, 60),
-                                                                           axis=0)))
+    assert np.all(np.isnan(hand[50:60]))
+    assert np.all(np.isfinite(np.delete(hand, range(50, 60), axis=0)))
     metrics = write_run_outputs(gappy, str(tmp_path), scenario)
     assert 'xy_trace.png' in metrics['figures']
     axis = xy_trace_figure(traced).axes[0]

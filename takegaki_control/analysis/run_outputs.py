@@ -91,10 +91,11 @@ def with_hand_trace(series, scenario):
     """``series`` with the hand's X-Y trace and its reference, for the figures.
 
     Adds ``hand_position`` (from the joint positions; NaN where a bag lost
-    the state) where the series lacks it, and ``hand_reference`` (N, 3) where the reference maps to the hand
-    without inverse kinematics: a joint servo system (the hand at
-    M^-1 y_ref) or Cartesian x, y components (z NaN unless given). A circle
-    keeps its ``xy_reference`` metadata. The saved series is not changed.
+    the state) where the series lacks it, and ``hand_reference`` (N, 3)
+    where the reference maps to the hand without inverse kinematics: a
+    joint servo system (the hand at M^-1 y_ref) or Cartesian x, y
+    components (z NaN unless given). A circle keeps its ``xy_reference``
+    metadata. The saved series is not changed.
 
     Args:
         series: ``TimeSeries`` of the run (``q`` needed for ``hand_position``).
