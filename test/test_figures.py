@@ -136,6 +136,19 @@ def test_errors_are_on_log_axes_with_the_band_and_the_metrics_settling_times():
     assert '1 mm band' in _legend_texts(figure.axes[0])
 
 
+def test_a_comparison_runs_errors_are_dashed_and_its_settling_times_given():
+    """With a comparison: its |e| dashed per component, its metrics' settling time in the legend."""
+    series, other = _circle_series(), _circle_series(0.0005)
+    info = _info(series, other)
+    axis = errors_figure(series, other, labels=('run', 'slow'), info=info).axes[0]
+    dashed = [line for line in axis.get_lines()
+              if line.get_linestyle() == '--' and len(line.get_xdata()) == len(other)]
+    assert len(dashed) == 1
+    other_s = info.compare_settling_time_s['r']
+    assert other_s is not None
+    assert any(f'slow settles {other_s:.2f} s' in text for text in _legend_texts(axis))
+
+
 def test_error_band_follows_the_tolerance_and_an_unsettled_component_says_so():
     """A per-component tolerance moves the band; 'not settled' where metrics give None."""
     series = _circle_series()

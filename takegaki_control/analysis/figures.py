@@ -434,7 +434,8 @@ def _draw_errors(axis, series, indices, info, compare=None, labels=('run', 'comp
     The settling times are the metrics' (``info.settling_time_s``); each is
     drawn as a vertical dotted line and a marker where |e| enters the
     settling band max(2 % of |Δy|, tolerance) of ``metrics``. The
-    comparison run's errors are dashed in the same colours.
+    comparison run's errors are dashed in the same colours, its settling
+    times given in the legend.
     """
     t_s = series.t_s
     signed = series.task_error()
@@ -459,6 +460,9 @@ def _draw_errors(axis, series, indices, info, compare=None, labels=('run', 'comp
             delta = y_ref[-1, i] - (y_ref[0, i] + signed[0, i])  # Δy as in metrics
             band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
             label += ': ' + _settling_text(settling_s, band, tolerance, unit)
+            if compare_error is not None and name in info.compare_settling_time_s:
+                other_s = info.compare_settling_time_s[name]
+                label += f'; {labels[1]} ' + _settling_text(other_s, band, band, unit)
             if settling_s:
                 axis.axvline(start + settling_s, color=colour, linestyle=':', linewidth=1.2)
                 axis.plot([start + settling_s], [band], 'v', color=colour, markersize=7)
