@@ -137,7 +137,7 @@ def test_errors_are_on_log_axes_with_the_band_and_the_metrics_settling_times():
 
 
 def test_a_comparison_runs_errors_are_dashed_and_its_settling_times_given():
-    """With a comparison: its |e| dashed per component, its metrics' settling time in the legend."""
+    """With a comparison: its |e| dashed, its metrics' settling time in the legend."""
     series, other = _circle_series(), _circle_series(0.0005)
     info = _info(series, other)
     axis = errors_figure(series, other, labels=('run', 'slow'), info=info).axes[0]
