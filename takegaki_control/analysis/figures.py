@@ -34,7 +34,7 @@ import textwrap
 
 import numpy as np
 
-from takegaki_control.analysis.metrics import DEFAULT_TOLERANCE, SETTLING_BAND_FRACTION
+from takegaki_control.analysis.metrics import DEFAULT_TOLERANCE, settling_band
 
 FIGURE_FILES = ('summary.png', 'response.png', 'errors.png', 'torques.png', 'xy_trace.png',
                 'lyapunov.png')
@@ -458,7 +458,7 @@ def _draw_errors(axis, series, indices, info, compare=None, labels=('run', 'comp
             settling_s = info.settling_time_s[name]
             tolerance = info.band(name)
             delta = y_ref[-1, i] - (y_ref[0, i] + signed[0, i])  # Δy as in metrics
-            band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
+            band = settling_band(delta, tolerance)
             label += ': ' + _settling_text(settling_s, band, tolerance, unit)
             if compare_error is not None and name in info.compare_settling_time_s:
                 other_s = info.compare_settling_time_s[name]

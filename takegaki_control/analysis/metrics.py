@@ -80,6 +80,11 @@ def lyapunov_max_increase(values):
     return float(np.max(values - np.minimum.accumulate(values)))
 
 
+def settling_band(delta, tolerance):
+    """The settling band of a component: max(2 % of |Δy|, tolerance), task units."""
+    return max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
+
+
 def _tolerance(tolerance, name):
     if isinstance(tolerance, dict):
         return float(tolerance.get(name, DEFAULT_TOLERANCE))
@@ -109,7 +114,7 @@ def component_metrics(series, name, tolerance=DEFAULT_TOLERANCE, mask=None):
     if error.size == 0:
         return dict.fromkeys(COMPONENT_METRICS)
     abs_error = np.abs(error)
-    band = max(SETTLING_BAND_FRACTION * abs(delta), tolerance)
+    band = settling_band(delta, tolerance)
     overshoot = None
     if abs(delta) > tolerance:
         past = float(np.max(np.sign(delta) * (y - final_reference)))
