@@ -31,6 +31,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         (os.path.join('share', PACKAGE), ['package.xml']),
+        (os.path.join('share', PACKAGE, 'launch'), sorted(glob('launch/*.launch.py'))),
         # What `ros2 run` executes; each picks the interpreter of its prefix.
         (os.path.join('lib', PACKAGE), [os.path.join('resource', 'lib', name)
                                         for name in EXECUTABLES]),
@@ -41,7 +42,8 @@ setup(
     maintainer_email='dev@takegaki.invalid',
     description='Task-space feedback control with gravity compensation (Takegaki 1981)',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    # colcon runs pytest when the test extra names it (setuptools >= 72 drops tests_require).
+    extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()],
     },

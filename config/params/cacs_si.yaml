@@ -18,3 +18,24 @@ servo:
     delta: [0.4, 0.3, 0.2, 0.0]      # m, m, m, rad from the first state's y
     velocity_source: measured
     watchdog_timeout_s: 0.5
+    lockstep: true                   # reliable QoS, matching the lock-stepped bridge
+
+# The bridge (PyBullet): Fig. 6-5 starts at theta(0) = (0, -0.3, 1.2, 1.57) rad,
+# i.e. q = (0, -0.3, 1.5, 0.37); 4 s as config/scenarios/fig6_5.yaml.
+# Lock-step on the servo's commands; it publishes /clock (the servo and the
+# recorder run with use_sim_time) and exits after duration_s of sim time, which
+# ends `ros2 launch`. The launch files set wait_for_subscribers to 2 when the
+# recorder runs, so its bag starts at t = 0.
+bridge:
+  ros__parameters:
+    urdf_path: si_4dof.urdf
+    initial_positions: [0.0, -0.3, 1.5, 0.37]   # rad, URDF joint order
+    period_s: 0.001                  # s, the servo period P
+    physics_step_s: 0.001            # s
+    lockstep: true
+    lockstep_timeout_s: 5.0          # s (wall) per command
+    duration_s: 4.0                 # s (sim)
+    publish_velocity: true           # velocity_source: measured
+    wait_for_servo: true
+    wait_for_subscribers: 1
+    start_delay_s: 0.5               # s (wall) once the servo is matched
