@@ -1,4 +1,4 @@
-"""S.I arm (4 DOF), Ca.C.S. (3-19) on (x, y, z, theta4), thesis Fig. 6-5: bridge + servo (+ recorder).
+"""S.I arm, Ca.C.S. (3-19) on (x, y, z, theta4), thesis Fig. 6-5: bridge + servo (+ recorder).
 
     ros2 launch takegaki_control cacs_si.launch.py [record:=true] [bag_dir:=DIR]
 

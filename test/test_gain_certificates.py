@@ -461,14 +461,17 @@ def _write(tmp_path, name, text):
 
 def test_ros_parameter_files_are_read():
     """The servo's ROS parameter files give their delta, cylinder_centre and gravity_bias."""
-    cacs = check_gains(os.path.join(PARAMS, 'cacs_si.yaml'))
+    path = os.path.join(PARAMS, 'cacs_si.yaml')
+    with open(path, encoding='utf-8') as stream:
+        q0 = yaml.safe_load(stream)['bridge']['ros__parameters']['initial_positions']
+    cacs = check_gains(path)
     assert cacs['gravity_bias'] == 'current'
-    assert cacs['target_from_delta'] and not cacs['initial_positions_given']
+    assert cacs['target_from_delta'] and cacs['initial_positions_given']
     hand = np.array(cacs['target'][:3]) - np.array([0.4, 0.3, 0.2])
-    start = RobotModel.from_urdf(SI_URDF).kinematics(np.zeros(4)).hand_position
-    np.testing.assert_allclose(hand, start, atol=1e-12)      # y(q0 = 0) + delta
+    start = RobotModel.from_urdf(SI_URDF).kinematics(np.array(q0)).hand_position
+    np.testing.assert_allclose(hand, start, atol=1e-12)      # y(q0 of the bridge) + delta
     assert '(4-13)' in cacs['checks'] and 'skipped' not in cacs['checks']['(4-13)']
-    assert 'q0 = 0 assumed' in format_report(cacs)
+    assert 'q0 = 0 assumed' not in format_report(cacs)
     path = os.path.join(PARAMS, 'cycs_si.yaml')
     with open(path, encoding='utf-8') as stream:
         centre = yaml.safe_load(stream)['servo']['ros__parameters']['cylinder_centre']

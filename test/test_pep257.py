@@ -6,7 +6,7 @@ from ament_pep257.main import main
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PATHS = ['takegaki_control', 'sim_bridge', 'test', 'bench', 'setup.py']
+PATHS = ['takegaki_control', 'sim_bridge', 'test', 'bench', 'launch', 'setup.py']
 
 
 @pytest.mark.linter
