@@ -65,6 +65,7 @@ from sim_bridge.device_config import as_bool, as_int, as_real, DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
+from takegaki_control.diagnostic_names import BRIDGE_TASK, status_name
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
 from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
                                            RELIABLE_QOS, shut_down, spin_until_stopped,
@@ -685,7 +686,8 @@ class BridgeNode(Node):
             level, message = DiagnosticStatus.WARN, 'increased: ' + ', '.join(increased)
         else:
             level, message = DiagnosticStatus.OK, 'stepping'
-        status = DiagnosticStatus(level=level, name='bridge', message=message,
+        status = DiagnosticStatus(level=level, name=status_name(self.get_name(), BRIDGE_TASK),
+                                  message=message,
                                   hardware_id='sim_bridge',
                                   values=[KeyValue(key=k, value=v) for k, v in values])
         diagnostics = DiagnosticArray(status=[status])

@@ -29,7 +29,7 @@ error              y - y_ref, periodic components wrapped to [-pi, pi) as the
                    Servo does
 potential_energy   1/2 e^T W e with the W in force at each cycle: the
                    scenario's, then each change recorded on ``/parameter_events``
-                   from the cycle the servo's ``<node>: parameters`` diagnostics
+                   from the cycle the servo's ``servo: parameters`` diagnostics
                    status says it applied to; with adaptation K2 of the cycle
 K1, K2, K3, k      ``/servo/adaptive_gains`` (after the cycle's update (5-11))
 kinetic_energy,    1/2 q_dot^T R(q) q_dot with R from the model; H-bar =
@@ -59,6 +59,8 @@ import numpy as np
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeriesBuilder
 from takegaki_control.bag import bag_info, read_bag
+from takegaki_control.diagnostic_names import BRIDGE_TASK, PARAMETERS_TASK, SERVO_TASK
+from takegaki_control.diagnostic_names import status_name
 from takegaki_control.errors import ConfigError, TakegakiError
 from takegaki_control.scenario import Scenario
 from takegaki_control.servo_config import joint_space_map
@@ -82,7 +84,6 @@ ADAPTIVE_GAINS = ('K1', 'K2', 'K3', 'k')
 LAW_KINDS = frozenset(('gains', 'adaptive', 'target', 'rebuild'))
 NANOSECONDS_PER_SECOND = 1_000_000_000
 TWO_PI = 2.0 * math.pi
-_BRIDGE_STATUS = 'bridge'
 
 # rcl_interfaces/ParameterType -> the ParameterValue field holding the value.
 _PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
@@ -198,16 +199,19 @@ class _Recording:
         self.counts = dict.fromkeys(('joint_states', 'joint_commands', 'task_states',
                                      'references', 'rejected_rows'), 0)
         joints, components = _Indexed(joint_names), _Indexed(component_names)
-        servo_status = f'{servo_node}: servo'
-        parameters_status = f'{servo_node}: parameters'
+        # diagnostic_updater's '<node name>: <task>', and the names of bags recorded before.
+        bridge_status = (status_name('bridge', BRIDGE_TASK), 'bridge')
+        servo_status = (status_name(servo_node, SERVO_TASK), f'{servo_node}: servo')
+        parameters_status = (status_name(servo_node, PARAMETERS_TASK),
+                             f'{servo_node}: parameters')
         for topic, _, message in read_bag(bag_dir, topics=TOPICS):
             if topic == '/diagnostics':
                 for status in message.status:
-                    if status.name == _BRIDGE_STATUS:
+                    if status.name in bridge_status:
                         self._bridge_status(diagnostic_values(status))
-                    elif status.name == servo_status:
+                    elif status.name in servo_status:
                         self._servo_status(diagnostic_values(status))
-                    elif status.name == parameters_status:
+                    elif status.name in parameters_status:
                         values = diagnostic_values(status)
                         self.parameter_markers.append(
                             (int(values.get('applies_after_stamp_ns', -1)),

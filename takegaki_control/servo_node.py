@@ -45,6 +45,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from takegaki_control.diagnostic_names import PARAMETERS_TASK, SERVO_TASK, status_name
 from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
                                            LATEST_RELIABLE_QOS, malformed_parameters,
@@ -536,7 +537,7 @@ class ServoNode(Node):
         stats = self._stats
         watchdog = self.watchdog_state()
         status = DiagnosticStatus()
-        status.name = f'{self.get_fully_qualified_name()}: servo'
+        status.name = status_name(self.get_name(), SERVO_TASK)
         status.hardware_id = self.model.base_link
         if watchdog == 'tripped':
             status.level = DiagnosticStatus.ERROR
@@ -670,7 +671,7 @@ class ServoNode(Node):
         stamp (the node clock) cannot tell which cycle was the first.
         """
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=f'{self.get_fully_qualified_name()}: parameters',
+            level=DiagnosticStatus.OK, name=status_name(self.get_name(), PARAMETERS_TASK),
             message=f"applied {', '.join(names)}", hardware_id=self.model.base_link)
         after = -1 if self._last_stamp_ns is None else self._last_stamp_ns
         status.values = [KeyValue(key='changed', value=' '.join(names)),

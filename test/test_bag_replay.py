@@ -38,6 +38,8 @@ TYPES = {
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
 }
 DOUBLE_ARRAY = 8
+#: The bridge's /diagnostics status (diagnostic_updater's '<node name>: <task>').
+BRIDGE_STATUS = 'bridge: simulation'
 
 
 def _stamp(t_ns):
@@ -72,11 +74,13 @@ def adaptive_names(components):
 
 
 def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=(),
-           amplifier=None, torque=None, mode='lockstep', true_state=False, reading_offset=0.0):
+           amplifier=None, torque=None, mode='lockstep', true_state=False, reading_offset=0.0,
+           bridge_status=BRIDGE_STATUS):
     """Write the bag of ``series`` as the three nodes would; ``events``: (log ns, message).
 
     With ``true_state`` the true q, q_dot go to /bridge/true_joint_states and
     /joint_states carries q + ``reading_offset`` (a potentiometer's reading).
+    ``bridge_status`` names the bridge's /diagnostics status.
     """
     model = scenario.model
     joints = list(model.joint_names)
@@ -136,7 +140,7 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
                 if amplifier:
                     values['amplifier_saturated_steps'] = ' '.join(
                         f'{step}:{bits}' for step, bits in amplifier.items())
-                writer.write_message('/diagnostics', _diagnostics(t_ns, 'bridge', values),
+                writer.write_message('/diagnostics', _diagnostics(t_ns, bridge_status, values),
                                      t_ns + 6)
                 samples = []
     return bag_dir
@@ -209,14 +213,16 @@ def test_periodic_error_is_wrapped_as_the_servo_wraps_it(tmp_path):
                                [-math.pi, 0.5], atol=1e-12)
 
 
-def _w_events(scenario, k_marker, value, marker=True, node='/servo'):
+def _w_events(scenario, k_marker, value, marker=True, node='/servo', marker_name=None):
     period_ns = round(scenario.period_s * 1e9)
+    if marker_name is None:
+        marker_name = f"{node.rsplit('/', 1)[-1]}: parameters"   # diagnostic_updater's
     event_ns = k_marker * period_ns
     events = [(event_ns, ('/parameter_events',
                           _parameter_event(event_ns, node, 'W', value)))]
     if marker:
         events.append((event_ns, ('/diagnostics', _diagnostics(
-            event_ns, f'{node}: parameters',
+            event_ns, marker_name,
             {'changed': 'W', 'applies_after_stamp_ns': str(k_marker * period_ns)}))))
     return events
 
@@ -240,6 +246,25 @@ def test_gain_change_applies_from_the_cycle_after_the_servo_says(run, tmp_path):
     np.testing.assert_allclose(replay['potential_energy'][81:], new[81:], rtol=1e-12)
     changes = replay.metadata['ros']['parameter_changes']
     assert changes == [{'applies_after_t_s': pytest.approx(0.08), 'parameters': {'W': new_w}}]
+
+
+def test_bags_with_the_former_status_names_replay_the_same(run, tmp_path):
+    """A bag with 'bridge' and '/servo: parameters' (before '<node>: <task>') replays alike."""
+    scenario, series = run
+    new_w = [60.0, 50.0, 40.0, 10.0]
+    replays = []
+    for label, bridge_status, marker_name in (('new', BRIDGE_STATUS, 'servo: parameters'),
+                                              ('old', 'bridge', '/servo: parameters')):
+        bag = record(tmp_path / label, scenario, series, bridge_status=bridge_status,
+                     events=_w_events(scenario, 80, new_w, marker_name=marker_name))
+        replays.append(series_from_bag(bag, scenario))
+    new, old = replays
+    expected = [latency_us(k) * 1e-6 for k in range(len(series))]
+    for replay in replays:
+        np.testing.assert_allclose(replay['cycle_latency_s'], expected, rtol=1e-12)
+        assert replay.metadata['ros']['parameter_changes'] == [
+            {'applies_after_t_s': pytest.approx(0.08), 'parameters': {'W': new_w}}]
+    np.testing.assert_array_equal(new['potential_energy'], old['potential_energy'])
 
 
 def test_gain_change_without_marker_applies_after_its_event_stamp(run, tmp_path):

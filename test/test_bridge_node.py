@@ -326,6 +326,13 @@ def test_stale_command_is_counted_and_not_applied(held_runs):
     assert servo.last_values()['stale_commands'] == '1'
 
 
+def test_diagnostics_status_is_named_node_colon_task(held_runs):
+    """Every /diagnostics status is 'bridge: simulation' (diagnostic_updater's convention)."""
+    servo = held_runs[0][0]
+    names = {status.name for message in servo.diagnostics for status in message.status}
+    assert names == {'bridge: simulation'}
+
+
 def test_rejected_command_is_counted_and_previous_command_held(held_runs):
     """A command naming an unknown joint is rejected, counted, and the previous command held."""
     servo = held_runs[0][0]

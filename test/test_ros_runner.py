@@ -232,7 +232,7 @@ class Tuner(threading.Thread):
 
         def on_diagnostics(message):
             for status in message.status:
-                if status.name == 'bridge':
+                if status.name == 'bridge: simulation':
                     values = {kv.key: kv.value for kv in status.values}
                     sim_s[0] = float(values.get('sim_time_s', sim_s[0]))
 
@@ -457,7 +457,7 @@ def test_realtime_500hz_records_latency_statistics(realtime_run):
     for _, _, message in read_bag(result.bag_dir, topics=['/diagnostics']):
         for status in message.status:
             values = {kv.key: kv.value for kv in status.values}
-            if status.name == 'bridge' and 'latency_p99_ms' in values:
+            if status.name == 'bridge: simulation' and 'latency_p99_ms' in values:
                 reported.append([float(values[f'latency_{p}_ms']) for p in ('p50', 'p99', 'max')])
     assert reported and np.all(np.isfinite(reported))
     cycle = metrics['run']['cycle']

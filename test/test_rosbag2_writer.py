@@ -14,7 +14,7 @@ from mcap_ros2._dynamic import serialize_dynamic
 import numpy as np
 import pytest
 from takegaki_control.bag import bag_info, CdrSerializer, message_definition, QosProfile
-from takegaki_control.bag import read_bag, Rosbag2Writer
+from takegaki_control.bag import read_bag, recover_bag, Rosbag2Writer
 from takegaki_control.bag.qos import DURATION_INFINITE_NS
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 import yaml
@@ -584,6 +584,74 @@ def test_rosbags_reads_the_bag(tmp_path):
         for connection, _, data in reader.messages():
             message = store.deserialize_cdr(data, connection.msgtype)
             assert bytes(store.serialize_cdr(message, connection.msgtype)) == bytes(data)
+
+
+def _rosbag2_records(mcap_path):
+    with open(mcap_path, 'rb') as stream:
+        return [record for record in make_reader(stream).iter_metadata()
+                if record.name == 'rosbag2']
+
+
+def test_mcap_holds_the_rosbag2_metadata_record(tmp_path):
+    """At close the MCAP gets rosbag2's record 'rosbag2': serialized_metadata = metadata.yaml."""
+    writer = write_sample_bag(tmp_path / 'bag', custom_data={'run': 'a=b'})
+    (record,) = _rosbag2_records(writer.mcap_path)
+    assert set(record.metadata) == {'serialized_metadata'}
+    embedded = yaml.safe_load(record.metadata['serialized_metadata'])
+    with open(tmp_path / 'bag' / 'metadata.yaml', encoding='utf-8') as stream:
+        on_disk = yaml.safe_load(stream)['rosbag2_bagfile_information']
+    assert embedded == on_disk
+    assert embedded['version'] == 9 and embedded['message_count'] == 12
+    assert embedded['custom_data'] == {'run': 'a=b'}
+
+
+def test_bag_without_metadata_yaml_reads_as_version_9(tmp_path):
+    """metadata.yaml deleted: bag_info gives the embedded metadata, read_bag the same messages."""
+    bag_dir = tmp_path / 'bag'
+    writer = write_sample_bag(bag_dir, custom_data={'takegaki_control.mode': 'lockstep'})
+    before = list(read_bag(bag_dir, raw=True))
+    os.remove(bag_dir / 'metadata.yaml')
+    info = bag_info(bag_dir)
+    assert info.version == 9 and info.ros_distro == 'jazzy'
+    assert info.to_yaml() == writer.metadata.to_yaml()
+    assert info.custom_data == {'takegaki_control.mode': 'lockstep'}
+    assert list(read_bag(bag_dir, raw=True)) == before
+
+
+def test_recover_restores_a_lost_metadata_yaml_that_rosbags_reads(tmp_path):
+    """recover_bag writes back the embedded metadata.yaml, byte for byte; rosbags then reads it."""
+    rosbag2 = pytest.importorskip('rosbags.rosbag2', reason='rosbags not installed')
+    bag_dir = tmp_path / 'bag'
+    write_sample_bag(bag_dir, repeats=2, custom_data={'key': 'value'})
+    original = (bag_dir / 'metadata.yaml').read_text()
+    os.remove(bag_dir / 'metadata.yaml')
+    assert recover_bag(bag_dir) == 8
+    assert (bag_dir / 'metadata.yaml').read_text() == original
+    with rosbag2.Reader(bag_dir) as reader:
+        assert reader.message_count == 8
+        assert reader.storage.metadata.custom == {'key': 'value'}
+        assert reader.ros_distro == 'jazzy'
+        assert {c.topic: c.msgtype for c in reader.connections} == TOPICS
+
+
+def test_embedded_metadata_of_a_rosbags_bag_is_read(tmp_path):
+    """A bag written by rosbags (which embeds the same record) reads without metadata.yaml."""
+    rosbag2 = pytest.importorskip('rosbags.rosbag2', reason='rosbags not installed')
+    typesys = pytest.importorskip('rosbags.typesys')
+    store = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
+    bag_dir = tmp_path / 'rosbags_bag'
+    clock = store.types['rosgraph_msgs/msg/Clock']
+    time_type = store.types['builtin_interfaces/msg/Time']
+    with rosbag2.Writer(bag_dir, version=9, storage_plugin=rosbag2.StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection('/clock', clock.__msgtype__, typestore=store)
+        for index in range(3):
+            message = clock(clock=time_type(sec=index, nanosec=0))
+            writer.write(connection, index, store.serialize_cdr(message, clock.__msgtype__))
+    os.remove(bag_dir / 'metadata.yaml')
+    info = bag_info(bag_dir)
+    assert info.version == 9
+    assert info.topic_message_counts == {'/clock': 3}
+    assert [t for t, _, _ in read_bag(bag_dir)] == ['/clock'] * 3
 
 
 def test_bag_package_imports_without_rclpy():

@@ -154,6 +154,7 @@ class Harness:
                 for status in message.status:
                     values = {kv.key: kv.value for kv in status.values}
                     values['level'] = status.level
+                    values['status_name'] = status.name
                     if predicate(values):
                         found.append(values)
                         return True
@@ -254,6 +255,7 @@ def test_bad_inputs_are_rejected_counted_and_unanswered(harness):
     assert [c.header.stamp.sec for c in h.commands] == [5, 6]
     assert command.header.stamp.nanosec == 0
     values = h.latest_diagnostics(lambda v: v.get('rejected_inputs_total') == '6')
+    assert values['status_name'] == 'servo: control loop'   # '<node name>: <task>'
     assert values['rejected.position'] == '1'
     assert values['rejected.joint_states.name'] == '2'  # a missing joint, a joint twice
     assert values['rejected.joint_states.velocity'] == '1'
@@ -298,6 +300,8 @@ def test_parameter_client_gain_set_takes_effect_at_the_next_state(harness, model
     np.testing.assert_allclose(command.effort, expected.step(stamp_s, Q_A + 0.02, Q_DOT_A)[0],
                                rtol=0.0, atol=1e-12)
     assert list(h.servo_node.get_parameter('W').value) == new_w
+    marker = h.latest_diagnostics(lambda v: v.get('changed') == 'W')
+    assert marker['status_name'] == 'servo: parameters'
 
 
 @pytest.mark.parametrize('bad_w, words', [([-1.0, 0.0, 0.0, 0.0], 'negative'),

@@ -3,12 +3,14 @@
 * :func:`read_bag` yields ``(topic, log_time_ns, message)`` with messages
   decoded by mcap_ros2 from the schema in the file (attribute access:
   ``msg.header.stamp.sec``, ``msg.position``).
-* :func:`bag_info` parses ``metadata.yaml``.
+* :func:`bag_info` parses ``metadata.yaml`` or, where it is lost, the copy
+  rosbag2's MCAP storage keeps in the file (Metadata record ``rosbag2``).
 * :func:`recover_bag` repairs a bag whose writer was killed: the MCAP file has
   no summary or footer (and possibly a half-written last chunk) and
   ``metadata.yaml`` is missing. Every complete record up to the truncation is
   kept (chunks are CRC-checked), the file is rewritten as a valid MCAP and
-  ``metadata.yaml`` is regenerated from it.
+  ``metadata.yaml`` is regenerated from it. A closed bag that lost only its
+  ``metadata.yaml`` gets back the one stored in its MCAP file.
 
 mcap's own readers do not help with a truncated file: the seeking reader
 needs the footer, and the stream reader raises on the partial last record
@@ -32,7 +34,8 @@ from mcap_ros2.decoder import DecoderFactory
 from takegaki_control.bag.metadata import BagMetadata, FileInformation, METADATA_FILENAME
 from takegaki_control.bag.metadata import TopicInformation
 from takegaki_control.bag.qos import parse_offered_qos_profiles
-from takegaki_control.bag.rosbag2_writer import LIBRARY
+from takegaki_control.bag.rosbag2_writer import LIBRARY, METADATA_RECORD, METADATA_RECORD_KEY
+from takegaki_control.bag.rosbag2_writer import parse_serialized_metadata
 from takegaki_control.errors import ConfigError
 
 _MAGIC = b'\x89MCAP0\r\n'
@@ -42,6 +45,10 @@ _FOOTER_AND_MAGIC = 1 + 8 + 8 + 8 + 4 + 8
 def bag_info(bag_dir):
     """Return the parsed ``metadata.yaml`` of a bag.
 
+    Without ``metadata.yaml`` the metadata rosbag2 keeps in the MCAP file (the
+    ``rosbag2`` Metadata record's ``serialized_metadata``, written at close)
+    is returned, as rosbag2's MCAP storage reads it.
+
     Args:
         bag_dir: rosbag2 bag directory.
 
@@ -49,9 +56,39 @@ def bag_info(bag_dir):
         :class:`~takegaki_control.bag.metadata.BagMetadata`.
 
     Raises:
-        ConfigError: no or malformed ``metadata.yaml``.
+        ConfigError: malformed ``metadata.yaml``, or none and no metadata in
+            the MCAP files (a killed recording: use :func:`recover_bag`).
     """
+    if not os.path.exists(os.path.join(os.fspath(bag_dir), METADATA_FILENAME)) and \
+            os.path.isdir(bag_dir):
+        embedded = embedded_metadata(bag_dir)
+        if embedded is not None:
+            return embedded
     return BagMetadata.load(bag_dir)
+
+
+def embedded_metadata(bag_dir):
+    """The bag's metadata stored in its last closed MCAP file, or None.
+
+    rosbag2 (Jazzy) writes a Metadata record ``rosbag2`` whose key
+    ``serialized_metadata`` holds the ``rosbag2_bagfile_information`` map as
+    YAML; the last such record of the last file is the final one.
+
+    Raises:
+        ConfigError: the record holds no valid rosbag2 metadata.
+    """
+    paths = sorted(glob.glob(os.path.join(os.fspath(bag_dir), '*.mcap')), key=_split_index)
+    for path in reversed(paths):
+        if not has_summary(path):
+            continue
+        text = None
+        with open(path, 'rb') as stream:
+            for record in make_reader(stream).iter_metadata():
+                if record.name == METADATA_RECORD and METADATA_RECORD_KEY in record.metadata:
+                    text = record.metadata[METADATA_RECORD_KEY]
+        if text:
+            return parse_serialized_metadata(text)
+    return None
 
 
 def bag_files(bag_dir):
@@ -331,6 +368,14 @@ def recover_bag(bag_dir):
             custom_data = bag_info(bag_dir).custom_data
         except ConfigError:
             os.remove(metadata_path)
+    elif os.path.isdir(bag_dir):
+        embedded = embedded_metadata(bag_dir)
+        files = bag_files(bag_dir)
+        if embedded is not None and all(has_summary(path) for path in files) and sorted(
+                embedded.relative_file_paths) == sorted(os.path.basename(p) for p in files):
+            embedded.save(bag_dir)   # a closed bag that lost only its metadata.yaml
+            return embedded.message_count
+        custom_data = embedded.custom_data if embedded is not None else {}
     paths = [p for p in bag_files(bag_dir) if os.path.exists(p)]
     if not paths:
         raise ConfigError('bag_dir', bag_dir, 'holds no .mcap file')

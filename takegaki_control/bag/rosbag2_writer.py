@@ -4,7 +4,12 @@ The layout is what ``ros2 bag record -s mcap`` leaves: a directory holding
 ``<name>_0.mcap`` (profile ``ros2``, schema encoding ``ros2msg`` with the
 complete message definition, message encoding ``cdr``, channel metadata
 ``offered_qos_profiles`` and ``topic_type_hash``) and a version 9
-``metadata.yaml`` written on :meth:`Rosbag2Writer.close`.
+``metadata.yaml`` written on :meth:`Rosbag2Writer.close`. As rosbag2 Jazzy's
+MCAP storage does, the file also holds the same metadata: a Metadata record
+named ``rosbag2`` whose ``serialized_metadata`` is the YAML of the
+``rosbag2_bagfile_information`` map, so a bag whose ``metadata.yaml`` is lost
+still reads as version 9 (:func:`~takegaki_control.bag.rosbag2_reader.bag_info`,
+:func:`~takegaki_control.bag.rosbag2_reader.recover_bag`).
 
 Crash safety: messages are grouped in small chunks (64 KiB, and at most
 ``chunk_interval_s`` of wall time) and every finished chunk goes straight to
@@ -32,6 +37,10 @@ from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 #: Header ``library`` string of the MCAP files written here.
 LIBRARY = f'takegaki_control rosbag2_writer; {LIBRARY_IDENTIFIER}'
 
+#: Name and key of the MCAP Metadata record holding the bag's metadata (rosbag2_storage_mcap).
+METADATA_RECORD = 'rosbag2'
+METADATA_RECORD_KEY = 'serialized_metadata'
+
 #: rosbag2's own MCAP default. The writer keeps one index entry (about 1 KiB) per
 #: chunk until the summary is written, so small chunks make a long recording's
 #: memory grow: 64 KiB chunks at 1 kHz grew the recorder by 0.36 MiB per minute.
@@ -54,6 +63,26 @@ def _checked_time(field, value):
     if not 0 <= value < _TIME_LIMIT:
         raise InputError(field, value, 'expected 0 <= ns < 2**64')
     return value
+
+
+def serialized_metadata(metadata):
+    """The ``serialized_metadata`` text of a bag: the ``rosbag2_bagfile_information`` map.
+
+    rosbag2's MCAP storage stores the encoded ``BagMetadata`` node, i.e.
+    ``metadata.yaml`` without its top-level key.
+    """
+    lines = metadata.to_yaml().split('\n')[1:]
+    return '\n'.join(line[2:] for line in lines)
+
+
+def parse_serialized_metadata(text):
+    """Parse a ``serialized_metadata`` text into a :class:`BagMetadata`.
+
+    Raises:
+        ConfigError: not rosbag2 metadata.
+    """
+    indented = '\n'.join('  ' + line for line in text.split('\n'))
+    return BagMetadata.from_yaml('rosbag2_bagfile_information:\n' + indented)
 
 
 class _UnbufferedFile:
@@ -343,13 +372,15 @@ class Rosbag2Writer:
         if self._closed:
             return self.metadata
         self._closed = True
+        self.metadata = self._build_metadata()
         try:
+            self._mcap.add_metadata(METADATA_RECORD,
+                                    {METADATA_RECORD_KEY: serialized_metadata(self.metadata)})
             self._mcap.finish()
             if self._fsync:
                 self._stream.fsync()
         finally:
             self._stream.close()
-        self.metadata = self._build_metadata()
         self.metadata.save(self.bag_dir)
         return self.metadata
 
