@@ -91,3 +91,12 @@ def test_cli_model_summary_from_install():
                              'arm_6dof.urdf', '--json'], env=_environment(), capture_output=True,
                             text=True, cwd='/', timeout=60, check=True)
     assert '"mass_kg": 9.81' in result.stdout
+
+
+def test_launch_and_params_files_are_installed():
+    """The launch files and their parameter files are in the venv's share/takegaki_control."""
+    share = os.path.join(sys.prefix, 'share', PACKAGE)
+    for name in ('sim_arm.launch.py', 'cacs_si.launch.py', 'jcs_6dof.launch.py'):
+        assert os.path.isfile(os.path.join(share, 'launch', name)), name
+    for name in ('cacs_si.yaml', 'jcs_6dof.yaml'):
+        assert os.path.isfile(os.path.join(share, 'config', 'params', name)), name
