@@ -189,6 +189,17 @@ class RobotModel:
         """Number of movable joints of the chain."""
         return len(self.joint_names)
 
+    @property
+    def reach_m(self):
+        """Upper bound on the hand's distance from the base origin, m.
+
+        The sum of the fixed offsets along the chain and of each prismatic
+        joint's largest travel (triangle inequality; inf for an unlimited one).
+        """
+        travel = np.maximum(np.abs(self.lower_limits), np.abs(self.upper_limits))
+        return float(np.linalg.norm(self._fixed_position, axis=1).sum()
+                     + np.linalg.norm(self._tip[:3, 3]) + travel[~self.is_revolute].sum())
+
     def kinematics(self, q):
         """Forward pass at joint positions ``q``; every other quantity derives from it.
 

@@ -9,6 +9,15 @@ constrained tasks (zero gain on the components the environment fixes), (4-3)
 tracking (y_ref_dot feedforward) and (4-15) integral action. With an
 adaptive section the bracket becomes (5-4), K1 de + K2 e - K3 y_ref_ddot - k,
 with K1..k adapted by (5-11). Nothing here inverts the inertia matrix or J.
+
+Safety (docs/servo_node.md, "Plausibility and faults"): states, sensor
+readings and targets outside :mod:`~takegaki_control.plausibility`'s bounds
+raise ``InputError``; stamps follow :class:`~takegaki_control.time_base.TimeBase`
+(a bad stamp or a restarted clock is recovered from; after a restart the
+servo holds the y of its first new state); and a cycle whose law torque is
+not finite commands the safe torque g(x) within the effort limits instead,
+with ``ServoRecord.fault`` set. So every torque returned is finite and
+within the effort limits.
 """
 
 from dataclasses import dataclass, replace
@@ -19,9 +28,17 @@ import numpy as np
 from takegaki_control.adaptation import AdaptiveCompensator
 from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.integral_action import IntegralAction
+from takegaki_control.plausibility import StateBounds, TargetBounds
+from takegaki_control.references import make_reference
 from takegaki_control.servo_config import joint_space_map
 from takegaki_control.task import TaskSpace
+from takegaki_control.time_base import TimeBase
 from takegaki_control.velocity_estimator import VelocityEstimator
+
+#: ``ServoRecord.fault`` of a cycle whose law torque was not finite.
+FAULT_TORQUE_NOT_FINITE = 'torque_not_finite'
+#: Reference kinds that can hold a value (a restarted clock holds with the same kind).
+_HOLDING_KINDS = ('step', 'ramp', 'linear', 'cubic')
 
 
 @dataclass
@@ -43,6 +60,13 @@ class ServoRecord:
         torque: The torque commanded.
         saturated: Per joint, whether the effort limit clamped it.
         adaptive: ``{'K1', 'K2', 'K3', 'k'}`` copies after this cycle's update, or None.
+        fault: None, or :data:`FAULT_TORQUE_NOT_FINITE`: the law's torque was not
+            finite, ``torque`` is the safe g(x) (zeros if that is not finite either)
+            and the integral and adaptation did not update.
+        time_event: The time base's step kind (``TimeStep.kind``: ``start``, ``next``,
+            ``gap``, ``outlier``, ``restart``).
+        states_missed: States missing from the stamp sequence before this one
+            (``TimeStep.missed``).
     """
 
     t_s: float
@@ -60,6 +84,9 @@ class ServoRecord:
     torque: np.ndarray
     saturated: np.ndarray
     adaptive: dict = None
+    fault: str = None
+    time_event: str = 'next'
+    states_missed: int = 0
 
 
 class Servo:
@@ -68,9 +95,15 @@ class Servo:
     Args:
         model: ``RobotModel`` of the arm (gravity, kinematics).
         config: ``ServoConfig``.
+        clock_jump_s: The time base's clock jump J (``TimeBase``), s, or None for
+            none (no gap or restart rule: every stamp must increase).
+
+    Raises:
+        ConfigError: The config's target is out of reach, or ``gravity_bias`` needs
+            a joint servo system.
     """
 
-    def __init__(self, model, config):
+    def __init__(self, model, config, clock_jump_s=None):
         """Build the task space, integral and adaptation state from the config."""
         self.model = model
         self.config = config
@@ -84,13 +117,21 @@ class Servo:
             raise ConfigError('gravity_bias', config.gravity_bias,
                               "'target' and 'reference' need a joint servo system")
         self._periodic = np.flatnonzero(self.task.periodic) if self.task.periodic.any() else None
+        self._needs = self.task.needs_measurements
+        self.state_bounds = StateBounds(model)
+        self.target_bounds = TargetBounds(self.task)
+        if config.reference.target is not None:
+            problem = self.target_bounds.problem(config.reference.target)
+            if problem is not None:
+                raise ConfigError('reference.target', config.reference.target.tolist(), problem)
+        self.time_base = TimeBase(clock_jump_s)
+        self._holding = False
         self._velocity = VelocityEstimator(model.dof, config.velocity_cutoff_hz)
         self.integral = IntegralAction(config.integral, self.task.dimension)
         self.adaptive = (None if config.adaptive is None
                          else AdaptiveCompensator(config.adaptive))
         self.reference = None
         self._pending_target = None
-        self._last_t_s = None
         self._bias_cache = None
         self._continuous_y = None
 
@@ -140,17 +181,25 @@ class Servo:
         Args:
             target: Final value in task coordinates.
         """
-        target = np.asarray(target, dtype=float)
+        try:
+            target = np.array(target, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError('target', target, f'expected {self.task.dimension} finite values '
+                             f'{list(self.names)}') from None
         if target.shape != (self.task.dimension,) or not np.isfinite(target).all():
             raise InputError('target', target.tolist(),
                              f'expected {self.task.dimension} finite values {list(self.names)}')
+        problem = self.target_bounds.problem(target)
+        if problem is not None:
+            raise InputError('target', target.tolist(), problem)
         self._pending_target = target
 
     def reset(self):
         """Forget the reference, integral, adaptation and velocity history."""
         self.reference = None
         self._pending_target = None
-        self._last_t_s = None
+        self.time_base.reset()
+        self._holding = False
         self._bias_cache = None
         self._continuous_y = None
         self._velocity.reset()
@@ -159,15 +208,25 @@ class Servo:
             self.adaptive.reset()
 
     def _joint_velocity(self, t_s, q, q_dot):
-        if self.config.velocity_source == 'measured' and q_dot is not None:
-            q_dot = np.asarray(q_dot, dtype=float)
-            if q_dot.shape != q.shape or not np.isfinite(q_dot).all():
-                raise InputError('velocity', q_dot.tolist(),
-                                 f'expected {self.model.dof} finite values')
+        if q_dot is not None:
             # Keep the estimator warm: a later state without velocity differences from here.
             self._velocity.observe(t_s, q, q_dot)
             return q_dot
         return self._velocity.update(t_s, q)
+
+    def _restart_time_base(self):
+        """A restarted clock: forget the reference and the histories; hold the next y."""
+        self.reference = None
+        self._holding = True
+        self._bias_cache = None
+        self._continuous_y = None
+        self._velocity.reset()
+
+    def _hold_reference(self, y, t_s):
+        reference = self.config.reference
+        if reference.kind in _HOLDING_KINDS:
+            return make_reference(reference.kind, y, y, start_time_s=t_s, **reference.parameters)
+        return make_reference('step', y, y, start_time_s=t_s)
 
     def _gravity(self, kinematics, sample):
         bias = self.config.gravity_bias
@@ -195,7 +254,8 @@ class Servo:
 
     def _reference_sample(self, t_s, y):
         if self.reference is None:
-            self.reference = self.config.reference.build(y, t_s)
+            self.reference = (self._hold_reference(y, t_s) if self._holding
+                              else self.config.reference.build(y, t_s))
         if self._pending_target is not None:
             self.reference = self.reference.restarted(t_s, self._pending_target, measured=y)
             self._pending_target = None
@@ -214,25 +274,38 @@ class Servo:
             tuple: (torque (n,), ``ServoRecord``).
 
         Raises:
-            InputError: Non-finite or mis-shaped state, or time not increasing;
-                the servo's state is unchanged, so the caller can hold a safe command.
+            InputError: Non-finite, implausible (``plausibility``) or mis-shaped
+                state, or a stale stamp (``TimeBase``); the servo's state is
+                unchanged (but for a restart candidate's stamp), so the caller
+                can hold a safe command.
         """
-        if not math.isfinite(t_s):
-            raise InputError('stamp', t_s, 'must be a finite time in s')
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.dof,) or not np.isfinite(q).all():
-            raise InputError('position', np.asarray(q).tolist(),
-                             f'expected {self.model.dof} finite joint positions')
-        if self._last_t_s is not None and not t_s > self._last_t_s:
-            raise InputError('stamp', t_s, f'must be after the previous state ({self._last_t_s})')
+        bounds = self.state_bounds
+        t_s = bounds.check_stamp(t_s)
+        q = bounds.check_position(q)
+        if q_dot is not None and self.config.velocity_source == 'measured':
+            q_dot = bounds.check_velocity(q_dot)
+        else:
+            q_dot = None
+        if self._needs:
+            if measured is None:
+                measured = {}
+            missing = [name for name in self._needs if name not in measured]
+            if missing:
+                raise InputError(f'measured.{missing[0]}', None,
+                                 f'the {missing[0]} coordinate needs its sensor reading')
+            measured = {name: bounds.check_reading(name, measured[name]) for name in self._needs}
+        time_step = self.time_base.advance(t_s)
+        if time_step.kind == 'restart':
+            self._restart_time_base()
+        elif time_step.kind in ('gap', 'outlier'):
+            self._velocity.reset()
         kinematics = self.model.kinematics(q)
         y, jacobian = self.task.evaluate(kinematics, measured)
         joint_velocity = self._joint_velocity(t_s, q, q_dot)
         y_dot = jacobian @ joint_velocity
         continuous_y = self._continuous(y)
         sample = self._reference_sample(t_s, continuous_y)
-        period_s = 0.0 if self._last_t_s is None else t_s - self._last_t_s
-        self._last_t_s = t_s
+        period_s = time_step.integration_period_s
         self._continuous_y = continuous_y
 
         gains = self.gains
@@ -258,9 +331,18 @@ class Servo:
             task_force = task_force + gains.S @ self.integral.value  # (4-15)
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
                             - gains.Q1 @ joint_velocity)
-        torque = np.minimum(np.maximum(torque_unclamped, self._negative_limits),
-                            self.effort_limits)
-        saturated = torque != torque_unclamped
+        fault = None
+        if not np.isfinite(torque_unclamped).all():
+            # Defence in depth: the bounds should make this unreachable; never pass it on.
+            fault = FAULT_TORQUE_NOT_FINITE
+            torque = self.safe_torque(kinematics)
+            saturated = np.zeros(self.model.dof, dtype=bool)
+            period_s = 0.0
+            integral_on = False
+        else:
+            torque = np.minimum(np.maximum(torque_unclamped, self._negative_limits),
+                                self.effort_limits)
+            saturated = torque != torque_unclamped
 
         integral_period_s = min(period_s, t_s - switch_on_s)  # none from before switch-on
         if integral_on and integral_period_s > 0.0:
@@ -271,7 +353,7 @@ class Servo:
             self.integral.accumulate(error, integral_period_s, gains.S, frozen)
         adaptive_state = None
         if self.adaptive is not None:
-            if period_s > 0.0:
+            if period_s > 0.0 and fault is None:
                 self.adaptive.adapt(error, error_rate, sample.acceleration, period_s,
                                     acceleration_on)  # (5-11)
             adaptive_state = {'K1': self.adaptive.K1.copy(), 'K2': self.adaptive.K2.copy(),
@@ -282,8 +364,23 @@ class Servo:
             potential_energy=potential_energy,
             joint_velocity=joint_velocity, integral=self.integral.value.copy(),
             integral_active=integral_on, torque_unclamped=torque_unclamped, torque=torque,
-            saturated=saturated, adaptive=adaptive_state)
+            saturated=saturated, adaptive=adaptive_state, fault=fault,
+            time_event=time_step.kind, states_missed=time_step.missed)
         return torque, record
+
+    def safe_torque(self, kinematics_or_q):
+        """The safe command g(x) within the effort limits (zeros if g(x) is not finite).
+
+        Args:
+            kinematics_or_q: A forward pass or joint positions.
+        """
+        kinematics = kinematics_or_q
+        if not hasattr(kinematics, 'gravity'):
+            kinematics = self.model.kinematics(np.asarray(kinematics_or_q, dtype=float))
+        gravity = kinematics.gravity()
+        if not np.isfinite(gravity).all():
+            return np.zeros(self.model.dof)
+        return np.minimum(np.maximum(gravity, self._negative_limits), self.effort_limits)
 
 
 def is_finite_record(record):

@@ -11,6 +11,7 @@ import numbers
 import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.plausibility import GAIN_MAX, TargetBounds
 from takegaki_control.references import make_reference, REFERENCE_KINDS
 from takegaki_control.task import JointCoordinate, LinearJointMap, TaskSpace
 from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix,
@@ -46,7 +47,7 @@ class Gains:
         values = mapping(prefix, values, cls.NAMES)
         sizes = {'W': task_size, 'Q1': joint_size, 'Q2': task_size, 'S': task_size}
         return cls(**{name: gain_matrix(f'{prefix}.{name}' if prefix else name,
-                                        values.get(name, 0.0), sizes[name])
+                                        values.get(name, 0.0), sizes[name], GAIN_MAX)
                       for name in cls.NAMES})
 
     def updated(self, changes, prefix=''):
@@ -54,7 +55,7 @@ class Gains:
         parsed = {}
         for name, value in mapping(prefix or 'gains', changes, self.NAMES).items():
             size = getattr(self, name).shape[0]
-            parsed[name] = gain_matrix(f'{prefix}{name}', value, size)
+            parsed[name] = gain_matrix(f'{prefix}{name}', value, size, GAIN_MAX)
         return replace(self, **parsed)
 
 
@@ -173,29 +174,36 @@ class AdaptiveConfig:
                               'give either gamma/alpha/beta or gamma_alpha/gamma_beta')
         if products:
             gamma_alpha = float_vector(f'{prefix}.gamma_alpha', values.get('gamma_alpha', 0.0),
-                                       ADAPTIVE_LAWS, minimum=0.0)
+                                       ADAPTIVE_LAWS, minimum=0.0, maximum=GAIN_MAX)
             gamma_beta = float_vector(f'{prefix}.gamma_beta', values.get('gamma_beta', 0.0),
-                                      ADAPTIVE_LAWS, minimum=0.0)
+                                      ADAPTIVE_LAWS, minimum=0.0, maximum=GAIN_MAX)
         else:
             gamma = float_vector(f'{prefix}.gamma', values.get('gamma', 0.0), ADAPTIVE_LAWS,
-                                 minimum=0.0)
-            alpha = finite_float(f'{prefix}.alpha', values.get('alpha', 0.0), minimum=0.0)
-            beta = finite_float(f'{prefix}.beta', values.get('beta', 0.0), minimum=0.0)
+                                 minimum=0.0, maximum=GAIN_MAX)
+            alpha = finite_float(f'{prefix}.alpha', values.get('alpha', 0.0), minimum=0.0,
+                                 maximum=GAIN_MAX)
+            beta = finite_float(f'{prefix}.beta', values.get('beta', 0.0), minimum=0.0,
+                                maximum=GAIN_MAX)
             gamma_alpha, gamma_beta = gamma * alpha, gamma * beta
-        lambda2 = float_vector(f'{prefix}.lambda2', values.get('lambda2', 125.0), task_size)
+            if max(gamma_alpha.max(), gamma_beta.max()) > GAIN_MAX:
+                raise ConfigError(f'{prefix}.gamma', values.get('gamma'),
+                                  f'the rates gamma alpha and gamma beta must be <= {GAIN_MAX:g} '
+                                  '(the documented plausibility bound)')
+        lambda2 = float_vector(f'{prefix}.lambda2', values.get('lambda2', 125.0), task_size,
+                               maximum=GAIN_MAX)
         if np.any(lambda2 <= 0.0):
             raise ConfigError(f'{prefix}.lambda2', values.get('lambda2'), 'entries must be > 0')
         k3_cutoff = values.get('k3_cutoff', False)
         if not isinstance(k3_cutoff, bool):
             raise ConfigError(f'{prefix}.k3_cutoff', k3_cutoff, 'must be true or false')
         return cls(
-            K1=signed_matrix(f'{prefix}.K1', values.get('K1', 0.0), task_size),
-            K2=signed_matrix(f'{prefix}.K2', values.get('K2', 0.0), task_size),
-            K3=signed_matrix(f'{prefix}.K3', values.get('K3', 0.0), task_size),
-            k=float_vector(f'{prefix}.k', values.get('k', 0.0), task_size),
+            K1=signed_matrix(f'{prefix}.K1', values.get('K1', 0.0), task_size, GAIN_MAX),
+            K2=signed_matrix(f'{prefix}.K2', values.get('K2', 0.0), task_size, GAIN_MAX),
+            K3=signed_matrix(f'{prefix}.K3', values.get('K3', 0.0), task_size, GAIN_MAX),
+            k=float_vector(f'{prefix}.k', values.get('k', 0.0), task_size, maximum=GAIN_MAX),
             gamma_alpha=gamma_alpha, gamma_beta=gamma_beta,
             lambda1=float_vector(f'{prefix}.lambda1', values.get('lambda1', 20.0), task_size,
-                                 minimum=0.0),
+                                 minimum=0.0, maximum=GAIN_MAX),
             lambda2=lambda2, k3_cutoff=k3_cutoff)
 
 
@@ -283,6 +291,19 @@ class ServoConfig:
             effort_limits=None if effort_limits is None else float_vector(
                 f'{prefix}.effort_limits', effort_limits, n, minimum=0.0),
         )
+        if config.effort_limits is not None and np.any(config.effort_limits
+                                                       > model.effort_limits):
+            raise ConfigError(f'{prefix}.effort_limits', config.effort_limits.tolist(),
+                              f'must not exceed the URDF effort limits '
+                              f'{model.effort_limits.tolist()}')
+        bounds = TargetBounds(task)
+        reference = config.reference
+        problem = None if reference.target is None else bounds.problem(reference.target)
+        if problem is not None:
+            raise ConfigError(f'{prefix}.reference.target', reference.target.tolist(), problem)
+        problem = None if reference.delta is None else bounds.delta_problem(reference.delta)
+        if problem is not None:
+            raise ConfigError(f'{prefix}.reference.delta', reference.delta.tolist(), problem)
         if (np.any(config.gains.S) and config.integral.start == 'after_reference'
                 and not math.isfinite(config.reference.build(np.zeros(m), 0.0).duration_s)):
             raise ConfigError(f'{prefix}.integral.start', 'after_reference',

@@ -27,8 +27,14 @@ def finite_float(field, value, minimum=None, maximum=None):
     return result
 
 
-def float_vector(field, value, size=None, minimum=None):
-    """A finite float vector, optionally of a given size and lower bound.
+def _check_magnitude(field, value, array, maximum):
+    if maximum is not None and np.any(np.abs(array) > maximum):
+        raise ConfigError(field, value, f'entries must be within +-{maximum:g} (the documented '
+                          'plausibility bound, docs/servo_node.md)')
+
+
+def float_vector(field, value, size=None, minimum=None, maximum=None):
+    """A finite float vector, optionally of a given size, lower bound and largest |entry|.
 
     A scalar is broadcast to ``size`` entries when ``size`` is given.
     """
@@ -46,16 +52,18 @@ def float_vector(field, value, size=None, minimum=None):
         raise ConfigError(field, value, 'entries must be finite')
     if minimum is not None and np.any(vector < minimum):
         raise ConfigError(field, value, f'entries must be >= {minimum}')
+    _check_magnitude(field, value, vector, maximum)
     return vector
 
 
-def gain_matrix(field, value, size):
+def gain_matrix(field, value, size, maximum=None):
     """A symmetric positive semi-definite gain matrix from a diagonal list or full matrix.
 
     Args:
         field: Name in errors (``W``, ``adaptive.K2`` ...).
         value: Scalar, list of ``size`` diagonal entries, or ``size`` x ``size`` nested list.
         size: Dimension.
+        maximum: Largest |entry|, or None.
     """
     try:
         array = np.array(value, dtype=float)
@@ -71,6 +79,7 @@ def gain_matrix(field, value, size):
         raise ConfigError(field, value, f'expected {size} entries or a {size}x{size} matrix')
     if not np.all(np.isfinite(array)):
         raise ConfigError(field, value, 'entries must be finite')
+    _check_magnitude(field, value, array, maximum)
     if not np.allclose(array, array.T, rtol=0.0, atol=1e-12):
         raise ConfigError(field, value, 'must be symmetric')
     if np.linalg.eigvalsh(array).min() < -1e-12:
@@ -78,8 +87,11 @@ def gain_matrix(field, value, size):
     return array
 
 
-def signed_matrix(field, value, size):
-    """A finite ``size`` x ``size`` matrix (diagonal list accepted), sign unrestricted."""
+def signed_matrix(field, value, size, maximum=None):
+    """A finite ``size`` x ``size`` matrix (diagonal list accepted), sign unrestricted.
+
+    ``maximum`` bounds |entry| (None: no bound).
+    """
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -91,6 +103,7 @@ def signed_matrix(field, value, size):
     if array.shape != (size, size) or not np.all(np.isfinite(array)):
         raise ConfigError(field, value,
                           f'expected {size} finite entries or a {size}x{size} matrix')
+    _check_magnitude(field, value, array, maximum)
     return array
 
 
