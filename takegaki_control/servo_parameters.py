@@ -14,6 +14,7 @@ import numbers
 
 import numpy as np
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
+from takegaki_control.plausibility import GAIN_MAX
 from takegaki_control.references import REFERENCE_KINDS
 from takegaki_control.references.factory import reference_parameters
 from takegaki_control.servo_config import (AdaptiveConfig, GRAVITY_BIAS, INTEGRAL_STARTS,
@@ -33,6 +34,8 @@ TYPES = ('bool', 'double', 'string', 'double_array')
 APPLY_KINDS = ('startup', 'rebuild', 'gains', 'adaptive', 'target', 'node')
 
 _INF = math.inf
+_GAIN_BOUNDS = {'minimum': -GAIN_MAX, 'maximum': GAIN_MAX}
+_RATE_BOUNDS = {'minimum': 0.0, 'maximum': GAIN_MAX}
 
 
 @dataclass(frozen=True)
@@ -99,15 +102,15 @@ PARAMETERS = (
     # Gains of (3-19), (4-3), (4-15).
     _p('W', 'double_array', [], 'task units',
        'task stiffness W of (3-19); a zero entry leaves that component free',
-       apply='gains', section=('gains', 'W'), constraints=_GAIN.format(count='m')),
+       apply='gains', **_GAIN_BOUNDS, section=('gains', 'W'), constraints=_GAIN.format(count='m')),
     _p('Q1', 'double_array', [], 'N m s/rad',
-       'joint damping Q1 of (3-19)', apply='gains', section=('gains', 'Q1'),
+       'joint damping Q1 of (3-19)', apply='gains', **_GAIN_BOUNDS, section=('gains', 'Q1'),
        constraints=_GAIN.format(count='n')),
     _p('Q2', 'double_array', [], 'task units',
        'task damping Q2 of (3-19)/(4-3), acting on y_dot - y_ref_dot',
-       apply='gains', section=('gains', 'Q2'), constraints=_GAIN.format(count='m')),
+       apply='gains', **_GAIN_BOUNDS, section=('gains', 'Q2'), constraints=_GAIN.format(count='m')),
     _p('S', 'double_array', [], 'task units',
-       'integral gain S of (4-15)', apply='gains', section=('gains', 'S'),
+       'integral gain S of (4-15)', apply='gains', **_GAIN_BOUNDS, section=('gains', 'S'),
        constraints=_GAIN.format(count='m')),
     # The reference.
     _p('reference_kind', 'string', 'step', '',
@@ -116,8 +119,14 @@ PARAMETERS = (
        'final value of y_ref; empty = use delta, or hold the y of the first state',
        apply='target', section=('reference', 'target'), constraints='m entries or empty'),
     _p('delta', 'double_array', [], 'task units',
-       'final value relative to the y of the first state (alternative to target)',
-       section=('reference', 'delta'), constraints='m entries or empty'),
+       'final value relative to the y of the first state (alternative to target); a '
+       'non-zero delta needs apply_delta', section=('reference', 'delta'),
+       constraints='m entries or empty'),
+    _p('apply_delta', 'bool', False, '',
+       'true: a non-zero delta moves the arm from the y of the first state (a scenario\'s '
+       'relative move; the ROS runner sets it). false: a non-zero delta is refused, so a '
+       'restarted servo never repeats the move: it holds the y of its first state, or goes '
+       'to the absolute target'),
     _p('reference_duration_s', 'double', 0.0, 's',
        'duration T of a linear or cubic reference (> 0 for those); ignored by other kinds',
        minimum=0.0, maximum=_INF, section=('reference', 'duration_s')),
@@ -155,37 +164,38 @@ PARAMETERS = (
        section=('adaptive',)),
     _p('K1', 'double_array', [], 'task units',
        'adaptive damping gain K1 (the current value; adapts from there)',
-       apply='adaptive', section=('adaptive', 'K1'), constraints=_SIGNED),
+       apply='adaptive', section=('adaptive', 'K1'), constraints=_SIGNED, **_GAIN_BOUNDS),
     _p('K2', 'double_array', [], 'task units',
        'adaptive stiffness gain K2 (the current value; adapts from there)',
-       apply='adaptive', section=('adaptive', 'K2'), constraints=_SIGNED),
+       apply='adaptive', section=('adaptive', 'K2'), constraints=_SIGNED, **_GAIN_BOUNDS),
     _p('K3', 'double_array', [], 'task units',
        'adaptive acceleration gain K3 (the current value; adapts from there)',
-       apply='adaptive', section=('adaptive', 'K3'), constraints=_SIGNED),
+       apply='adaptive', section=('adaptive', 'K3'), constraints=_SIGNED, **_GAIN_BOUNDS),
     _p('k', 'double_array', [], 'task units',
        'adaptive disturbance compensation k (the current value; adapts from there)',
-       apply='adaptive', section=('adaptive', 'k'), constraints='m entries; empty = zeros'),
+       apply='adaptive', section=('adaptive', 'k'), constraints='m entries; empty = zeros',
+       **_GAIN_BOUNDS),
     _p('gamma', 'double_array', [], '',
        'adaptation rates gamma1..gamma4 of (5-11) for K1, K2, K3, k (with alpha, beta); '
-       'leave empty when giving gamma_alpha, gamma_beta', minimum=0.0,
+       'leave empty when giving gamma_alpha, gamma_beta', **_RATE_BOUNDS,
        apply='adaptive', section=('adaptive', 'gamma'), constraints='4 entries or empty'),
-    _p('alpha', 'double', 0.0, '', 'alpha of (5-15)', minimum=0.0, maximum=_INF,
+    _p('alpha', 'double', 0.0, '', 'alpha of (5-15)', **_RATE_BOUNDS,
        apply='adaptive', section=('adaptive', 'alpha')),
-    _p('beta', 'double', 0.0, '', 'beta of (5-15)', minimum=0.0, maximum=_INF,
+    _p('beta', 'double', 0.0, '', 'beta of (5-15)', **_RATE_BOUNDS,
        apply='adaptive', section=('adaptive', 'beta')),
     _p('gamma_alpha', 'double_array', [], '',
        'rate products gamma_L alpha for L = K1, K2, K3, k (as the experiments state them; '
-       'alternative to gamma, alpha, beta)', minimum=0.0, apply='adaptive',
+       'alternative to gamma, alpha, beta)', **_RATE_BOUNDS, apply='adaptive',
        section=('adaptive', 'gamma_alpha'), constraints='4 entries or empty'),
     _p('gamma_beta', 'double_array', [], '',
-       'rate products gamma_L beta for L = K1, K2, K3, k', minimum=0.0, apply='adaptive',
+       'rate products gamma_L beta for L = K1, K2, K3, k', **_RATE_BOUNDS, apply='adaptive',
        section=('adaptive', 'gamma_beta'), constraints='4 entries or empty'),
     _p('lambda1', 'double_array', [], '1/s',
-       'Lambda1 of the desired error dynamics (5-15); empty = 20 each', minimum=0.0,
+       'Lambda1 of the desired error dynamics (5-15); empty = 20 each', **_RATE_BOUNDS,
        apply='adaptive', section=('adaptive', 'lambda1'), constraints='m entries or empty'),
     _p('lambda2', 'double_array', [], '1/s^2',
        'Lambda2 of the desired error dynamics (5-15), > 0; empty = 125 each',
-       apply='adaptive', section=('adaptive', 'lambda2'), constraints='m entries or empty'),
+       maximum=GAIN_MAX, apply='adaptive', section=('adaptive', 'lambda2'), constraints='m entries or empty'),
     _p('k3_cutoff', 'bool', False, '',
        'cut the acceleration compensation for t > T/2 (Fig. 7-8)', apply='adaptive',
        section=('adaptive', 'k3_cutoff')),
@@ -201,6 +211,12 @@ PARAMETERS = (
     _p('max_stamp_lead_s', 'double', 1.0, 's',
        'a state stamped more than this ahead of the node clock is rejected (one state from '
        'the future would otherwise block every later one); 0 = off',
+       minimum=0.0, maximum=3600.0, apply='node'),
+    _p('clock_jump_s', 'double', 0.5, 's',
+       'stamps further apart than this break the time base: a later state is not integrated '
+       'across (integral, adaptation, differenced velocity); an earlier one followed by a '
+       'later one is a restarted clock (the servo resets its time base and holds the y of '
+       'the new first state); 0 = off (every stamp must increase)',
        minimum=0.0, maximum=3600.0, apply='node'),
     _p('diagnostics_period_s', 'double', 1.0, 's',
        'period of /diagnostics (steady clock)', minimum=0.1, maximum=10.0, apply='node'),
@@ -458,6 +474,11 @@ def config_from_parameters(values, model):
             ``reason`` what is expected.
     """
     p = checked_parameters(values)
+    if p['delta'] and any(p['delta']) and not p['apply_delta']:
+        raise ConfigError('delta', p['delta'],
+                          'a delta moves the arm relative to wherever the servo (re)starts, '
+                          'so a restart would repeat the move: give an absolute target, or '
+                          'set apply_delta to true (as scenario runs do)')
     system = parse_servo_system(p['servo_system'])
     names = _task_names(model, {'system': system, 'cylinder_centre': p['cylinder_centre']})
     section = section_from_parameters(p, len(names), model.dof)
@@ -528,6 +549,7 @@ def parameters_from_config(config):
                           else config.effort_limits.tolist()),
         'adaptive_enabled': config.adaptive is not None,
     }
+    values['apply_delta'] = bool(values['delta'])
     adaptive = config.adaptive
     if adaptive is not None:
         values.update({

@@ -82,7 +82,7 @@ def test_parameters_map_onto_the_servo_config(model):
     config = config_from_parameters({
         'servo_system': CARTESIAN, 'W': [30, 30, 30, 5.0], 'Q1': [1.0, 2.0, 3.0, 4.0],
         'Q2': [15.0, 20.0, 15.0, 5.0], 'S': [1.0, 1.0, 1.0, 0.0],
-        'reference_kind': 'cubic', 'delta': [0.3, 0.3, 0.3, 0.0],
+        'reference_kind': 'cubic', 'delta': [0.3, 0.3, 0.3, 0.0], 'apply_delta': True,
         'reference_duration_s': 2.0, 'velocity_source': 'difference',
         'velocity_cutoff_hz': 30.0, 'velocity_feedforward': False, 'integral_start': '1.5',
         'integral_limit': [1.0, 1.0, 1.0, 1.0], 'effort_limits': [50.0, 60.0, 70.0, 80.0],

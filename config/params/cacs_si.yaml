@@ -16,5 +16,9 @@ servo:
     gravity_bias: current
     reference_kind: step
     delta: [0.4, 0.3, 0.2, 0.0]      # m, m, m, rad from the first state's y
+    # The thesis's relative move, opted into: without it a delta is refused, since a
+    # restarted servo would repeat the move from wherever the arm then is. On a real
+    # arm give an absolute target instead (a restart then holds or goes to the same target).
+    apply_delta: true
     velocity_source: measured
     watchdog_timeout_s: 0.5
