@@ -46,12 +46,13 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
+from takegaki_control.joint_state_input import JointStateReader
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
                                            LATEST_RELIABLE_QOS, malformed_parameters,
                                            RELIABLE_QOS, spin_node, StopRequest)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
-from takegaki_control.servo import Servo
+from takegaki_control.servo import FAULT_TORQUE_NOT_FINITE, Servo
 from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
                                                config_from_parameters, descriptor_fields,
                                                PARAMETERS, SPECS)
@@ -145,6 +146,9 @@ class _RunStatistics:
         self.rejected_total = 0
         self.rejected_by_field = {}
         self.last_rejection = ''
+        self.unsafe_total = 0
+        self.missed_total = 0
+        self.time_events_total = {'gap': 0, 'outlier': 0, 'restart': 0}
         self.reset_window()
 
     def reset_window(self):
@@ -155,6 +159,9 @@ class _RunStatistics:
         self.latency_max_ns = -math.inf
         self.saturated = 0
         self.rejected = 0
+        self.unsafe = 0
+        self.missed = 0
+        self.time_events = 0
 
 
 class ServoNode(Node):
@@ -174,13 +181,13 @@ class ServoNode(Node):
         start_services = kwargs.pop('start_parameter_services', True)
         super().__init__(node_name, start_parameter_services=False, **kwargs)
         self._values = {spec.name: self._declare(spec) for spec in PARAMETERS}
+        self._make_use_sim_time_read_only()
         self.model = self._load_model()
         config = config_from_parameters(self._values, self.model)
         self.joint_names = tuple(self.model.joint_names)
         self._stats = _RunStatistics()
         self._pending = None
-        self._state_names = None
-        self._index = None
+        self._reader = JointStateReader(self.joint_names)
         self._last_q = None
         self._last_valid_ns = None
         self._watchdog_tripped = False
@@ -261,6 +268,14 @@ class ServoNode(Node):
             parameter = self.get_parameter(spec.name)
         return check_parameter(spec.name, parameter.value)
 
+    def _make_use_sim_time_read_only(self):
+        """``use_sim_time`` is read at start-up only: a change mid-run would stop the clock."""
+        descriptor = ParameterDescriptor(
+            name='use_sim_time', type=Parameter.Type.BOOL.value, read_only=True,
+            description='take the node clock from /clock (read-only after start-up: a '
+                        'change mid-run would stop the watchdog and the stamp checks)')
+        self.set_descriptor('use_sim_time', descriptor)
+
     def _load_model(self):
         tip_link = self._values['tip_link'] or None
         description = self._values['robot_description']
@@ -272,7 +287,7 @@ class ServoNode(Node):
 
     def _install_servo(self, config):
         """Make a new Servo current; its reference starts from the y of the next state."""
-        servo = Servo(self.model, config)
+        servo = Servo(self.model, config, clock_jump_s=self._values['clock_jump_s'] or None)
         names = list(servo.names)
         if names != list(self._task_state.name):
             m = len(names)
@@ -316,35 +331,8 @@ class ServoNode(Node):
 
     # -- the cycle -------------------------------------------------------------------------
 
-    def _map_names(self, names):
-        positions = {}
-        for index, name in enumerate(names):
-            if name in positions:
-                raise InputError('joint_states.name', list(names), f'joint {name!r} twice')
-            positions[name] = index
-        missing = [name for name in self.joint_names if name not in positions]
-        if missing:
-            raise InputError('joint_states.name', list(names), f'missing joint(s) {missing}')
-        return np.array([positions[name] for name in self.joint_names], dtype=np.intp)
-
     def _read_state(self, msg):
-        names = msg.name
-        if names != self._state_names:
-            self._index = self._map_names(names)
-            self._state_names = list(names)
-        position = msg.position
-        if len(position) != len(names):
-            raise InputError('joint_states.position', len(position),
-                             f'expected {len(names)} entries, one per name')
-        q = np.asarray(position, dtype=np.float64)[self._index]
-        q_dot = None
-        velocity = msg.velocity
-        if self._measured_velocity and len(velocity):
-            if len(velocity) != len(names):
-                raise InputError('joint_states.velocity', len(velocity),
-                                 f'expected 0 or {len(names)} entries, one per name')
-            q_dot = np.asarray(velocity, dtype=np.float64)[self._index]
-        return q, q_dot
+        return self._reader.read(msg.name, msg.position, msg.velocity, self._measured_velocity)
 
     def _check_stamp_lead(self, stamp):
         limit_s = self._values['max_stamp_lead_s']
@@ -378,6 +366,21 @@ class ServoNode(Node):
         except Exception as error:  # noqa: B902 - the loop must survive anything
             self._reject('internal', f'{type(error).__name__}: {error}')
             return
+        stats = self._stats
+        if record.fault == FAULT_TORQUE_NOT_FINITE:
+            stats.unsafe += 1
+            stats.unsafe_total += 1
+            self.get_logger().error('the law torque is not finite: sending the safe command '
+                                    'g(x)', throttle_duration_sec=1.0)
+        if record.states_missed:
+            stats.missed += record.states_missed
+            stats.missed_total += record.states_missed
+        if record.time_event in stats.time_events_total:
+            stats.time_events += 1
+            stats.time_events_total[record.time_event] += 1
+            if record.time_event == 'restart':
+                self.get_logger().warning('the state clock restarted: new time base, holding '
+                                          'the current y')
         self._command.header.stamp = stamp
         self._command_effort[:] = torque
         self._effort_data[:] = torque
@@ -409,7 +412,6 @@ class ServoNode(Node):
         if self._watchdog_tripped:
             self._watchdog_tripped = False
             self.get_logger().info('watchdog: valid states again, servo resumed')
-        stats = self._stats
         stats.cycles += 1
         latency_ns = now_ns - (stamp.sec * 1_000_000_000 + stamp.nanosec)
         stats.latency_sum_ns += latency_ns
@@ -500,13 +502,26 @@ class ServoNode(Node):
         """
         if self._last_q is None:
             return None
-        limits = self.servo.effort_limits
-        return np.clip(self.model.gravity(self._last_q), -limits, limits)
+        return self.servo.safe_torque(self._last_q)
+
+    def safe_command_stamp_ns(self, now_ns):
+        """The safe command's stamp on the states' time base, ns.
+
+        The last valid state's stamp plus the node-clock time since it was
+        computed, so a consumer comparing command stamps with its own (the
+        bridge's sim) clock sees the same time base as the answered states,
+        whether or not this node runs on that clock.
+        """
+        return self._last_stamp_ns + max(0, now_ns - self._last_valid_ns)
 
     def _check_watchdog(self):
         if self._last_valid_ns is None:
             return
-        age_s = (self.get_clock().now().nanoseconds - self._last_valid_ns) * 1e-9
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns < self._last_valid_ns:
+            # The node clock went back (a restarted /clock): count the age from now.
+            self._last_valid_ns = now_ns
+        age_s = (now_ns - self._last_valid_ns) * 1e-9
         if age_s <= self._values['watchdog_timeout_s']:
             return
         if not self._watchdog_tripped:
@@ -515,7 +530,9 @@ class ServoNode(Node):
                 f'watchdog: no valid joint state for {age_s:.3f} s; holding g(x_last)')
             self._publish_diagnostics(reset=False)
         torque = self.safe_command()
-        self._command.header.stamp = self.get_clock().now().to_msg()
+        stamp_ns = self.safe_command_stamp_ns(now_ns)
+        self._command.header.stamp.sec, self._command.header.stamp.nanosec = divmod(
+            stamp_ns, 1_000_000_000)
         self._command_effort[:] = torque
         self._command_publisher.publish(self._command)
         self._effort_data[:] = torque
@@ -541,7 +558,12 @@ class ServoNode(Node):
         if watchdog == 'tripped':
             status.level = DiagnosticStatus.ERROR
             status.message = 'watchdog tripped: holding gravity compensation at the last position'
-        elif stats.rejected or stats.saturated or self._last_valid_ns is None:
+        elif stats.unsafe:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (f'law torque not finite in {stats.unsafe} cycle(s): sent the safe '
+                              'command g(x)')
+        elif (stats.rejected or stats.saturated or stats.missed or stats.time_events
+              or self._last_valid_ns is None):
             status.level = DiagnosticStatus.WARN
             problems = []
             if self._last_valid_ns is None:
@@ -550,6 +572,11 @@ class ServoNode(Node):
                 problems.append(f'{stats.rejected} input(s) rejected: {stats.last_rejection}')
             if stats.saturated:
                 problems.append(f'effort saturated in {stats.saturated} cycle(s)')
+            if stats.missed:
+                problems.append(f'{stats.missed} state(s) missing from the stamp sequence')
+            if stats.time_events:
+                problems.append(f'{stats.time_events} break(s) of the time base (gap, outlier '
+                                'stamp or restarted clock)')
             status.message = '; '.join(problems)
         else:
             status.level = DiagnosticStatus.OK
@@ -568,6 +595,13 @@ class ServoNode(Node):
             'saturated_cycles_total': stats.saturated_total + stats.saturated,
             'rejected_inputs': stats.rejected,
             'rejected_inputs_total': stats.rejected_total,
+            'nonfinite_torque_cycles': stats.unsafe,
+            'nonfinite_torque_cycles_total': stats.unsafe_total,
+            'states_missed': stats.missed,
+            'states_missed_total': stats.missed_total,
+            'stamp_gaps_total': stats.time_events_total['gap'],
+            'stamp_outliers_total': stats.time_events_total['outlier'],
+            'clock_restarts_total': stats.time_events_total['restart'],
             'last_rejection': stats.last_rejection,
             'servo_system': ', '.join(self.servo.names),
         }
@@ -655,6 +689,7 @@ class ServoNode(Node):
                     servo.set_target(config.reference.target)
             if 'node' in kinds:
                 self._start_timers()
+                self.servo.time_base.jump_s = candidate['clock_jump_s'] or None
         except TakegakiError as error:  # validated above; report rather than crash
             self.get_logger().error(f'parameter change not applied: {error}')
             return

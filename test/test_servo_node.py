@@ -418,12 +418,19 @@ def test_parameters_are_described_with_units_and_ranges(harness):
 
 
 def test_watchdog_publishes_gravity_compensation_at_the_last_position(harness, model):
-    """With no valid state for watchdog_timeout_s: ERROR and u = g(x_last); a state resumes."""
+    """With no valid state for watchdog_timeout_s: ERROR and u = g(x_last); a state resumes.
+
+    The safe command is stamped on the states' time base (the last state's
+    stamp plus the node-clock time since), not with the node's system time.
+    """
     h = harness(dict(BASE, watchdog_timeout_s=0.2))
+    before_s = time.monotonic()
     h.step(1.0)
     assert h.spin_until(lambda: len(h.commands) > 1 and len(h.efforts) > 1), 'no safe command'
+    elapsed_s = time.monotonic() - before_s
     safe = h.commands[1]
-    assert safe.header.stamp.sec != 1  # stamped with the node clock, not a state's stamp
+    safe_s = safe.header.stamp.sec + safe.header.stamp.nanosec * 1e-9
+    assert 1.0 + 0.2 <= safe_s <= 1.0 + elapsed_s + 0.05
     np.testing.assert_allclose(safe.effort, model.gravity(Q_A), rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(h.efforts[1].data, model.gravity(Q_A), rtol=0.0, atol=1e-12)
     values = h.latest_diagnostics(lambda v: v['watchdog'] == 'tripped')
