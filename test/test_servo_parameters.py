@@ -9,6 +9,7 @@ from conftest import ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, ConfigTypeError, RobotModel
+from takegaki_control.servo import Servo
 from takegaki_control.servo_config import ServoConfig
 from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
                                                config_from_parameters, default_parameters,
@@ -267,3 +268,46 @@ def test_default_parameters_are_fresh_copies():
     values = default_parameters()
     values['W'].append(1.0)
     assert default_parameters()['W'] == []
+
+
+def test_delta_needs_apply_delta_so_a_restart_never_repeats_the_move(model):
+    """A non-zero delta is refused by default; with apply_delta it moves from the first y.
+
+    By default a servo (re)started anywhere holds the y of its first state,
+    so a second start at another pose does not move the arm again.
+    """
+    delta = [0.0, 0.3, 0.0, 0.0]
+    with pytest.raises(ConfigError) as error:
+        config_from_parameters({'W': [1.0] * 4, 'delta': delta}, model)
+    assert error.value.field == 'delta' and 'apply_delta' in error.value.reason
+    config = config_from_parameters({'W': [1.0] * 4, 'delta': delta, 'apply_delta': True},
+                                    model)
+    np.testing.assert_array_equal(config.reference.delta, delta)
+    config_from_parameters({'W': [1.0] * 4, 'delta': [0.0] * 4}, model)  # zero: a hold
+    default = config_from_parameters({'W': [1.0] * 4}, model)
+    for start in (np.zeros(4), np.array([0.0, 0.3, 0.0, 0.0])):  # first start, restart
+        _, record = Servo(model, default).step(0.0, start)
+        np.testing.assert_array_equal(record.y_ref, start)
+
+
+def test_scenario_parameters_keep_delta_and_reproduce_the_scenario_servo():
+    """The ROS runner's servo parameters for fig6_5 opt into delta and give the same config."""
+    from takegaki_control.ros_runner import servo_node_parameters
+    from takegaki_control.scenario import Scenario
+    scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
+    parameters = servo_node_parameters(scenario)
+    assert parameters['apply_delta'] is True
+    values = {name: value for name, value in parameters.items() if name in SPECS}
+    again = config_from_parameters(values, scenario.model)
+    assert parameters_from_config(again) == parameters_from_config(scenario.servo)
+    np.testing.assert_array_equal(again.reference.delta, scenario.servo.reference.delta)
+
+
+@pytest.mark.parametrize('values, field', [
+    ({'W': [1e308, 0.0, 0.0, 0.0]}, 'W'), ({'K2': [-2e6, 0.0, 0.0, 0.0]}, 'K2'),
+    ({'alpha': 1e7}, 'alpha'), ({'target': [0.0, 0.0, 0.0, 3e6]}, 'target')])
+def test_parameters_beyond_the_plausibility_bounds_are_refused(model, values, field):
+    """Gains above GAIN_MAX and unreachable targets are refused naming the parameter."""
+    with pytest.raises(ConfigError) as error:
+        config_from_parameters(dict(values, servo_system='joint'), model)
+    assert error.value.field == field
