@@ -104,7 +104,7 @@ class StateBounds:
         return q
 
     def check_velocity(self, q_dot):
-        """Return q_dot as a float array; raise InputError (field ``velocity``) unless plausible."""
+        """Return q_dot as a float array; raise InputError (``velocity``) unless plausible."""
         q_dot = _vector('velocity', q_dot, len(self.names), 'joint velocities')
         outside = np.abs(q_dot) > self.velocity_max
         if outside.any():

@@ -108,7 +108,8 @@ PARAMETERS = (
        constraints=_GAIN.format(count='n')),
     _p('Q2', 'double_array', [], 'task units',
        'task damping Q2 of (3-19)/(4-3), acting on y_dot - y_ref_dot',
-       apply='gains', **_GAIN_BOUNDS, section=('gains', 'Q2'), constraints=_GAIN.format(count='m')),
+       apply='gains', **_GAIN_BOUNDS, section=('gains', 'Q2'),
+       constraints=_GAIN.format(count='m')),
     _p('S', 'double_array', [], 'task units',
        'integral gain S of (4-15)', apply='gains', **_GAIN_BOUNDS, section=('gains', 'S'),
        constraints=_GAIN.format(count='m')),
@@ -123,7 +124,7 @@ PARAMETERS = (
        'non-zero delta needs apply_delta', section=('reference', 'delta'),
        constraints='m entries or empty'),
     _p('apply_delta', 'bool', False, '',
-       'true: a non-zero delta moves the arm from the y of the first state (a scenario\'s '
+       "true: a non-zero delta moves the arm from the y of the first state (a scenario's "
        'relative move; the ROS runner sets it). false: a non-zero delta is refused, so a '
        'restarted servo never repeats the move: it holds the y of its first state, or goes '
        'to the absolute target'),
@@ -195,7 +196,8 @@ PARAMETERS = (
        apply='adaptive', section=('adaptive', 'lambda1'), constraints='m entries or empty'),
     _p('lambda2', 'double_array', [], '1/s^2',
        'Lambda2 of the desired error dynamics (5-15), > 0; empty = 125 each',
-       maximum=GAIN_MAX, apply='adaptive', section=('adaptive', 'lambda2'), constraints='m entries or empty'),
+       maximum=GAIN_MAX, apply='adaptive', section=('adaptive', 'lambda2'),
+       constraints='m entries or empty'),
     _p('k3_cutoff', 'bool', False, '',
        'cut the acceleration compensation for t > T/2 (Fig. 7-8)', apply='adaptive',
        section=('adaptive', 'k3_cutoff')),

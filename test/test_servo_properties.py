@@ -13,8 +13,8 @@ import copy
 import os
 
 from conftest import ROOT, SI_URDF
-from hypothesis import HealthCheck, settings, strategies as st
 from hypothesis import given
+from hypothesis import HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 from takegaki_control import RobotModel
@@ -57,7 +57,7 @@ def _servo(system, gains, **extra):
 
 @st.composite
 def joint_states(draw):
-    """JointState fields: names (missing, doubled, extra), positions, velocities, stamp."""
+    """Draw the fields of a JointState: names (missing, doubled, extra), values, stamp."""
     names = draw(st.lists(st.sampled_from(JOINTS + ['bogus', 'joint1']), min_size=0,
                           max_size=6) | st.permutations(JOINTS).map(list))
     size = len(names)
@@ -150,8 +150,8 @@ with open(os.path.join(ROOT, 'config', 'scenarios', 'fig6_11.yaml'), encoding='u
 SCENARIO_VALUES = st.one_of(
     NUMBERS, st.integers(-3, 3), st.none(), st.booleans(), st.text(max_size=5),
     st.sampled_from(['si_4dof.urdf', 'joint', 'step', 'cubic', 'absolute', 'hold', 'x']),
-    st.lists(NUMBERS | PLAUSIBLE, max_size=5), st.dictionaries(st.text(max_size=3), NUMBERS,
-                                                             max_size=2))
+    st.lists(NUMBERS | PLAUSIBLE, max_size=5),
+    st.dictionaries(st.text(max_size=3), NUMBERS, max_size=2))
 
 
 def _paths(value, prefix=()):
@@ -171,7 +171,7 @@ PATHS = [path for path in _paths(BASE_SCENARIO) if path]
 @given(st.lists(st.tuples(st.sampled_from(PATHS), st.sampled_from(['set', 'delete', 'add']),
                           SCENARIO_VALUES), min_size=1, max_size=4))
 def test_random_scenario_mappings_load_or_give_field_errors(mutations):
-    """Scenario.from_dict on a mutated fig6_11 mapping: a Scenario or a FieldError, nothing else."""
+    """Scenario.from_dict on a mutated fig6_11 mapping gives a Scenario or a FieldError only."""
     values = copy.deepcopy(BASE_SCENARIO)
     for path, action, value in mutations:
         parent = values

@@ -31,7 +31,7 @@ LIMITED = """<robot name="limited"><link name="base"/>
 
 @pytest.fixture(scope='module')
 def model():
-    """The S.I model (continuous joints, velocity limit 10 rad/s, effort 200 N m)."""
+    """Return the S.I arm: continuous joints, velocity limit 10 rad/s, effort limit 200 N m."""
     return RobotModel.from_urdf(SI_URDF)
 
 
