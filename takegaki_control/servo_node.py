@@ -9,9 +9,10 @@ convention); the task state and the reference go to ``/servo/task_state``
 and ``/servo/reference``, and with adaptation the gains after the cycle's
 update (5-11) to ``/servo/adaptive_gains`` (JointState: names
 :func:`adaptive_gain_names`, position = values, the state's stamp). A
-malformed, partial, non-finite or stale (stamp not increasing) state is
-rejected with a reason, counted in ``/diagnostics`` and not answered, so the
-bridge holds or its watchdog acts.
+malformed, partial, non-finite, implausible (``plausibility``) or stale
+(``time_base``) state is rejected with a reason, counted in ``/diagnostics``
+and not answered, so the bridge holds or its watchdog acts; a cycle whose
+law torque is not finite is answered with the safe g(x) and reported ERROR.
 
 Parameters are declared once from :data:`takegaki_control.servo_parameters.PARAMETERS`
 and every set is validated as a whole before it applies: a gain change acts at
