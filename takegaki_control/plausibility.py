@@ -78,6 +78,9 @@ class StateBounds:
         velocity = model.velocity_limits
         self.velocity_max = np.where(np.isfinite(velocity) & (velocity > 0.0),
                                      VELOCITY_FACTOR * velocity, UNLIMITED_VELOCITY_MAX)
+        self._position_low = self.position_low.tolist()
+        self._position_high = self.position_high.tolist()
+        self._velocity_max = self.velocity_max.tolist()
 
     def check_stamp(self, t_s):
         """Return ``t_s`` as a float; raise InputError (field ``stamp``) unless plausible."""
@@ -93,6 +96,11 @@ class StateBounds:
 
     def check_position(self, q):
         """Return q as a float array; raise InputError (field ``position``) unless plausible."""
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape == self.position_low.shape and all(
+                low <= value <= high for low, value, high in zip(
+                    self._position_low, q.tolist(), self._position_high)):
+            return q  # the cycle's fast path (a few floats): NaN fails the comparisons
         q = _vector('position', q, len(self.names), 'joint positions')
         outside = (q < self.position_low) | (q > self.position_high)
         if outside.any():
@@ -105,6 +113,11 @@ class StateBounds:
 
     def check_velocity(self, q_dot):
         """Return q_dot as a float array; raise InputError (``velocity``) unless plausible."""
+        q_dot = np.asarray(q_dot, dtype=np.float64)
+        if q_dot.shape == self.velocity_max.shape and all(
+                -bound <= value <= bound for value, bound in zip(q_dot.tolist(),
+                                                                 self._velocity_max)):
+            return q_dot  # the cycle's fast path: NaN fails the comparisons
         q_dot = _vector('velocity', q_dot, len(self.names), 'joint velocities')
         outside = np.abs(q_dot) > self.velocity_max
         if outside.any():
