@@ -6,7 +6,8 @@ random scenario mappings through ``Scenario.from_dict``. The properties:
 only errors of our ``FieldError`` family are raised, and every torque is
 finite and within the effort limits. The profile is derandomized (the same
 examples on every run) with a modest number of examples, so the suite is
-deterministic and quick.
+deterministic and quick; ``TAKEGAKI_HYPOTHESIS=explore`` selects a random
+profile with 2000 examples per test, to search for new failures by hand.
 """
 
 import copy
@@ -30,7 +31,11 @@ settings.register_profile(
     'takegaki', derandomize=True, max_examples=80, deadline=None, database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                            HealthCheck.function_scoped_fixture])
-PROFILE = settings.get_profile('takegaki')
+settings.register_profile(
+    'explore', derandomize=False, max_examples=2000, deadline=None, database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                           HealthCheck.function_scoped_fixture])
+PROFILE = settings.get_profile(os.environ.get('TAKEGAKI_HYPOTHESIS', 'takegaki'))
 MODEL = RobotModel.from_urdf(SI_URDF)
 JOINTS = list(MODEL.joint_names)
 THETA4 = {'name': 'theta4', 'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}
