@@ -332,7 +332,7 @@ class Servo:
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
                             - gains.Q1 @ joint_velocity)
         fault = None
-        if not math.isfinite(torque_unclamped.sum()):  # NaN and inf carry into the sum
+        if not all(map(math.isfinite, torque_unclamped.tolist())):
             # Defence in depth: the bounds should make this unreachable; never pass it on.
             fault = FAULT_TORQUE_NOT_FINITE
             torque = self.safe_torque(kinematics)
