@@ -499,7 +499,7 @@ def test_ros_parameters_with_bridge_and_full_matrix():
         'urdf_path': 'si_4dof.urdf', 'use_sim_time': True, 'gravity_bias': 'target',
         'servo_system': yaml.safe_dump(ABSOLUTE_SYSTEM, default_flow_style=True),
         'W': W.ravel().tolist(), 'Q2': [0.0, 9.0, 6.0, 3.5],
-        'delta': [0.0, 0.1, 0.0, 0.0]}},
+        'delta': [0.0, 0.1, 0.0, 0.0], 'apply_delta': True}},
         'bridge': {'ros__parameters': {'initial_positions': start}},
         'recorder': {'ros__parameters': {'output_dir': '/tmp/x'}}}
     result = check_gains(config, max_boxes=200)
