@@ -54,10 +54,8 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from sim_bridge.crank import Crank, THESIS_RADIUS_M
@@ -65,17 +63,12 @@ from sim_bridge.device_config import as_bool, as_int, as_real, DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
-from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
-                                           RELIABLE_QOS, shut_down, spin_until_stopped,
-                                           StopRequest)
+from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.node_runtime import (EXIT_OK, EXIT_RUNTIME_ERROR, GuardedParameterService,
+                                           make_executor, read_only_after_start, RELIABLE_QOS,
+                                           run_node, shut_down, spin_until_stopped)
 from takegaki_control.resources import resolve_path
 import yaml
-
-#: Exit status for an invalid configuration (as the recorder's and the servo's).
-EXIT_CONFIG_ERROR = 2
-#: Exit status for a failure while running.
-EXIT_RUNTIME_ERROR = 1
 
 MISSING_COMMAND_POLICIES = ('hold', 'zero', 'gravity')
 EXECUTORS = ('events', 'single')
@@ -443,6 +436,8 @@ class BridgeNode(Node):
         if self.get_parameter('use_sim_time').value is not False:
             raise ConfigError('use_sim_time', self.get_parameter('use_sim_time').value,
                               'expected false: the bridge is the source of /clock')
+        read_only_after_start(self, 'use_sim_time',
+                              'must stay false: the bridge is the source of /clock')
         undeclared = sorted(name for name in getattr(self, '_parameter_overrides', {})
                             if name not in values and name != 'use_sim_time'
                             and not name.startswith('qos_overrides.'))
@@ -848,6 +843,27 @@ class BridgeNode(Node):
         self._plant.close()
 
 
+def _step_until_done(node, stop):
+    """Spin the bridge until a stop request or the end of ``duration_s``; tear down."""
+    executor = make_executor(node.config.executor)
+    executor.add_node(node)
+    code = EXIT_OK
+    try:
+        spin_until_stopped(executor, stop, done=lambda: node.finished)
+        if rclpy.ok():
+            node.flush()
+    except ExternalShutdownException:
+        pass
+    except Exception as exc:  # noqa: B902 - report any failure of a step, then exit 1
+        rclpy.logging.get_logger('bridge').error(
+            f'Stopped by an error at step {node.step_index}: {type(exc).__name__}: {exc}')
+        code = EXIT_RUNTIME_ERROR
+    finally:
+        node.close()
+        shut_down(executor, node)
+    return code
+
+
 def main(args=None):
     """Run the bridge until SIGINT/SIGTERM or the end of ``duration_s``.
 
@@ -855,36 +871,11 @@ def main(args=None):
         args: Command-line arguments for rclpy (default ``sys.argv``).
 
     Returns:
-        0 on a clean stop, 2 on an invalid configuration, 1 on a failure while running.
+        0 on a clean stop, 2 if it cannot start (an invalid parameter or URDF,
+        parameter file, ROS arguments or ``ROS_DOMAIN_ID``; the reason is
+        logged), 1 on a failure while running.
     """
-    stop = StopRequest(_STOP_SIGNALS)
-    logger = rclpy.logging.get_logger('bridge')
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as exc:
-        logger.error(f'Not starting: invalid ROS arguments ({exc})')
-        return EXIT_CONFIG_ERROR
-    try:
-        node = BridgeNode()
-    except (TakegakiError, ParameterException) as exc:
-        logger.error(f'Not starting: invalid parameter {exc}')
-        rclpy.try_shutdown()
-        return EXIT_CONFIG_ERROR
-    executor = make_executor(node.config.executor)
-    executor.add_node(node)
-    code = 0
-    try:
-        spin_until_stopped(executor, stop, done=lambda: node.finished)
-        if rclpy.ok():
-            node.flush()
-    except Exception as exc:  # noqa: B902 - report any failure of a step, then exit 1
-        logger.error(f'Stopped by an error at step {node.step_index}: '
-                     f'{type(exc).__name__}: {exc}')
-        code = EXIT_RUNTIME_ERROR
-    finally:
-        node.close()
-        shut_down(executor, node)
-    return code
+    return run_node('bridge', BridgeNode, _step_until_done, args, signal_names=_STOP_SIGNALS)
 
 
 if __name__ == '__main__':

@@ -1,13 +1,36 @@
-"""What every node process of the package shares: QoS, executor, stop signals, parameters."""
+"""What every node process of the package shares: QoS, executor, stop signals, parameters.
 
+:func:`run_node` is the entry of every node's ``main()``: start-up errors
+(ROS arguments, parameter files, ``ROS_DOMAIN_ID``, parameters) end the
+process with exit status 2 and a one-line reason, a stop signal with 0.
+"""
+
+import os
+import re
 import signal
+import sys
 
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from takegaki_control.errors import TakegakiError
+
+#: Exit status of a node: a clean stop (a signal, or the end of its run).
+EXIT_OK = 0
+#: Exit status of a node that failed while running.
+EXIT_RUNTIME_ERROR = 1
+#: Exit status of a node that did not start: invalid arguments, environment or parameters.
+EXIT_CONFIG_ERROR = 2
+#: Largest ``ROS_DOMAIN_ID`` the middleware can use: Fast DDS's ports 7400 + 250 d + ...
+#: must stay below 65536 (Cyclone DDS stops at 230). 0-101 also keeps clear of Linux's
+#: ephemeral ports.
+MAX_DOMAIN_ID = 232
 
 #: Reliable keep-last 10: states, commands and clock in lock-step, targets and
 #: diagnostics; nothing is dropped, and a reliable writer also serves best-effort readers.
@@ -78,6 +101,9 @@ def spin_node(node, stop):
     """Spin ``node`` alone on the default executor until a stop request, then tear down.
 
     Ctrl-C and an external rclpy shutdown end the spin like a stop request.
+
+    Returns:
+        int: :data:`EXIT_OK` (the ``spin`` of :func:`run_node`).
     """
     executor = make_executor()
     executor.add_node(node)
@@ -87,6 +113,7 @@ def spin_node(node, stop):
         pass
     finally:
         shut_down(executor, node)
+    return EXIT_OK
 
 
 def shut_down(executor, node):
@@ -137,3 +164,111 @@ class GuardedParameterService(ParameterService):
                 successful=False, reason='; '.join(malformed[i] for i in sorted(malformed)))
             return response
         return super()._set_parameters_atomically_callback(request, response)
+
+
+def read_only_after_start(node, name, description):
+    """Make the already declared parameter ``name`` of ``node`` read-only from now on.
+
+    For the parameters rclpy declares itself (``use_sim_time``): a later set
+    is then refused with rclpy's read-only reason, like the node's own
+    read-only parameters, and ``describe_parameters`` reports it read-only.
+    """
+    node.set_descriptor(name, ParameterDescriptor(description=description, read_only=True))
+
+
+def domain_id_problem(environ=None):
+    """Why ``ROS_DOMAIN_ID`` in ``environ`` (default ``os.environ``) is unusable, or None.
+
+    Unset or empty is the middleware's default domain (0). rcl itself accepts
+    ``-1`` silently (as the default domain) and leaves a domain over
+    :data:`MAX_DOMAIN_ID` to fail inside the middleware without a reason.
+    """
+    environ = os.environ if environ is None else environ
+    text = environ.get('ROS_DOMAIN_ID', '')
+    if not text.strip():
+        return None
+    if not re.fullmatch(r'[0-9]+', text.strip()) or int(text) > MAX_DOMAIN_ID:
+        return (f'ROS_DOMAIN_ID={text!r}: expected a whole number 0-{MAX_DOMAIN_ID} (the '
+                "middleware's port range; 0-101 keeps clear of Linux's ephemeral ports)")
+    return None
+
+
+def params_file_problem(args):
+    """Why a ``--params-file`` of the ROS arguments in ``args`` cannot be read, or None."""
+    in_ros_args = False
+    for index, arg in enumerate(args):
+        if arg == '--ros-args':
+            in_ros_args = True
+        elif arg == '--':
+            in_ros_args = False
+        elif in_ros_args and arg == '--params-file':
+            path = args[index + 1] if index + 1 < len(args) else None
+            if path is None:
+                return '--params-file: expected the path of a parameter file after it'
+            if not os.path.isfile(path):
+                return f'--params-file {path}: no such file'
+            if not os.access(path, os.R_OK):
+                return f'--params-file {path}: not readable'
+    return None
+
+
+def one_line(error):
+    """An exception as one line; rcl's trailing source locations (``, at file.c:12``) dropped."""
+    text = re.sub(r', at \S+:\d+', '', str(error))
+    return ' '.join(text.split())
+
+
+def run_node(name, make_node, spin, args=None, signal_names=('SIGINT', 'SIGTERM'),
+             config_errors=()):
+    """Start a node process and run it: the whole of a node's ``main()``.
+
+    Stop signals are turned into a :class:`StopRequest` before anything else.
+    ``ROS_DOMAIN_ID``, the ``--params-file`` arguments, rclpy's own argument
+    parsing and the node's construction are checked in that order; the first
+    failure is logged as ``not starting: <reason>`` on one line and gives
+    :data:`EXIT_CONFIG_ERROR`, with no traceback.
+
+    Args:
+        name: Logger name for start-up errors (the node's name).
+        make_node: Called with no arguments once rclpy is initialised; returns the node.
+            A :class:`~takegaki_control.errors.TakegakiError`, an rclpy
+            ``ParameterException``, an ``RCLError`` (e.g. an invalid name) or one
+            of ``config_errors`` it raises is a start-up error.
+        spin: ``spin(node, stop)`` runs the node until ``stop.requested`` (or its
+            own end), tears it down and returns the exit status. Ctrl-C and an
+            external rclpy shutdown inside it give :data:`EXIT_OK`.
+        args: Command-line arguments (default ``sys.argv``).
+        signal_names: Signals that request a stop.
+        config_errors: Further exception types of ``make_node`` that mean an
+            unusable configuration (e.g. ``OSError`` for the recorder's directory).
+
+    Returns:
+        int: The exit status.
+    """
+    stop = StopRequest(signal_names)
+    logger = rclpy.logging.get_logger(name)
+    problem = domain_id_problem() or params_file_problem(
+        list(sys.argv if args is None else args))
+    if problem is not None:
+        logger.error(f'not starting: {problem}')
+        return EXIT_CONFIG_ERROR
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as error:
+        logger.error(f'not starting: invalid ROS arguments ({one_line(error)})')
+        return EXIT_CONFIG_ERROR
+    try:
+        node = make_node()
+    except (TakegakiError, ParameterException, _rclpy.RCLError, *config_errors) as error:
+        logger.error(f'not starting: {one_line(error)}')
+        rclpy.try_shutdown()
+        return EXIT_CONFIG_ERROR
+    except BaseException:
+        rclpy.try_shutdown()
+        raise
+    try:
+        return spin(node, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return EXIT_OK
+    finally:
+        rclpy.try_shutdown()

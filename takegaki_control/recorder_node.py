@@ -24,16 +24,15 @@ from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.logging import get_logger
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
-from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (GuardedParameterService, make_executor, shut_down,
-                                           spin_until_stopped, StopRequest)
+from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.node_runtime import (EXIT_OK, GuardedParameterService, make_executor,
+                                           read_only_after_start, run_node,
+                                           shut_down, spin_until_stopped)
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
@@ -55,9 +54,6 @@ DEFAULT_FLUSH_PERIOD_S = 0.5
 DEFAULT_DISCOVERY_PERIOD_S = 0.1
 #: Reader history (messages) per topic: ~1 s of slack for a 1 kHz stream.
 DEFAULT_SUBSCRIPTION_DEPTH = 1000
-
-#: Exit status for an invalid configuration (bad parameter, existing output_dir).
-EXIT_CONFIG_ERROR = 2
 
 # How long a stop request keeps taking messages already queued in the readers.
 _DRAIN_LIMIT_S = 1.0
@@ -162,6 +158,9 @@ class RecorderNode(Node):
         super().__init__('recorder', start_parameter_services=False, **kwargs)
         if start_services:
             self._parameter_service = GuardedParameterService(self)
+        read_only_after_start(self, 'use_sim_time',
+                              'log times on /clock (true) or system time (false); fixed at '
+                              'start, or the bag would mix the two time bases')
         read_only = {'read_only': True}
         output_dir = self.declare_parameter(
             'output_dir', '', ParameterDescriptor(
@@ -340,24 +339,8 @@ class RecorderNode(Node):
         return metadata
 
 
-def main(args=None):
-    """Run the recorder until SIGINT/SIGTERM/SIGHUP, then finalise the bag.
-
-    Args:
-        args: Command-line arguments for rclpy (default ``sys.argv``).
-
-    Returns:
-        0 on a clean stop, 2 on an invalid configuration (e.g. existing ``output_dir``).
-    """
-    stop = StopRequest(_STOP_SIGNALS)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = RecorderNode()
-    except (TakegakiError, ParameterException, OSError) as exc:
-        # OSError: output_dir cannot be created (permissions, read-only file system).
-        get_logger('recorder').error(f'Not recording: {exc}')
-        rclpy.try_shutdown()
-        return EXIT_CONFIG_ERROR
+def _record(node, stop):
+    """Spin the recorder until a stop request, take what is queued, finalise the bag."""
     executor = make_executor()
     executor.add_node(node)
     try:
@@ -367,7 +350,22 @@ def main(args=None):
     finally:
         node.close()
         shut_down(executor, node)
-    return 0
+    return EXIT_OK
+
+
+def main(args=None):
+    """Run the recorder until SIGINT/SIGTERM/SIGHUP, then finalise the bag.
+
+    Args:
+        args: Command-line arguments for rclpy (default ``sys.argv``).
+
+    Returns:
+        0 on a clean stop, 2 if it cannot start: an invalid configuration (e.g. an
+        existing ``output_dir``, or one that cannot be created), parameter file,
+        ROS arguments or ``ROS_DOMAIN_ID`` (the reason is logged).
+    """
+    return run_node('recorder', RecorderNode, _record, args, signal_names=_STOP_SIGNALS,
+                    config_errors=(OSError,))
 
 
 if __name__ == '__main__':

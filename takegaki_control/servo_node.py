@@ -37,18 +37,16 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
                                            LATEST_RELIABLE_QOS, malformed_parameters,
-                                           RELIABLE_QOS, spin_node, StopRequest)
+                                           RELIABLE_QOS, run_node, spin_node)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
@@ -687,18 +685,10 @@ def main(args=None):
         args: Command-line arguments for rclpy (default ``sys.argv``).
 
     Returns:
-        0 on a clean stop, 2 on an invalid configuration.
+        0 on a clean stop, 2 if it cannot start (invalid parameters, parameter
+        file, ROS arguments or ``ROS_DOMAIN_ID``; the reason is logged).
     """
-    stop = StopRequest()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = ServoNode()
-    except (TakegakiError, ParameterException) as error:
-        rclpy.logging.get_logger('servo').error(f'not starting: {error}')
-        rclpy.try_shutdown()
-        return EXIT_CONFIG_ERROR
-    spin_node(node, stop)
-    return 0
+    return run_node('servo', ServoNode, spin_node, args)
 
 
 if __name__ == '__main__':
