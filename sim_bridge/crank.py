@@ -29,7 +29,7 @@ import pybullet
 
 from sim_bridge.device_config import as_real
 from sim_bridge.plant import load_urdf_text
-from takegaki_control.errors import ConfigError
+from takegaki_control.errors import ConfigError, ModelError
 
 #: Radius of the thesis's crank, m.
 THESIS_RADIUS_M = 0.175
@@ -67,7 +67,9 @@ def crank_urdf(radius_m=THESIS_RADIUS_M, arm_mass_kg=0.3, handle_mass_kg=0.1,
     damping = as_real('crank.damping_nm_s_per_rad', damping_nm_s_per_rad, 0.0)
     arm_inertia = (_ARM_INERTIA_AT_THESIS * (arm / _ARM_MASS_AT_THESIS)
                    * (r / THESIS_RADIUS_M) ** 2)
-    arm_axial = 0.0001 * arm / _ARM_MASS_AT_THESIS
+    # Capped so that the tensor keeps the triangle inequality below r = 0.044 m (PyBullet
+    # zeroes a tensor that violates it).
+    arm_axial = min(0.0001 * arm / _ARM_MASS_AT_THESIS, arm_inertia)
     scale = handle / _HANDLE_MASS_AT_THESIS
     handle_inertia = (0.00005 * scale, 0.00005 * scale, 0.00001 * scale)
     return f"""<?xml version="1.0"?>
@@ -132,6 +134,8 @@ class Crank:
     Raises:
         ConfigError, ConfigTypeError: An invalid argument, naming it
             (``crank.<field>``), or a handle too far from the hand.
+        ModelError: The crank's description fails the check every loaded URDF
+            gets (:func:`~sim_bridge.urdf_check.check_urdf`), ``crank.urdf.<element>``.
     """
 
     def __init__(self, plant, radius_m=THESIS_RADIUS_M, centre_world=None,
@@ -149,9 +153,12 @@ class Crank:
         centre, angle = self._placement(hand_world, centre_world, initial_angle_rad)
         client = plant.client_id
         self._client = client
-        body = load_urdf_text(crank_urdf(self._radius_m, **urdf_parameters), client,
-                              basePosition=centre.tolist(), useFixedBase=True,
-                              flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        try:
+            body = load_urdf_text(crank_urdf(self._radius_m, **urdf_parameters), client,
+                                  basePosition=centre.tolist(), useFixedBase=True,
+                                  flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        except ModelError as error:  # the crank's own description is checked like the arm's
+            raise error.prefixed('crank.urdf') from None
         self._body = body
         self._joint = 0
         self._handle = 1

@@ -25,6 +25,7 @@ import numpy as np
 import pybullet
 
 from sim_bridge.device_config import as_bool, as_int, as_real
+from sim_bridge.urdf_check import check_urdf
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError, ModelError
 
 _MOVABLE = (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC)
@@ -56,10 +57,20 @@ def substep_plan(period_s, max_step_s):
 def load_urdf_text(urdf_xml, client_id, **kwargs):
     """Load a URDF given as text into a physics client; return the body id.
 
+    The text is checked first (:func:`~sim_bridge.urdf_check.check_urdf`).
     PyBullet loads only from files, so the text goes through a temporary
     file that is removed again. Meshes referenced by relative paths are not
     supported.
+
+    Raises:
+        ModelError: The URDF is one PyBullet would crash on or alter, naming
+            the element at fault.
     """
+    check_urdf(urdf_xml)
+    return _load_checked_text(urdf_xml, client_id, **kwargs)
+
+
+def _load_checked_text(urdf_xml, client_id, **kwargs):
     handle, path = tempfile.mkstemp(suffix='.urdf', prefix='sim_bridge_')
     try:
         with os.fdopen(handle, 'w') as stream:
@@ -92,7 +103,11 @@ class Plant:
 
     Raises:
         ConfigError, ConfigTypeError: An invalid argument, naming it.
-        ModelError: The URDF has a joint type the plant cannot drive.
+        ModelError: The URDF is one PyBullet would crash on or alter
+            (:func:`~sim_bridge.urdf_check.check_urdf`; several roots, NaN,
+            negative mass, an unphysical inertia, ...). ``field`` is
+            ``urdf_path.<element>`` or ``robot_description.<element>``, e.g.
+            ``urdf_path.link[orphan]``; nothing is loaded into PyBullet then.
     """
 
     def __init__(self, urdf_path, initial_positions=None, time_step_s=1e-3, gravity_mps2=9.8,
@@ -106,10 +121,15 @@ class Plant:
         if urdf_xml is None and not (isinstance(urdf_path, (str, os.PathLike))
                                      and os.path.isfile(urdf_path)):
             raise ConfigError('urdf_path', urdf_path, 'expected the path of a URDF file')
+        field = 'robot_description' if urdf_xml is not None else 'urdf_path'
+        try:
+            robot = check_urdf(urdf_xml if urdf_xml is not None else os.fspath(urdf_path))
+        except ModelError as error:
+            raise error.prefixed(field) from None
         self._client = pybullet.connect(pybullet.DIRECT)
         self._hooks = []
         try:
-            self._setup(urdf_path, urdf_xml, time_step_s, gravity_mps2, link_damping,
+            self._setup(robot, urdf_path, urdf_xml, time_step_s, gravity_mps2, link_damping,
                         solver_iterations)
             if initial_positions is not None:
                 self.reset_state(self._as_initial_positions(initial_positions))
@@ -125,7 +145,7 @@ class Plant:
             raise ConfigTypeError('robot_description', urdf_xml, 'URDF XML text')
         return cls(None, urdf_xml=urdf_xml, **kwargs)
 
-    def _setup(self, urdf_path, urdf_xml, time_step_s, gravity_mps2, link_damping,
+    def _setup(self, robot, urdf_path, urdf_xml, time_step_s, gravity_mps2, link_damping,
                solver_iterations):
         client = self._client
         pybullet.setPhysicsEngineParameter(
@@ -133,14 +153,14 @@ class Plant:
             deterministicOverlappingPairs=1, physicsClientId=client)
         pybullet.setGravity(0.0, 0.0, -gravity_mps2, physicsClientId=client)
         flags = pybullet.URDF_USE_INERTIA_FROM_FILE
+        field = 'robot_description' if urdf_xml is not None else 'urdf_path'
         try:
             if urdf_xml is not None:
-                body = load_urdf_text(urdf_xml, client, useFixedBase=True, flags=flags)
+                body = _load_checked_text(urdf_xml, client, useFixedBase=True, flags=flags)
             else:
                 body = pybullet.loadURDF(os.fspath(urdf_path), useFixedBase=True, flags=flags,
                                          physicsClientId=client)
         except pybullet.error as error:
-            field = 'robot_description' if urdf_xml is not None else 'urdf_path'
             raise ConfigError(field, urdf_path if urdf_xml is None else '<xml>',
                               f'PyBullet cannot load it ({error})') from None
         self._body = body
@@ -164,6 +184,7 @@ class Plant:
             pybullet.changeDynamics(body, j, jointDamping=0.0, physicsClientId=client)
         self._joint_names = tuple(names)
         self._joint_indices = indices
+        self._effort_limits = np.array([robot.joints[name].effort for name in names])
         self._urdf_damping = np.array(damping, dtype=np.float64)
         self._dof = len(indices)
         pybullet.setJointMotorControlArray(body, indices, pybullet.VELOCITY_CONTROL,
@@ -227,6 +248,11 @@ class Plant:
     def dof(self):
         """int: Number of movable joints n."""
         return self._dof
+
+    @property
+    def effort_limits(self):
+        """np.ndarray: The URDF's effort limits per joint, N·m (N), inf where none (a copy)."""
+        return self._effort_limits.copy()
 
     @property
     def link_names(self):

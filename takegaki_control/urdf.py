@@ -200,6 +200,14 @@ def _parse_joint(element):
     )
 
 
+def _check_name(element, kind, seen):
+    name = element.get('name')
+    if not name:
+        raise ModelError(kind, name, f'every <{kind}> needs a name')
+    if name in seen:
+        raise ModelError(f'{kind}[{name}]', name, f'two <{kind}> elements have this name')
+
+
 def parse_urdf(path_or_xml):
     """Parse a URDF file path or XML string.
 
@@ -227,10 +235,12 @@ def parse_urdf(path_or_xml):
         raise ModelError('urdf', root.tag, 'root element must be <robot>')
     links = {}
     for element in root.findall('link'):
+        _check_name(element, 'link', links)
         link = _parse_link(element)
         links[link.name] = link
     joints = {}
     for element in root.findall('joint'):
+        _check_name(element, 'joint', joints)
         joint = _parse_joint(element)
         for side in ('parent', 'child'):
             if getattr(joint, side) not in links:

@@ -7,8 +7,10 @@ import numpy as np
 import pybullet
 import pytest
 
+from sim_bridge.crank import crank_urdf
 from sim_bridge.plant import Plant, substep_plan
-from takegaki_control.errors import ConfigError, InputError
+from sim_bridge.urdf_check import check_urdf
+from takegaki_control.errors import ConfigError, InputError, ModelError
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SI_URDF = os.path.join(ROOT, 'config', 'urdf', 'si_4dof.urdf')
@@ -207,3 +209,120 @@ def test_point_jacobian_is_the_rigid_body_velocity_of_a_point_in_the_link_frame(
         expected = np.array(origin) - np.cross(rotation @ point, np.array(angular).T).T
         assert np.max(np.abs(plant.point_jacobian('link4', point) - expected)) < 1e-7
         assert np.array_equal(plant.point_jacobian('link4'), np.array(origin))
+
+
+# -- the URDF check before PyBullet ----------------------------------------------------------
+
+with open(SI_URDF, encoding='utf-8') as _stream:
+    SI_TEXT = _stream.read()
+LINK2_MASS = '<mass value="2.0"/>'
+LINK2_INERTIA = '<inertia ixx="0.06" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.008"/>'
+ORPHAN = '  <link name="orphan"/>\n</robot>'
+
+
+def _link2_inertia(**values):
+    text = LINK2_INERTIA
+    for key, value in values.items():
+        text = text.replace(f'{key}="{"0.06" if key in ("ixx", "iyy") else "0"}"',
+                            f'{key}="{value}"')
+    assert text != LINK2_INERTIA
+    return SI_TEXT.replace(LINK2_INERTIA, text)
+
+
+BAD_URDFS = {
+    'two roots': (SI_TEXT.replace('</robot>', ORPHAN), 'link[orphan]', 'second root'),
+    'three roots': (SI_TEXT.replace('</robot>', '<link name="a"/>' + ORPHAN), 'link[a]',
+                    'second root'),
+    'two parents': (SI_TEXT.replace('</robot>', '<joint name="jx" type="fixed"><parent '
+                                    'link="base_link"/><child link="link3"/></joint></robot>'),
+                    'link[link3]', 'more than one joint'),
+    'closed loop': (SI_TEXT.replace('</robot>', '<joint name="jc" type="fixed"><parent '
+                                    'link="hand"/><child link="base_link"/></joint></robot>'),
+                    'robot', 'no root link'),
+    'NaN mass': (SI_TEXT.replace(LINK2_MASS, '<mass value="nan"/>'),
+                 'link[link2].inertial.mass.value', 'finite'),
+    'infinite mass': (SI_TEXT.replace(LINK2_MASS, '<mass value="inf"/>'),
+                      'link[link2].inertial.mass.value', 'finite'),
+    'negative mass': (SI_TEXT.replace(LINK2_MASS, '<mass value="-2.0"/>'),
+                      'link[link2].inertial.mass', '>= 0'),
+    'NaN inertia': (_link2_inertia(ixx='nan'), 'link[link2].inertial.inertia.ixx', 'finite'),
+    'negative inertia': (_link2_inertia(ixx='-0.06'), 'link[link2].inertial.inertia',
+                         'positive semi-definite'),
+    'indefinite inertia': (_link2_inertia(ixy='0.5'), 'link[link2].inertial.inertia',
+                           'positive semi-definite'),
+    'triangle inequality': (_link2_inertia(ixx='0.2'),
+                            'link[link2].inertial.inertia', 'triangle inequality'),
+    'missing parent link': (SI_TEXT.replace('<parent link="link2"/>', '<parent link="x"/>'),
+                            'joint[joint3].parent', 'names no link'),
+    'missing child link': (SI_TEXT.replace('<child link="link3"/>', '<child link="x"/>'),
+                           'joint[joint3].child', 'names no link'),
+    'unknown joint type': (SI_TEXT.replace('name="joint3" type="continuous"',
+                                           'name="joint3" type="floating"'),
+                           'joint[joint3].type', 'supported joint types'),
+    'duplicate link': (SI_TEXT.replace('</robot>', '<link name="link2"/></robot>'),
+                       'link[link2]', 'two <link>'),
+    'lower above upper': (SI_TEXT.replace('name="joint3" type="continuous"',
+                                          'name="joint3" type="revolute"').replace(
+        '<origin xyz="0 0 -0.6" rpy="0 0 0"/>\n    <axis xyz="0 -1 0"/>\n    <limit effort="200.0"',
+        '<origin xyz="0 0 -0.6" rpy="0 0 0"/>\n    <axis xyz="0 -1 0"/>\n    <limit lower="1" '
+        'upper="-1" effort="200.0"'), 'joint[joint3].limit', 'lower > upper'),
+    'negative effort limit': (SI_TEXT.replace('<limit effort="200.0"', '<limit effort="-1"', 1),
+                              'joint[joint1].limit.effort', '>= 0'),
+    'malformed XML': (SI_TEXT.replace('</robot>', ''), 'urdf', 'not well-formed'),
+}
+
+
+@pytest.mark.parametrize('name', list(BAD_URDFS))
+def test_a_urdf_pybullet_would_crash_on_or_alter_is_refused_naming_the_element(tmp_path, name):
+    """Each bad URDF, as file or text, raises ModelError naming the element before PyBullet.
+
+    Today's PyBullet segfaults on two roots or two parents, loads a negative
+    mass, integrates NaN from a NaN mass and zeroes an unphysical inertia: the
+    check must come first, so no physics client is left connected either.
+    """
+    text, element, phrase = BAD_URDFS[name]
+    assert text != SI_TEXT
+    path = tmp_path / 'bad.urdf'
+    path.write_text(text, encoding='utf-8')
+    before = _connected_clients()
+    for source, make in (('urdf_path', lambda: Plant(str(path))),
+                         ('robot_description', lambda: Plant.from_urdf_xml(text))):
+        with pytest.raises(ModelError) as caught:
+            make()
+        assert caught.value.field == f'{source}.{element}'
+        assert phrase in str(caught.value)
+    assert _connected_clients() == before
+
+
+def _connected_clients():
+    return [c for c in range(64) if pybullet.getConnectionInfo(c)['isConnected']]
+
+
+def test_a_missing_urdf_file_is_refused():
+    """A path that is no file is refused by name before PyBullet (ConfigError on urdf_path)."""
+    with pytest.raises(ConfigError) as caught:
+        Plant(os.path.join(ROOT, 'no_such.urdf'))
+    assert caught.value.field == 'urdf_path'
+
+
+def test_the_shipped_urdfs_and_generated_cranks_pass_the_check():
+    """The shipped arms and crank, and cranks of any radius, pass check_urdf unchanged.
+
+    Below r = 0.044 m the crank arm's axial inertia used to break the triangle
+    inequality (PyBullet then zeroed the whole tensor); it is capped now.
+    """
+    for path in (SI_URDF, ARM6_URDF, CRANK_URDF):
+        check_urdf(path)
+    for radius_m in (0.005, 0.03, 0.175, 2.0):
+        robot = check_urdf(crank_urdf(radius_m))
+        assert np.all(np.linalg.eigvalsh(robot.links['crank_arm'].inertia_com_link) > 0.0)
+
+
+def test_effort_limits_are_the_urdf_limits_in_joint_order(tmp_path):
+    """Plant.effort_limits lists each movable joint's <limit effort>, inf where none."""
+    with Plant(ARM6_URDF) as plant:
+        assert plant.effort_limits.tolist() == [60.0, 60.0, 20.0, 20.0, 5.0, 5.0]
+    path = tmp_path / 'free.urdf'
+    path.write_text(SI_TEXT.replace('<limit effort="200.0" velocity="10.0"/>', '', 1))
+    with Plant(str(path)) as plant:
+        assert plant.effort_limits.tolist() == [math.inf, 200.0, 200.0, 200.0]
