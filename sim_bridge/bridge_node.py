@@ -63,7 +63,7 @@ from sim_bridge.device_config import as_bool, as_int, as_real, DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
-from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError
 from takegaki_control.node_runtime import (EXIT_OK, EXIT_RUNTIME_ERROR, GuardedParameterService,
                                            make_executor, read_only_after_start, RELIABLE_QOS,
                                            run_node, shut_down, spin_until_stopped)
@@ -326,7 +326,10 @@ class BridgeConfig:
 
         Raises:
             ConfigError, ConfigTypeError, ModelError: Naming the parameter at fault
-                (``initial_positions``, ``devices.*``, ``events[i].*``, ``crank_*``).
+                (``initial_positions``, ``devices.*``, ``events[i].*``, ``crank_*``),
+                or the URDF element (``urdf_path.link[orphan]``, and
+                ``urdf_path.joint[j].limit.effort`` for a movable joint without a
+                finite effort limit > 0: the bridge clamps commands to it).
         """
         kwargs = {'initial_positions': self.initial_positions,
                   'time_step_s': self.physics_step_s, 'gravity_mps2': self.gravity_mps2}
@@ -335,6 +338,7 @@ class BridgeConfig:
         else:
             plant = Plant(self.urdf_path, **kwargs)
         try:
+            self._check_effort_limits(plant)
             crank = self._build_crank(plant) if self.crank_enabled else None
             devices = DeviceConfig.from_dict(self.devices, joint_count=plant.dof)
             events = EventSchedule.from_config(self.events)
@@ -342,6 +346,14 @@ class BridgeConfig:
         except BaseException:
             plant.close()
             raise
+
+    def _check_effort_limits(self, plant):
+        source = 'robot_description' if self.robot_description else 'urdf_path'
+        for name, limit in zip(plant.joint_names, plant.effort_limits):
+            if not (math.isfinite(limit) and limit > 0.0):
+                raise ModelError(f'{source}.joint[{name}].limit.effort', float(limit),
+                                 'the bridge clamps every command to the effort limit: '
+                                 'expected a finite <limit effort> > 0')
 
     def _build_crank(self, plant):
         if self.crank_hand_link not in plant.link_names:
@@ -450,6 +462,7 @@ class BridgeNode(Node):
         self._plant = self._arm.plant
         self._crank = self._arm.crank
         self._joint_names = list(self._plant.joint_names)
+        self._effort_limits = self._plant.effort_limits
         self._parser = CommandParser(self._joint_names)
         self._diagnostics_every = max(1, round(config.diagnostics_period_s / config.period_s))
 
@@ -490,8 +503,8 @@ class BridgeNode(Node):
         self._latencies_s = []
         self._counts = dict.fromkeys(
             ('commands_applied', 'missing_commands', 'stale_commands', 'rejected_commands',
-             'late_commands', 'watchdog_trips', 'missed_cycles', 'saturated_steps',
-             'policy_steps', 'safe_state_steps'), 0)
+             'late_commands', 'watchdog_trips', 'missed_cycles', 'effort_limited_steps',
+             'saturated_steps', 'policy_steps', 'safe_state_steps'), 0)
         self._reported_counts = dict(self._counts)
         self._last_rejection = ''
         self._start_wall = None
@@ -499,6 +512,7 @@ class BridgeNode(Node):
         self._waiting_reported = -math.inf
         self._ready_since = None
         self._amplifier_saturated = []
+        self._effort_limited = []
         self._timeout_timer = None
         self._tick_timer = None
         self._start_timer = self.create_timer(_START_POLL_PERIOD_S, self._try_start,
@@ -655,6 +669,9 @@ class BridgeNode(Node):
                        ('latency_samples_us', ' '.join(
                            f'{step}:{1e6 * latency:.1f}' for step, latency in self._latencies_s))]
             self._latencies_s = []
+        if self._effort_limited:
+            values.append(('effort_limited_step_flags', ' '.join(self._effort_limited)))
+            self._effort_limited = []
         if self._amplifier_saturated:
             values.append(('amplifier_saturated_steps', ' '.join(self._amplifier_saturated)))
             self._amplifier_saturated = []
@@ -714,9 +731,9 @@ class BridgeNode(Node):
                     self._counts['stale_commands'] += 1
                 return
             self._record_latency(t_ns)
-            if reason is not None:
-                torque = self._last_answer if self._last_answer is not None \
-                    else self._plant.gravity_torque()
+            if reason is not None:  # the awaited answer is unusable: as if none came
+                self._counts['policy_steps'] += 1
+                torque = self._policy_torque()
             else:
                 self._counts['commands_applied'] += 1
             self._advance(torque)
@@ -748,18 +765,20 @@ class BridgeNode(Node):
             return
         self._counts['missing_commands'] += 1
         self._counts['policy_steps'] += 1
-        policy = self.config.missing_command_policy
         self.get_logger().warning(
             f'no command stamped {self._awaiting_ns / NANOSECONDS_PER_SECOND!r} s within '
-            f'{self.config.lockstep_timeout_s} s: applying {policy!r}',
-            throttle_duration_sec=1.0)
+            f'{self.config.lockstep_timeout_s} s: applying '
+            f'{self.config.missing_command_policy!r}', throttle_duration_sec=1.0)
+        self._advance(self._policy_torque())
+
+    def _policy_torque(self):
+        """The torque ``missing_command_policy`` gives for a state with no usable answer."""
+        policy = self.config.missing_command_policy
         if policy == 'hold' and self._last_answer is not None:
-            torque = self._last_answer
-        elif policy == 'zero':
-            torque = np.zeros(len(self._joint_names))
-        else:
-            torque = self._plant.gravity_torque()
-        self._advance(torque)
+            return self._last_answer
+        if policy == 'zero':
+            return np.zeros(len(self._joint_names))
+        return self._plant.gravity_torque()
 
     def _on_tick(self):
         if self.finished:
@@ -793,6 +812,13 @@ class BridgeNode(Node):
         if self._timeout_timer is not None:
             self._timeout_timer.cancel()
         self._awaiting_ns = None
+        limits = self._effort_limits
+        limited = np.abs(torque) > limits
+        if limited.any():  # the arm's rated effort bounds even an ideal amplifier
+            torque = np.clip(torque, -limits, limits)
+            self._counts['effort_limited_steps'] += 1
+            self._effort_limited.append(
+                f"{self._step}:{''.join('1' if flag else '0' for flag in limited)}")
         self._last_answer = torque
         pending = self._pending
         pending.append(torque)

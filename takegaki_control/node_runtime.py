@@ -173,7 +173,8 @@ def read_only_after_start(node, name, description):
     is then refused with rclpy's read-only reason, like the node's own
     read-only parameters, and ``describe_parameters`` reports it read-only.
     """
-    node.set_descriptor(name, ParameterDescriptor(description=description, read_only=True))
+    node.set_descriptor(name, ParameterDescriptor(
+        type=node.get_parameter(name).type_.value, description=description, read_only=True))
 
 
 def domain_id_problem(environ=None):

@@ -1,10 +1,10 @@
 """Tests of sim_bridge.bridge_node: the bridge in a subprocess, a servo stand-in in-process.
 
 Each end-to-end test runs ``python -m sim_bridge.bridge_node`` on its own
-``ROS_DOMAIN_ID`` (150-169) with localhost discovery; the test node lives in
-a private rclpy context of the test process and answers each state with the
-gravity torque of :class:`takegaki_control.RobotModel` (which holds the arm
-still), stamped with the state's stamp. Every wait has a timeout; no test
+``ROS_DOMAIN_ID`` (150-169, and 80-89 for the reliability tests) with
+localhost discovery; the test node lives in a private rclpy context of the
+test process and answers each state with the gravity torque of
+:class:`takegaki_control.RobotModel` (which holds the arm still), stamped with the state's stamp. Every wait has a timeout; no test
 asserts a wall-clock duration. The command and configuration checks at the
 top need no ROS graph.
 """
@@ -23,6 +23,9 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
 
+from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
@@ -31,7 +34,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from sim_bridge.bridge_node import (BridgeConfig, CommandParser, stamp_ns,  # noqa: E402
                                     time_message)
 from takegaki_control import RobotModel  # noqa: E402
-from takegaki_control.errors import ConfigError, ConfigTypeError  # noqa: E402
+from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SI_URDF = os.path.join(REPO, 'config', 'urdf', 'si_4dof.urdf')
@@ -94,6 +97,47 @@ def test_config_names_the_bad_parameter(values, field):
     with pytest.raises((ConfigError, ConfigTypeError)) as caught:
         BridgeConfig.from_parameters(values)
     assert caught.value.field == field
+
+
+with open(SI_URDF, encoding='utf-8') as _stream:
+    SI_TEXT = _stream.read()
+#: URDFs PyBullet crashes on or mis-integrates, and the element the bridge must name.
+BAD_URDFS = {
+    'two_roots': (SI_TEXT.replace('</robot>', '<link name="orphan"/></robot>'),
+                  'urdf_path.link[orphan]'),
+    'nan_mass': (SI_TEXT.replace('<mass value="2.0"/>', '<mass value="nan"/>'),
+                 'urdf_path.link[link2].inertial.mass.value'),
+    'no_effort_limit': (SI_TEXT.replace('<limit effort="200.0" velocity="10.0"/>', '', 1),
+                        'urdf_path.joint[joint1].limit.effort'),
+}
+
+
+def write_bad_urdfs(directory):
+    """Write each of BAD_URDFS to ``directory``/<name>.urdf; return {name: path}."""
+    paths = {}
+    for name, (text, _) in BAD_URDFS.items():
+        paths[name] = os.path.join(str(directory), f'{name}.urdf')
+        with open(paths[name], 'w', encoding='utf-8') as stream:
+            stream.write(text)
+    return paths
+
+
+@pytest.mark.parametrize('name', list(BAD_URDFS))
+def test_build_arm_refuses_a_bad_urdf_naming_the_element(tmp_path, name):
+    """Two roots, a NaN mass or a joint without an effort limit: ModelError naming the element.
+
+    Without the check PyBullet segfaults on the first and integrates NaN from
+    the first step with the second; the third leaves commands unbounded.
+    """
+    path = write_bad_urdfs(tmp_path)[name]
+    config = BridgeConfig.from_parameters({'urdf_path': path})
+    with pytest.raises(ModelError) as caught:
+        config.build_arm()
+    assert caught.value.field == BAD_URDFS[name][1]
+    text_config = BridgeConfig.from_parameters({'robot_description': BAD_URDFS[name][0]})
+    with pytest.raises(ModelError) as caught:
+        text_config.build_arm()
+    assert caught.value.field == BAD_URDFS[name][1].replace('urdf_path', 'robot_description')
 
 
 # -- end to end ----------------------------------------------------------------------------
@@ -326,11 +370,11 @@ def test_stale_command_is_counted_and_not_applied(held_runs):
     assert servo.last_values()['stale_commands'] == '1'
 
 
-def test_rejected_command_is_counted_and_previous_command_held(held_runs):
-    """A command naming an unknown joint is rejected, counted, and the previous command held."""
+def test_rejected_command_is_counted_and_the_policy_applied(held_runs):
+    """A command naming an unknown joint is rejected, counted; the policy (gravity) holds."""
     servo = held_runs[0][0]
     values = servo.last_values()
-    assert values['rejected_commands'] == '1'
+    assert values['rejected_commands'] == '1' and values['policy_steps'] == '1'
     assert 'no_such_joint' in values['last_rejection']
     positions = np.array(servo.positions())
     assert np.max(np.abs(positions[REJECTED_STEP:] - np.array(Q0))) < 1e-6
@@ -462,20 +506,26 @@ def test_signal_stops_cleanly(signalled, name):
     assert 'Traceback' not in stderr
 
 
+BAD_URDF_DIR = '<directory of write_bad_urdfs>'
 BAD_PARAMETERS = [
     (158, 'period_s:=-0.001', 'period_s'),
     (159, 'missing_command_policy:=explode', 'missing_command_policy'),
     (160, 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
      'devices.potentiometer.resolution_rad'),
     (161, 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
+    (83, 'use_sim_time:=true', 'use_sim_time'),
+    (84, f'urdf_path:={BAD_URDF_DIR}/two_roots.urdf', BAD_URDFS['two_roots'][1]),
+    (85, f'urdf_path:={BAD_URDF_DIR}/nan_mass.urdf', BAD_URDFS['nan_mass'][1]),
+    (86, f'urdf_path:={BAD_URDF_DIR}/no_effort_limit.urdf', BAD_URDFS['no_effort_limit'][1]),
 ]
 
 
 @pytest.fixture(scope='module')
 def bad_parameter_runs(tmp_path_factory):
-    """Bridges started side by side, each with one invalid parameter."""
+    """Bridges started side by side, each with one invalid parameter (or URDF)."""
     tmp_path = tmp_path_factory.mktemp('bad')
-    processes = [start_bridge(tmp_path, domain_id, param)
+    write_bad_urdfs(tmp_path)
+    processes = [start_bridge(tmp_path, domain_id, param.replace(BAD_URDF_DIR, str(tmp_path)))
                  for domain_id, param, _ in BAD_PARAMETERS]
     return [finish(process) for process in processes]
 
@@ -488,3 +538,123 @@ def test_bad_parameter_exits_2_naming_it(bad_parameter_runs, index):
     assert code == 2, stderr
     assert BAD_PARAMETERS[index][2] in stderr
     assert 'Traceback' not in stderr
+
+
+def test_use_sim_time_set_mid_run_is_refused(tmp_path):
+    """Setting use_sim_time on a running bridge fails with a reason; the bridge goes on.
+
+    The bridge is the source of /clock: on sim time its own clock would stop.
+    """
+    process = start_bridge(tmp_path, 87, 'initial_positions:=' + str(Q0))
+    try:
+        with ros_node(87) as (node, executor):
+            client = node.create_client(SetParameters, '/bridge/set_parameters')
+            spin_until(executor, client.service_is_ready, process, START_TIMEOUT_S,
+                       'the parameter service')
+            value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
+            future = client.call_async(SetParameters.Request(parameters=[
+                ParameterMessage(name='use_sim_time', value=value)]))
+            spin_until(executor, future.done, process, START_TIMEOUT_S, 'the answer')
+            result = future.result().results[0]
+            assert not result.successful
+            assert 'read-only' in result.reason and 'use_sim_time' in result.reason
+            assert process.poll() is None
+    finally:
+        process.send_signal(signal.SIGTERM)
+        code, stderr = finish(process)
+    assert code == 0, stderr
+
+
+LIMIT_NM = 200.0  # every joint of si_4dof.urdf
+KICK_STEP, JUNK_STEP, PULL_STEP = 20, 30, 40
+
+
+def tamper_efforts(huge):
+    """At KICK_STEP joint2 gets +E, at JUNK_STEP joint3 NaN, at PULL_STEP joint1 −E.
+
+    E is 1e300 (``huge``) or exactly the URDF limit, 200 N·m.
+    """
+    effort = 1e300 if huge else LIMIT_NM
+
+    def tamper(k, message, command):
+        changes = {KICK_STEP: ('joint2', effort), JUNK_STEP: ('joint3', math.nan),
+                   PULL_STEP: ('joint1', -1e3 if huge else -LIMIT_NM)}
+        if k in changes:
+            name, value = changes[k]
+            efforts = list(command.effort)
+            efforts[list(command.name).index(name)] = value
+            command.effort = efforts
+        return [command]
+
+    return tamper
+
+
+@pytest.fixture(scope='module')
+def effort_runs(tmp_path_factory):
+    """Side by side, lock-step: efforts beyond the limit, at it; a saturating amplifier."""
+    tmp_path = tmp_path_factory.mktemp('efforts')
+    params = lockstep_params(0.06, 'lockstep_timeout_s:=10.0', 'diagnostics_period_s:=0.01')
+    amplifier = ('devices:="{amplifier: {torque_constant_nm_per_a: 1.0, '
+                 'current_limit_a: [50.0, 5.0, 50.0, 50.0]}}"')
+    results = run_many(tmp_path, [(80, params, {'tamper': tamper_efforts(True)}),
+                                  (81, params, {'tamper': tamper_efforts(False)}),
+                                  (82, params + [amplifier], {})])
+    return dict(zip(('huge', 'limit', 'amplifier'), results))
+
+
+def flag_entries(servo, key):
+    """Every ``step:flags`` entry of ``key`` over all diagnostics reports, as {step: flags}."""
+    entries = {}
+    for report in servo.diagnostics:
+        for kv in report.status[0].values:
+            if kv.key == key:
+                for entry in kv.value.split():
+                    step, _, flags = entry.partition(':')
+                    entries[int(step)] = flags
+    return entries
+
+
+def test_efforts_beyond_the_urdf_limit_are_clamped_to_it_and_counted(effort_runs):
+    """1e300 and -1e3 N·m act exactly as ±200 N·m (bit-identical states), counted per step.
+
+    The ideal amplifier has no limit: without the clamp 1e300 N·m reaches the
+    physics. Commands at the limit are not counted; WARN names the counter.
+    """
+    huge, code, stderr = effort_runs['huge']
+    assert code == 0, stderr
+    at_limit, code, stderr = effort_runs['limit']
+    assert code == 0, stderr
+    count = min(len(huge.states), len(at_limit.states))
+    assert count >= 60
+    assert huge.positions()[:count] == at_limit.positions()[:count]
+    assert np.all(np.isfinite(huge.positions()))
+    assert abs(huge.positions()[KICK_STEP + 5][1] - Q0[1]) > 1e-3  # the kick acted
+    values = huge.last_values()
+    assert values['effort_limited_steps'] == '2'
+    assert flag_entries(huge, 'effort_limited_step_flags') == {KICK_STEP: '0100',
+                                                               PULL_STEP: '1000'}
+    assert any('effort_limited_steps' in d.status[0].message for d in huge.diagnostics)
+    assert at_limit.last_values()['effort_limited_steps'] == '0'
+    assert flag_entries(at_limit, 'effort_limited_step_flags') == {}
+
+
+def test_a_non_finite_effort_goes_to_the_missing_command_policy_and_is_counted(effort_runs):
+    """A NaN effort answering a state is rejected (reason kept) and the policy acts, counted."""
+    for name in ('huge', 'limit'):
+        servo, _, _ = effort_runs[name]
+        values = servo.last_values()
+        assert values['rejected_commands'] == '1'
+        assert 'non-finite' in values['last_rejection']
+        assert values['policy_steps'] == '1' and values['missing_commands'] == '0'
+        assert int(values['commands_applied']) == 59
+
+
+def test_amplifier_saturation_is_counted_and_flagged_like_the_effort_limit(effort_runs):
+    """A 5 A limit on joint 2 under a 7.9 N·m gravity command: every period flagged, counted."""
+    servo, code, stderr = effort_runs['amplifier']
+    assert code == 0, stderr
+    values = servo.last_values()
+    flags = flag_entries(servo, 'amplifier_saturated_steps')
+    assert int(values['saturated_steps']) == len(flags) >= 59
+    assert set(flags.values()) == {'0100'}
+    assert values['effort_limited_steps'] == '0'

@@ -218,6 +218,7 @@ with open(SI_URDF, encoding='utf-8') as _stream:
 LINK2_MASS = '<mass value="2.0"/>'
 LINK2_INERTIA = '<inertia ixx="0.06" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.008"/>'
 ORPHAN = '  <link name="orphan"/>\n</robot>'
+JOINT3_AXIS = '<origin xyz="0 0 -0.6" rpy="0 0 0"/>\n    <axis xyz="0 -1 0"/>\n    '
 
 
 def _link2_inertia(**values):
@@ -263,9 +264,9 @@ BAD_URDFS = {
                        'link[link2]', 'two <link>'),
     'lower above upper': (SI_TEXT.replace('name="joint3" type="continuous"',
                                           'name="joint3" type="revolute"').replace(
-        '<origin xyz="0 0 -0.6" rpy="0 0 0"/>\n    <axis xyz="0 -1 0"/>\n    <limit effort="200.0"',
-        '<origin xyz="0 0 -0.6" rpy="0 0 0"/>\n    <axis xyz="0 -1 0"/>\n    <limit lower="1" '
-        'upper="-1" effort="200.0"'), 'joint[joint3].limit', 'lower > upper'),
+        JOINT3_AXIS + '<limit effort="200.0"',
+        JOINT3_AXIS + '<limit lower="1" upper="-1" effort="200.0"'),
+        'joint[joint3].limit', 'lower > upper'),
     'negative effort limit': (SI_TEXT.replace('<limit effort="200.0"', '<limit effort="-1"', 1),
                               'joint[joint1].limit.effort', '>= 0'),
     'malformed XML': (SI_TEXT.replace('</robot>', ''), 'urdf', 'not well-formed'),
