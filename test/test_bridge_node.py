@@ -4,9 +4,10 @@ Each end-to-end test runs ``python -m sim_bridge.bridge_node`` on its own
 ``ROS_DOMAIN_ID`` (150-169, and 80-89 for the reliability tests) with
 localhost discovery; the test node lives in a private rclpy context of the
 test process and answers each state with the gravity torque of
-:class:`takegaki_control.RobotModel` (which holds the arm still), stamped with the state's stamp. Every wait has a timeout; no test
-asserts a wall-clock duration. The command and configuration checks at the
-top need no ROS graph.
+:class:`takegaki_control.RobotModel` (which holds the arm still), stamped
+with the state's stamp. Every wait has a timeout; no test asserts a
+wall-clock duration. The command and configuration checks at the top need
+no ROS graph.
 """
 
 import contextlib
