@@ -1,7 +1,17 @@
-"""Tests of takegaki_control.node_runtime's parameter services, over DDS on domain 100."""
+"""Tests of takegaki_control.node_runtime: parameter services (DDS, domain 100), run_node.
 
+The start-up tests run each node's executable with a bad start-up input
+(domains 97, 98, or an invalid ROS_DOMAIN_ID, so no DDS traffic).
+"""
+
+import os
+import signal
+import subprocess
+import sys
 import time
 
+from node_processes import node_environment
+import pytest
 from rcl_interfaces.msg import Parameter as ParameterMessage
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -9,10 +19,15 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
-from takegaki_control.node_runtime import GuardedParameterService
+from takegaki_control.errors import ConfigError
+from takegaki_control.node_runtime import (domain_id_problem, EXIT_CONFIG_ERROR, EXIT_OK,
+                                           GuardedParameterService, MAX_DOMAIN_ID, one_line,
+                                           params_file_problem, run_node)
 
 DOMAIN_ID = 100
 WAIT_S = 20.0
+START_UP_TIMEOUT_S = 90.0
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_a_malformed_parameter_is_rejected_and_the_node_keeps_serving():
@@ -54,3 +69,136 @@ def test_a_malformed_parameter_is_rejected_and_the_node_keeps_serving():
         assert node.get_parameter('gain').value == 4.0
     finally:
         rclpy.shutdown(context=context)
+
+
+# -- start-up checks of run_node -----------------------------------------------------------
+
+@pytest.mark.parametrize('text', ['300', '233', '-1', 'abc', '5x', '1e2'])
+def test_a_domain_id_the_middleware_cannot_use_is_named_with_the_range(text):
+    """ROS_DOMAIN_ID outside 0-232 or not a whole number: a reason quoting it and the range."""
+    reason = domain_id_problem({'ROS_DOMAIN_ID': text})
+    assert reason is not None and repr(text) in reason and f'0-{MAX_DOMAIN_ID}' in reason
+
+
+@pytest.mark.parametrize('text', ['', '0', '42', '101', str(MAX_DOMAIN_ID)])
+def test_a_usable_domain_id_passes(text):
+    """Unset, empty and 0-232 are accepted (empty is the middleware's default domain)."""
+    assert domain_id_problem({'ROS_DOMAIN_ID': text}) is None
+    assert domain_id_problem({}) is None
+
+
+def test_a_missing_params_file_is_named(tmp_path):
+    """--params-file naming no file (or nothing) inside --ros-args gives a reason with the path."""
+    present = tmp_path / 'p.yaml'
+    present.write_text('{}\n')
+    missing = str(tmp_path / 'missing.yaml')
+    assert params_file_problem(['x', '--ros-args', '--params-file', str(present)]) is None
+    assert missing in params_file_problem(['x', '--ros-args', '--params-file', str(present),
+                                           '--params-file', missing])
+    assert 'expected the path' in params_file_problem(['x', '--ros-args', '--params-file'])
+    assert params_file_problem(['x', '--params-file', missing]) is None  # not a ROS argument
+
+
+def test_one_line_drops_rcl_source_locations():
+    """The source locations rcl appends (', at /src/x.c:12') go; the rest stays, on one line."""
+    text = one_line(RuntimeError("Couldn't parse params file: 'x'.\nError: bad, "
+                                 'at /p/parse.c:818, at /p/rcl/arguments.c:415'))
+    assert text == "Couldn't parse params file: 'x'. Error: bad"
+
+
+@pytest.fixture
+def restored_signals():
+    """Restore the SIGINT/SIGTERM handlers run_node installs in this process."""
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for signum, handler in saved.items():
+        signal.signal(signum, handler)
+
+
+def test_run_node_turns_a_configuration_error_into_exit_2(monkeypatch, restored_signals, capfd):
+    """A ConfigError from make_node: exit 2, a 'not starting' line naming the field, rclpy down."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
+
+    def make_node():
+        raise ConfigError('gains.W', -1.0, 'expected > 0')
+
+    code = run_node('probe', make_node, lambda node, stop: pytest.fail('spun'), args=['probe'])
+    assert code == EXIT_CONFIG_ERROR
+    err = capfd.readouterr().err
+    assert 'not starting: gains.W: expected > 0' in err and 'Traceback' not in err
+    assert not rclpy.ok()
+
+
+def test_run_node_returns_the_spin_status_and_0_on_ctrl_c(monkeypatch, restored_signals):
+    """The spin's status is the exit status; KeyboardInterrupt inside it gives 0; rclpy down."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
+    made = []
+
+    def make_node():
+        made.append(rclpy.create_node('probe'))
+        return made[-1]
+
+    def interrupted(node, stop):
+        raise KeyboardInterrupt
+
+    assert run_node('probe', make_node, lambda node, stop: 7, args=['probe']) == 7
+    assert not rclpy.ok()
+    assert run_node('probe', make_node, interrupted, args=['probe']) == EXIT_OK
+    assert not rclpy.ok() and len(made) == 2
+
+
+NODE_MODULES = ('takegaki_control.servo_node', 'takegaki_control.recorder_node',
+                'sim_bridge.bridge_node')
+START_UP_CASES = {  # name: (ROS_DOMAIN_ID, extra ROS arguments, phrase of the reason)
+    'missing params file': ('97', ['--params-file', '/nonexistent/params.yaml'],
+                            '--params-file /nonexistent/params.yaml: no such file'),
+    'malformed params file': ('98', ['--params-file', '{malformed}'], "Couldn't parse params"),
+    'domain 300': ('300', [], "ROS_DOMAIN_ID='300'"),
+    'domain -1': ('-1', [], "ROS_DOMAIN_ID='-1'"),
+    'domain abc': ('abc', [], "ROS_DOMAIN_ID='abc'"),
+}
+
+
+@pytest.fixture(scope='module')
+def start_up_runs(tmp_path_factory):
+    """Each node started with each bad start-up input, side by side; (exit code, stderr)."""
+    tmp_path = tmp_path_factory.mktemp('start_up')
+    malformed = tmp_path / 'malformed.yaml'
+    malformed.write_text('servo:\n  ros__parameters: [1, 2\n')
+    processes = {}
+    for module in NODE_MODULES:
+        for case, (domain, extra, _) in START_UP_CASES.items():
+            env = node_environment(0)
+            env['ROS_DOMAIN_ID'] = domain
+            stderr = open(tmp_path / f'{module}_{case}.stderr'.replace(' ', '_'), 'w+')
+            command = [sys.executable, '-m', module, '--ros-args',
+                       '-p', f'output_dir:={tmp_path / case.replace(" ", "_")}']
+            command += [arg.format(malformed=malformed) for arg in extra]
+            processes[module, case] = (subprocess.Popen(
+                command, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=stderr), stderr)
+    results = {}
+    for key, (process, stderr) in processes.items():
+        try:
+            code = process.wait(timeout=START_UP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            code = process.wait()
+        stderr.seek(0)
+        results[key] = (code, stderr.read())
+        stderr.close()
+    return results
+
+
+@pytest.mark.parametrize('case', list(START_UP_CASES))
+@pytest.mark.parametrize('module', NODE_MODULES)
+def test_every_node_refuses_a_bad_start_up_with_exit_2_and_a_reason(start_up_runs, module, case):
+    """Missing or malformed --params-file, ROS_DOMAIN_ID 300, -1 or abc: exit 2, a reason.
+
+    Before, the servo and recorder died with an RCLError traceback (exit 1),
+    domain 300 failed inside the middleware with exit 1, and -1 silently ran
+    on domain 0.
+    """
+    code, stderr = start_up_runs[module, case]
+    assert code == EXIT_CONFIG_ERROR, stderr
+    assert 'not starting: ' in stderr and START_UP_CASES[case][2] in stderr, stderr
+    assert 'Traceback' not in stderr

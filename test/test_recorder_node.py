@@ -16,7 +16,11 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
+from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -246,3 +250,45 @@ def test_missing_output_dir_is_refused(tmp_path):
     assert code == 2, stderr
     assert 'output_dir' in stderr
     assert 'Traceback' not in stderr
+
+
+def test_use_sim_time_set_mid_run_is_refused_and_the_bag_keeps_one_time_base(tmp_path):
+    """Setting use_sim_time on a running recorder fails with a reason; log times stay system time.
+
+    Accepted, it switched the clock to a /clock nobody publishes: later
+    messages were logged at t = 0 and the bag claimed to span 57 years.
+    """
+    bag_dir = tmp_path / 'bag'
+    domain_id = 146
+    process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}')
+    try:
+        with ros_context(domain_id) as node:
+            states, commands = make_publishers(node)
+            wait_matched(node, [states, commands], process)
+            publish_batch(states, commands, range(COUNT))
+            client = node.create_client(SetParameters, '/recorder/set_parameters')
+            assert client.wait_for_service(timeout_sec=MATCH_TIMEOUT_S)
+            value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
+            future = client.call_async(SetParameters.Request(parameters=[
+                ParameterMessage(name='use_sim_time', value=value)]))
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+            executor.spin_until_future_complete(future, timeout_sec=MATCH_TIMEOUT_S)
+            executor.shutdown(timeout_sec=0.0)
+            assert future.done(), 'no answer from /recorder/set_parameters'
+            result = future.result().results[0]
+            assert not result.successful
+            assert 'read-only' in result.reason and 'use_sim_time' in result.reason
+            publish_batch(states, commands, range(COUNT, 2 * COUNT))
+            assert all_acked(states, commands)
+            process.send_signal(signal.SIGINT)
+            code, stderr = finish(process)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert code == 0, stderr
+    log_times = [log_time for _, log_time, _ in read_bag(bag_dir, topics=[STATE_TOPIC])]
+    assert len(log_times) == 2 * COUNT
+    started_ns = time.time_ns() - 3600 * 10**9  # within the last hour: system time throughout
+    assert min(log_times) > started_ns
