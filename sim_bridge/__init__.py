@@ -15,10 +15,11 @@ from sim_bridge.events import AttachedPayload, Disturbance, EventSchedule, Paylo
 from sim_bridge.friction import Friction
 from sim_bridge.plant import load_urdf_text, Plant, substep_plan
 from sim_bridge.potentiometer import Potentiometer
+from sim_bridge.urdf_check import check_urdf
 
 __all__ = [
-    'AppliedEffort', 'AttachedPayload', 'Backlash', 'Crank', 'crank_urdf', 'DcAmplifier',
-    'DEVICE_SECTIONS', 'DeviceConfig', 'Disturbance', 'EmulatedArm', 'EventSchedule',
-    'Friction', 'load_urdf_text', 'Payload', 'Plant', 'Potentiometer', 'SensorReading',
-    'substep_plan', 'THESIS_RADIUS_M',
+    'AppliedEffort', 'AttachedPayload', 'Backlash', 'check_urdf', 'Crank', 'crank_urdf',
+    'DcAmplifier', 'DEVICE_SECTIONS', 'DeviceConfig', 'Disturbance', 'EmulatedArm',
+    'EventSchedule', 'Friction', 'load_urdf_text', 'Payload', 'Plant', 'Potentiometer',
+    'SensorReading', 'substep_plan', 'THESIS_RADIUS_M',
 ]

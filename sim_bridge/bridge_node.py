@@ -7,15 +7,17 @@ events) and optionally a :class:`~sim_bridge.crank.Crank` in the hand. It
 publishes ``/clock`` (it is the source of simulation time, so it runs with
 ``use_sim_time`` false), the potentiometer readings on ``/joint_states``
 (and ``/crank/joint_states``), ``/diagnostics``, and takes effort commands
-by joint name from ``/joint_commands``.
+by joint name from ``/joint_commands``. Every torque applied is clamped to
+the URDF's effort limits (counted: the ideal amplifier has no limit), and
+the URDF is checked before PyBullet loads it (:mod:`sim_bridge.urdf_check`).
 
 Lock-step (``lockstep:=true``, the default): for each step k the node
 publishes ``/clock`` t_k, then the state of step k stamped t_k = k·P, and
 waits for the command stamped exactly t_k; that command is held over one
 servo period P of plant time, then step k + 1 is published. A command with
 another stamp is stale (counted, ignored); if none answers within
-``lockstep_timeout_s`` of wall time, ``missing_command_policy`` supplies the
-torque (counted). The run is a function of the commands alone, so it is
+``lockstep_timeout_s`` of wall time, or the answer is rejected (e.g. a NaN
+effort), ``missing_command_policy`` supplies the torque (counted). The run is a function of the commands alone, so it is
 deterministic regardless of machine load.
 
 Real time (``lockstep:=false``): a steady-clock timer at P integrates one
