@@ -1,7 +1,7 @@
 """Tests of takegaki_control.node_runtime: parameter services (DDS, domain 100), run_node.
 
 The start-up tests run each node's executable with a bad start-up input
-(domains 97, 98, or an invalid ROS_DOMAIN_ID, so no DDS traffic).
+(domains 88, 89, or an invalid ROS_DOMAIN_ID, so no DDS traffic).
 """
 
 import os
@@ -150,9 +150,9 @@ def test_run_node_returns_the_spin_status_and_0_on_ctrl_c(monkeypatch, restored_
 NODE_MODULES = ('takegaki_control.servo_node', 'takegaki_control.recorder_node',
                 'sim_bridge.bridge_node')
 START_UP_CASES = {  # name: (ROS_DOMAIN_ID, extra ROS arguments, phrase of the reason)
-    'missing params file': ('97', ['--params-file', '/nonexistent/params.yaml'],
+    'missing params file': ('88', ['--params-file', '/nonexistent/params.yaml'],
                             '--params-file /nonexistent/params.yaml: no such file'),
-    'malformed params file': ('98', ['--params-file', '{malformed}'], "Couldn't parse params"),
+    'malformed params file': ('89', ['--params-file', '{malformed}'], "Couldn't parse params"),
     'domain 300': ('300', [], "ROS_DOMAIN_ID='300'"),
     'domain -1': ('-1', [], "ROS_DOMAIN_ID='-1'"),
     'domain abc': ('abc', [], "ROS_DOMAIN_ID='abc'"),
