@@ -17,8 +17,9 @@ waits for the command stamped exactly t_k; that command is held over one
 servo period P of plant time, then step k + 1 is published. A command with
 another stamp is stale (counted, ignored); if none answers within
 ``lockstep_timeout_s`` of wall time, or the answer is rejected (e.g. a NaN
-effort), ``missing_command_policy`` supplies the torque (counted). The run is a function of the commands alone, so it is
-deterministic regardless of machine load.
+effort), ``missing_command_policy`` supplies the torque (counted). The run
+is a function of the commands alone, so it is deterministic regardless of
+machine load.
 
 Real time (``lockstep:=false``): a steady-clock timer at P integrates one
 period with the latest valid command held; a command more than one period
