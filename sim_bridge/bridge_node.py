@@ -7,16 +7,19 @@ events) and optionally a :class:`~sim_bridge.crank.Crank` in the hand. It
 publishes ``/clock`` (it is the source of simulation time, so it runs with
 ``use_sim_time`` false), the potentiometer readings on ``/joint_states``
 (and ``/crank/joint_states``), ``/diagnostics``, and takes effort commands
-by joint name from ``/joint_commands``.
+by joint name from ``/joint_commands``. Every torque applied is clamped to
+the URDF's effort limits (counted: the ideal amplifier has no limit), and
+the URDF is checked before PyBullet loads it (:mod:`sim_bridge.urdf_check`).
 
 Lock-step (``lockstep:=true``, the default): for each step k the node
 publishes ``/clock`` t_k, then the state of step k stamped t_k = k·P, and
 waits for the command stamped exactly t_k; that command is held over one
 servo period P of plant time, then step k + 1 is published. A command with
 another stamp is stale (counted, ignored); if none answers within
-``lockstep_timeout_s`` of wall time, ``missing_command_policy`` supplies the
-torque (counted). The run is a function of the commands alone, so it is
-deterministic regardless of machine load.
+``lockstep_timeout_s`` of wall time, or the answer is rejected (e.g. a NaN
+effort), ``missing_command_policy`` supplies the torque (counted). The run
+is a function of the commands alone, so it is deterministic regardless of
+machine load.
 
 Real time (``lockstep:=false``): a steady-clock timer at P integrates one
 period with the latest valid command held; a command more than one period
@@ -54,10 +57,8 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from sim_bridge.crank import Crank, THESIS_RADIUS_M
@@ -66,17 +67,12 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.diagnostic_names import BRIDGE_TASK, status_name
-from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
-                                           RELIABLE_QOS, shut_down, spin_until_stopped,
-                                           StopRequest)
+from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError
+from takegaki_control.node_runtime import (EXIT_OK, EXIT_RUNTIME_ERROR, GuardedParameterService,
+                                           make_executor, read_only_after_start, RELIABLE_QOS,
+                                           run_node, shut_down, spin_until_stopped)
 from takegaki_control.resources import resolve_path
 import yaml
-
-#: Exit status for an invalid configuration (as the recorder's and the servo's).
-EXIT_CONFIG_ERROR = 2
-#: Exit status for a failure while running.
-EXIT_RUNTIME_ERROR = 1
 
 MISSING_COMMAND_POLICIES = ('hold', 'zero', 'gravity')
 EXECUTORS = ('events', 'single')
@@ -330,7 +326,10 @@ class BridgeConfig:
 
         Raises:
             ConfigError, ConfigTypeError, ModelError: Naming the parameter at fault
-                (``initial_positions``, ``devices.*``, ``events[i].*``, ``crank_*``).
+                (``initial_positions``, ``devices.*``, ``events[i].*``, ``crank_*``),
+                or the URDF element (``urdf_path.link[orphan]``, and
+                ``urdf_path.joint[j].limit.effort`` for a movable joint without a
+                finite effort limit > 0: the bridge clamps commands to it).
         """
         kwargs = {'initial_positions': self.initial_positions,
                   'time_step_s': self.physics_step_s, 'gravity_mps2': self.gravity_mps2}
@@ -339,6 +338,7 @@ class BridgeConfig:
         else:
             plant = Plant(self.urdf_path, **kwargs)
         try:
+            self._check_effort_limits(plant)
             crank = self._build_crank(plant) if self.crank_enabled else None
             devices = DeviceConfig.from_dict(self.devices, joint_count=plant.dof)
             events = EventSchedule.from_config(self.events)
@@ -346,6 +346,14 @@ class BridgeConfig:
         except BaseException:
             plant.close()
             raise
+
+    def _check_effort_limits(self, plant):
+        source = 'robot_description' if self.robot_description else 'urdf_path'
+        for name, limit in zip(plant.joint_names, plant.effort_limits):
+            if not (math.isfinite(limit) and limit > 0.0):
+                raise ModelError(f'{source}.joint[{name}].limit.effort', float(limit),
+                                 'the bridge clamps every command to the effort limit: '
+                                 'expected a finite <limit effort> > 0')
 
     def _build_crank(self, plant):
         if self.crank_hand_link not in plant.link_names:
@@ -440,6 +448,8 @@ class BridgeNode(Node):
         if self.get_parameter('use_sim_time').value is not False:
             raise ConfigError('use_sim_time', self.get_parameter('use_sim_time').value,
                               'expected false: the bridge is the source of /clock')
+        read_only_after_start(self, 'use_sim_time',
+                              'must stay false: the bridge is the source of /clock')
         undeclared = sorted(name for name in getattr(self, '_parameter_overrides', {})
                             if name not in values and name != 'use_sim_time'
                             and not name.startswith('qos_overrides.'))
@@ -452,6 +462,7 @@ class BridgeNode(Node):
         self._plant = self._arm.plant
         self._crank = self._arm.crank
         self._joint_names = list(self._plant.joint_names)
+        self._effort_limits = self._plant.effort_limits
         self._parser = CommandParser(self._joint_names)
         self._diagnostics_every = max(1, round(config.diagnostics_period_s / config.period_s))
 
@@ -492,8 +503,8 @@ class BridgeNode(Node):
         self._latencies_s = []
         self._counts = dict.fromkeys(
             ('commands_applied', 'missing_commands', 'stale_commands', 'rejected_commands',
-             'late_commands', 'watchdog_trips', 'missed_cycles', 'saturated_steps',
-             'policy_steps', 'safe_state_steps'), 0)
+             'late_commands', 'watchdog_trips', 'missed_cycles', 'effort_limited_steps',
+             'saturated_steps', 'policy_steps', 'safe_state_steps'), 0)
         self._reported_counts = dict(self._counts)
         self._last_rejection = ''
         self._start_wall = None
@@ -501,6 +512,7 @@ class BridgeNode(Node):
         self._waiting_reported = -math.inf
         self._ready_since = None
         self._amplifier_saturated = []
+        self._effort_limited = []
         self._timeout_timer = None
         self._tick_timer = None
         self._start_timer = self.create_timer(_START_POLL_PERIOD_S, self._try_start,
@@ -657,6 +669,9 @@ class BridgeNode(Node):
                        ('latency_samples_us', ' '.join(
                            f'{step}:{1e6 * latency:.1f}' for step, latency in self._latencies_s))]
             self._latencies_s = []
+        if self._effort_limited:
+            values.append(('effort_limited_step_flags', ' '.join(self._effort_limited)))
+            self._effort_limited = []
         if self._amplifier_saturated:
             values.append(('amplifier_saturated_steps', ' '.join(self._amplifier_saturated)))
             self._amplifier_saturated = []
@@ -717,9 +732,9 @@ class BridgeNode(Node):
                     self._counts['stale_commands'] += 1
                 return
             self._record_latency(t_ns)
-            if reason is not None:
-                torque = self._last_answer if self._last_answer is not None \
-                    else self._plant.gravity_torque()
+            if reason is not None:  # the awaited answer is unusable: as if none came
+                self._counts['policy_steps'] += 1
+                torque = self._policy_torque()
             else:
                 self._counts['commands_applied'] += 1
             self._advance(torque)
@@ -751,18 +766,20 @@ class BridgeNode(Node):
             return
         self._counts['missing_commands'] += 1
         self._counts['policy_steps'] += 1
-        policy = self.config.missing_command_policy
         self.get_logger().warning(
             f'no command stamped {self._awaiting_ns / NANOSECONDS_PER_SECOND!r} s within '
-            f'{self.config.lockstep_timeout_s} s: applying {policy!r}',
-            throttle_duration_sec=1.0)
+            f'{self.config.lockstep_timeout_s} s: applying '
+            f'{self.config.missing_command_policy!r}', throttle_duration_sec=1.0)
+        self._advance(self._policy_torque())
+
+    def _policy_torque(self):
+        """The torque ``missing_command_policy`` gives for a state with no usable answer."""
+        policy = self.config.missing_command_policy
         if policy == 'hold' and self._last_answer is not None:
-            torque = self._last_answer
-        elif policy == 'zero':
-            torque = np.zeros(len(self._joint_names))
-        else:
-            torque = self._plant.gravity_torque()
-        self._advance(torque)
+            return self._last_answer
+        if policy == 'zero':
+            return np.zeros(len(self._joint_names))
+        return self._plant.gravity_torque()
 
     def _on_tick(self):
         if self.finished:
@@ -796,6 +813,13 @@ class BridgeNode(Node):
         if self._timeout_timer is not None:
             self._timeout_timer.cancel()
         self._awaiting_ns = None
+        limits = self._effort_limits
+        limited = np.abs(torque) > limits
+        if limited.any():  # the arm's rated effort bounds even an ideal amplifier
+            torque = np.clip(torque, -limits, limits)
+            self._counts['effort_limited_steps'] += 1
+            self._effort_limited.append(
+                f"{self._step}:{''.join('1' if flag else '0' for flag in limited)}")
         self._last_answer = torque
         pending = self._pending
         pending.append(torque)
@@ -846,6 +870,27 @@ class BridgeNode(Node):
         self._plant.close()
 
 
+def _step_until_done(node, stop):
+    """Spin the bridge until a stop request or the end of ``duration_s``; tear down."""
+    executor = make_executor(node.config.executor)
+    executor.add_node(node)
+    code = EXIT_OK
+    try:
+        spin_until_stopped(executor, stop, done=lambda: node.finished)
+        if rclpy.ok():
+            node.flush()
+    except ExternalShutdownException:
+        pass
+    except Exception as exc:  # noqa: B902 - report any failure of a step, then exit 1
+        rclpy.logging.get_logger('bridge').error(
+            f'Stopped by an error at step {node.step_index}: {type(exc).__name__}: {exc}')
+        code = EXIT_RUNTIME_ERROR
+    finally:
+        node.close()
+        shut_down(executor, node)
+    return code
+
+
 def main(args=None):
     """Run the bridge until SIGINT/SIGTERM or the end of ``duration_s``.
 
@@ -853,36 +898,11 @@ def main(args=None):
         args: Command-line arguments for rclpy (default ``sys.argv``).
 
     Returns:
-        0 on a clean stop, 2 on an invalid configuration, 1 on a failure while running.
+        0 on a clean stop, 2 if it cannot start (an invalid parameter or URDF,
+        parameter file, ROS arguments or ``ROS_DOMAIN_ID``; the reason is
+        logged), 1 on a failure while running.
     """
-    stop = StopRequest(_STOP_SIGNALS)
-    logger = rclpy.logging.get_logger('bridge')
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as exc:
-        logger.error(f'Not starting: invalid ROS arguments ({exc})')
-        return EXIT_CONFIG_ERROR
-    try:
-        node = BridgeNode()
-    except (TakegakiError, ParameterException) as exc:
-        logger.error(f'Not starting: invalid parameter {exc}')
-        rclpy.try_shutdown()
-        return EXIT_CONFIG_ERROR
-    executor = make_executor(node.config.executor)
-    executor.add_node(node)
-    code = 0
-    try:
-        spin_until_stopped(executor, stop, done=lambda: node.finished)
-        if rclpy.ok():
-            node.flush()
-    except Exception as exc:  # noqa: B902 - report any failure of a step, then exit 1
-        logger.error(f'Stopped by an error at step {node.step_index}: '
-                     f'{type(exc).__name__}: {exc}')
-        code = EXIT_RUNTIME_ERROR
-    finally:
-        node.close()
-        shut_down(executor, node)
-    return code
+    return run_node('bridge', BridgeNode, _step_until_done, args, signal_names=_STOP_SIGNALS)
 
 
 if __name__ == '__main__':

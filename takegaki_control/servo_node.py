@@ -38,12 +38,10 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.diagnostic_names import PARAMETERS_TASK, SERVO_TASK, status_name
@@ -51,7 +49,7 @@ from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.joint_state_input import JointStateReader
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
                                            LATEST_RELIABLE_QOS, malformed_parameters,
-                                           RELIABLE_QOS, spin_node, StopRequest)
+                                           RELIABLE_QOS, run_node, spin_node)
 from takegaki_control.servo import FAULT_TORQUE_NOT_FINITE, Servo
 from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
                                                config_from_parameters, descriptor_fields,
@@ -716,18 +714,10 @@ def main(args=None):
         args: Command-line arguments for rclpy (default ``sys.argv``).
 
     Returns:
-        0 on a clean stop, 2 on an invalid configuration.
+        0 on a clean stop, 2 if it cannot start (invalid parameters, parameter
+        file, ROS arguments or ``ROS_DOMAIN_ID``; the reason is logged).
     """
-    stop = StopRequest()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = ServoNode()
-    except (TakegakiError, ParameterException) as error:
-        rclpy.logging.get_logger('servo').error(f'not starting: {error}')
-        rclpy.try_shutdown()
-        return EXIT_CONFIG_ERROR
-    spin_node(node, stop)
-    return 0
+    return run_node('servo', ServoNode, spin_node, args)
 
 
 if __name__ == '__main__':
