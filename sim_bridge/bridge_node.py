@@ -52,7 +52,6 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -66,9 +65,9 @@ from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.node_runtime import (GuardedParameterService, make_executor,
-                                           RELIABLE_QOS, shut_down, spin_until_stopped,
-                                           StopRequest)
+from takegaki_control.node_runtime import (flush_publishers, GuardedParameterService,
+                                           LOCKSTEP_QOS, make_executor, RELIABLE_QOS,
+                                           shut_down, spin_until_stopped, StopRequest)
 from takegaki_control.resources import resolve_path
 import yaml
 
@@ -87,7 +86,7 @@ NANOSECONDS_PER_SECOND = 1_000_000_000
 
 _START_POLL_PERIOD_S = 0.02
 _WAITING_REPORT_PERIOD_S = 1.0
-_FLUSH_TIMEOUT_S = 1.0
+_FLUSH_TIMEOUT_S = 10.0
 _PUBLISH_TIMES_KEPT = 64
 _STOP_SIGNALS = ('SIGINT', 'SIGTERM')
 
@@ -458,18 +457,20 @@ class BridgeNode(Node):
         self._parser = CommandParser(self._joint_names)
         self._diagnostics_every = max(1, round(config.diagnostics_period_s / config.period_s))
 
-        self._clock_publisher = self.create_publisher(ClockMessage, '/clock', RELIABLE_QOS)
-        self._state_publisher = self.create_publisher(JointState, 'joint_states', RELIABLE_QOS)
+        # Lock-step: keep-all, so a recorder that falls behind loses no step.
+        output_qos = LOCKSTEP_QOS if config.lockstep else RELIABLE_QOS
+        self._clock_publisher = self.create_publisher(ClockMessage, '/clock', output_qos)
+        self._state_publisher = self.create_publisher(JointState, 'joint_states', output_qos)
         self._crank_publisher = None
         self._true_state_publisher = None
         if config.publish_true_state:
             self._true_state_publisher = self.create_publisher(
-                JointState, 'bridge/true_joint_states', RELIABLE_QOS)
+                JointState, 'bridge/true_joint_states', output_qos)
         if self._crank is not None:
             self._crank_publisher = self.create_publisher(JointState, 'crank/joint_states',
-                                                          RELIABLE_QOS)
+                                                          output_qos)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                                            RELIABLE_QOS)
+                                                            output_qos)
         self._command_subscription = self.create_subscription(
             JointState, 'joint_commands', self._on_command, RELIABLE_QOS,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible))
@@ -483,6 +484,7 @@ class BridgeNode(Node):
         self._started = False
         self.finished = False
         self._awaiting_ns = None
+        self._final_answer_awaited = False
         self._deadline = math.inf
         self._pending = deque()
         self._last_answer = None
@@ -586,12 +588,13 @@ class BridgeNode(Node):
         self._start_wall = time.monotonic()
         self._last_command_wall = self._start_wall
         self.get_logger().info('stepping')
+        if self.config.lockstep:
+            self._timeout_timer = self.create_timer(self.config.lockstep_timeout_s,
+                                                    self._on_timeout, clock=self._steady)
         self._publish_state()
         if self._finish_if_done():
             return
         if self.config.lockstep:
-            self._timeout_timer = self.create_timer(self.config.lockstep_timeout_s,
-                                                    self._on_timeout, clock=self._steady)
             self._await_command()
         else:
             self._last_tick_wall = time.monotonic()
@@ -719,6 +722,9 @@ class BridgeNode(Node):
                     self._counts['stale_commands'] += 1
                 return
             self._record_latency(t_ns)
+            if self._final_answer_awaited:
+                self._finish()
+                return
             if reason is not None:
                 torque = self._last_answer if self._last_answer is not None \
                     else self._plant.gravity_torque()
@@ -750,6 +756,11 @@ class BridgeNode(Node):
 
     def _on_timeout(self):
         if self._awaiting_ns is None or time.monotonic() < self._deadline:
+            return
+        if self._final_answer_awaited:  # nothing to integrate: not a missing command
+            self.get_logger().warning(f'no answer to the last state within '
+                                      f'{self.config.lockstep_timeout_s} s')
+            self._finish()
             return
         self._counts['missing_commands'] += 1
         self._counts['policy_steps'] += 1
@@ -818,6 +829,17 @@ class BridgeNode(Node):
     def _finish_if_done(self):
         if self.config.duration_ns <= 0 or self._time_ns() < self.config.duration_ns:
             return False
+        if self.config.lockstep:
+            # The run ends with the answer to its last state (or that answer's timeout),
+            # so the servo's last command is out before the bridge is gone.
+            self._final_answer_awaited = True
+            self._await_command()
+        else:
+            self._finish()
+        return True
+
+    def _finish(self):
+        self._awaiting_ns = None
         self.finished = True
         for timer in (self._timeout_timer, self._tick_timer):
             if timer is not None:
@@ -826,19 +848,14 @@ class BridgeNode(Node):
         self.get_logger().info(
             f'duration {self.config.duration_s} s reached after {self._step} steps: '
             f'{self._counts}')
-        return True
 
     # -- lifetime -------------------------------------------------------------------------
 
     def flush(self, timeout_s=_FLUSH_TIMEOUT_S):
         """Wait (at most ``timeout_s`` in all) until matched readers acknowledged everything."""
-        deadline = time.monotonic() + timeout_s
-        for publisher in (self._clock_publisher, self._state_publisher, self._crank_publisher,
-                          self._true_state_publisher, self._diagnostics_publisher):
-            remaining = deadline - time.monotonic()
-            if publisher is None or remaining <= 0.0:
-                continue
-            publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+        return flush_publishers((self._clock_publisher, self._state_publisher,
+                                 self._crank_publisher, self._true_state_publisher,
+                                 self._diagnostics_publisher), timeout_s)
 
     def close(self):
         """Stop stepping and disconnect the physics (idempotent)."""

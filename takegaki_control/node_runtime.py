@@ -1,17 +1,29 @@
 """What every node process of the package shares: QoS, executor, stop signals, parameters."""
 
 import signal
+import time
 
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: Reliable keep-last 10: states, commands and clock in lock-step, targets and
-#: diagnostics; nothing is dropped, and a reliable writer also serves best-effort readers.
+#: diagnostics; a reliable writer also serves best-effort readers. A keep-last writer
+#: drops what a slow reader has not acknowledged once 10 newer samples are written; the
+#: lock-step writers use LOCKSTEP_QOS.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+#: Reliable keep-all: the per-cycle writers in lock-step. A sample stays in the writer until
+#: every reliable reader (the recorder too) has acknowledged it, so a reader the scheduler
+#: starves falls behind and catches up instead of losing cycles; once the middleware's
+#: resource limit is reached (Fast DDS: 5000 samples) ``publish`` blocks, and fails after
+#: its blocking time (100 ms) without progress: loud, never a silent gap in the bag.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 #: SensorData-style best effort keep-last 1: a real-time state, only the latest matters.
@@ -83,10 +95,43 @@ def spin_node(node, stop):
     executor.add_node(node)
     try:
         spin_until_stopped(executor, stop)
+        if rclpy.ok():
+            flush_publishers(node.publishers)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         shut_down(executor, node)
+
+
+#: Longest wait of :func:`flush_publishers` for the readers' acknowledgements, s.
+FLUSH_TIMEOUT_S = 5.0
+
+
+def flush_publishers(publishers, timeout_s=FLUSH_TIMEOUT_S):
+    """Wait until every matched reliable reader acknowledged what ``publishers`` wrote.
+
+    A keep-all writer (:data:`LOCKSTEP_QOS`) that is destroyed takes the samples a
+    slow reader (the recorder) has not acknowledged with it; waiting here first
+    keeps them. Returns at once when all is acknowledged; at most ``timeout_s`` in all.
+
+    Args:
+        publishers: rclpy publishers (None entries are skipped).
+        timeout_s: Longest wait in all, s.
+
+    Returns:
+        bool: True if every publisher was acknowledged in time.
+    """
+    deadline = time.monotonic() + timeout_s
+    acknowledged = True
+    for publisher in publishers:
+        remaining_s = deadline - time.monotonic()
+        if publisher is None:
+            continue
+        if remaining_s <= 0.0:
+            return False
+        acknowledged &= publisher.wait_for_all_acked(
+            Duration(nanoseconds=int(remaining_s * 1e9)))
+    return acknowledged
 
 
 def shut_down(executor, node):

@@ -77,12 +77,14 @@ def subscription_qos(offered, depth):
     """Return the subscription QoS that matches every offered publisher profile.
 
     As rosbag2 adapts to offers: reliable only if every publisher is reliable,
-    transient-local only if every publisher is; keep-last ``depth`` history;
-    deadline, lifespan and liveliness left at the defaults, which accept any offer.
+    transient-local only if every publisher is; keep-last ``depth`` history, or
+    keep-all for ``depth`` 0 (a full reader then stops acknowledging, so a keep-all
+    writer keeps the samples instead of the reader overwriting them); deadline,
+    lifespan and liveliness left at the defaults, which accept any offer.
 
     Args:
         offered: rclpy ``QoSProfile`` of each publisher (non-empty).
-        depth: Reader history depth (messages).
+        depth: Reader history depth (messages); 0: keep all.
 
     Returns:
         rclpy ``QoSProfile``.
@@ -90,7 +92,7 @@ def subscription_qos(offered, depth):
     reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        history=HistoryPolicy.KEEP_LAST if depth else HistoryPolicy.KEEP_ALL, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
 
@@ -185,7 +187,7 @@ class RecorderNode(Node):
                 dynamic_typing=True, **read_only)).value)
         self.subscription_depth = self.declare_parameter(
             'subscription_depth', DEFAULT_SUBSCRIPTION_DEPTH, ParameterDescriptor(
-                description='keep-last reader history per topic (messages)',
+                description='keep-last reader history per topic (messages); 0: keep all',
                 **read_only)).value
         custom_data = parse_custom_data(self.declare_parameter(
             'custom_data', [''], ParameterDescriptor(
@@ -194,9 +196,9 @@ class RecorderNode(Node):
         if isinstance(self.subscription_depth, bool) or not isinstance(
                 self.subscription_depth, int):
             raise ConfigTypeError('subscription_depth', self.subscription_depth, 'int')
-        if self.subscription_depth < 1:
+        if self.subscription_depth < 0:
             raise ConfigError('subscription_depth', self.subscription_depth,
-                              'expected >= 1 message')
+                              'expected >= 1 message, or 0 for keep-all')
 
         self.topics = []
         for topic in topics:

@@ -17,9 +17,13 @@ equals the in-process run of the same scenario sample by sample. The bridge
 starts stepping only once the servo and the recorder are subscribed to the
 states and a short settling delay has passed (late discovery matches), and
 the servo holds its first answer until its command publisher is matched, so
-no sample is lost at the start. Real time (``realtime=True``): the bridge
-steps on a wall-clock timer at the servo period and the servo answers what
-it receives.
+no sample is lost at the start. Nor later: in lock-step the bridge's and the
+servo's writers keep all and the recorder's readers keep all, so a recorder
+the scheduler starves falls behind and catches up (a keep-last writer would
+drop what it had not acknowledged); the bridge ends once the answer to its
+last state arrived, and every node waits for its readers' acknowledgements
+before it exits. Real time (``realtime=True``): the bridge steps on a
+wall-clock timer at the servo period and the servo answers what it receives.
 
 The scenario's raw YAML goes into the bag's ``custom_data``
 (``takegaki_control.scenario``) and next to it (``OUT/scenario.yaml``), so
@@ -66,9 +70,11 @@ NODE_MODULES = {
 }
 #: Start order: the recorder first (it subscribes as publishers appear), the bridge last.
 START_ORDER = ('recorder', 'servo', 'bridge')
-#: Niceness of the node processes: the recorder yields the CPU to the control loop (its
-#: reader queues, 1000 messages per topic, absorb the delay).
-NICENESS = {'recorder': 10}
+#: Niceness of the node processes in real time: the recorder yields the CPU to the control
+#: loop (its reader queues, 1000 messages per topic, absorb the delay). Not in lock-step:
+#: there the keep-all writers hold every cycle until the recorder took it, and a starved
+#: recorder would only make them wait.
+REALTIME_NICENESS = {'recorder': 10}
 #: Wall time the bridge waits, once servo and recorder are subscribed, before stepping, s.
 START_DELAY_S = 0.5
 #: Lock-step: wall time the bridge waits for one command before its policy acts, s.
@@ -77,7 +83,8 @@ LOCKSTEP_TIMEOUT_S = 5.0
 STARTUP_TIMEOUT_S = 60.0
 #: Lock-step runs may be this many times slower than real time before the runner gives up.
 LOCKSTEP_SLOWEST_FACTOR = 20.0
-#: After the bridge ended: wall time the servo gets to answer the last state, s.
+#: Real time, after the bridge ended: wall time the servo gets to answer the last state, s.
+#: (In lock-step the bridge ends only once that answer arrived.)
 FINAL_ANSWER_GRACE_S = 0.5
 #: Wall time a node gets to exit after SIGINT before it is terminated, s.
 STOP_TIMEOUT_S = 15.0
@@ -227,9 +234,16 @@ def servo_node_parameters(scenario, realtime=False):
     return parameters
 
 
-def recorder_parameters(bag_dir, custom_data=None):
-    """The recorder node's parameters: the bag directory, sim time, ``custom_data``."""
+def recorder_parameters(bag_dir, custom_data=None, realtime=False):
+    """The recorder node's parameters: the bag directory, sim time, ``custom_data``.
+
+    In lock-step the readers keep all (``subscription_depth: 0``): with the
+    bridge's and the servo's keep-all writers no cycle is lost however far the
+    recorder falls behind; in real time they keep the last 1000 per topic.
+    """
     parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True}
+    if not realtime:
+        parameters['subscription_depth'] = 0
     if custom_data:
         parameters['custom_data'] = [f'{key}={value}' for key, value in custom_data.items()]
     return parameters
@@ -263,7 +277,7 @@ def node_parameters(scenario, bag_dir, realtime=False, text=None):
     }
     return {'bridge': bridge_parameters(scenario, realtime),
             'servo': servo_node_parameters(scenario, realtime),
-            'recorder': recorder_parameters(bag_dir, custom_data)}
+            'recorder': recorder_parameters(bag_dir, custom_data, realtime)}
 
 
 def write_params_file(path, parameters):
@@ -475,17 +489,18 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
         factor = 1.0 if realtime else LOCKSTEP_SLOWEST_FACTOR
         timeout_s = STARTUP_TIMEOUT_S + factor * scenario.duration_s
     environment = node_environment(domain_id, launcher)
+    niceness = REALTIME_NICENESS if realtime else {}
     nodes = {}
     previous_handler = _install_sigterm_handler()
     try:
         for name in START_ORDER:
             nodes[name] = NodeProcess(name, node_command(name, launcher), params_path,
                                       environment, os.path.join(log_dir, f'{name}{suffix}.log'),
-                                      niceness=NICENESS.get(name, 0))
+                                      niceness=niceness.get(name, 0))
         bridge_started = time.monotonic()
         _wait_for_bridge(nodes, started + timeout_s)
         bridge_wall_time_s = time.monotonic() - bridge_started
-        codes = _finish(nodes)
+        codes = _finish(nodes, realtime)
     except BaseException:
         _stop_all(nodes)
         raise
@@ -516,9 +531,14 @@ def _wait_for_bridge(nodes, deadline):
         time.sleep(_POLL_S)
 
 
-def _finish(nodes):
-    """Stop the servo (after it answered the last state), then the recorder; check exits."""
-    time.sleep(FINAL_ANSWER_GRACE_S)
+def _finish(nodes, realtime):
+    """Stop the servo (after it answered the last state), then the recorder; check exits.
+
+    Each node waits, before it exits, until its readers acknowledged what it
+    published, so the recorder, stopped last, has every message.
+    """
+    if realtime:
+        time.sleep(FINAL_ANSWER_GRACE_S)
     codes = {'bridge': nodes['bridge'].poll()}
     for name in ('servo', 'recorder'):
         node = nodes[name]

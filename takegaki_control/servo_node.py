@@ -47,8 +47,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
-                                           LATEST_RELIABLE_QOS, malformed_parameters,
-                                           RELIABLE_QOS, spin_node, StopRequest)
+                                           LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
+                                           malformed_parameters, RELIABLE_QOS, spin_node,
+                                           StopRequest)
 from takegaki_control.resources import resolve_path
 from takegaki_control.robot_model import RobotModel
 from takegaki_control.servo import Servo
@@ -193,7 +194,7 @@ class ServoNode(Node):
         self._answer_matched = not lockstep
         self._last_stamp_ns = None
         self._state_qos = RELIABLE_QOS if lockstep else LATEST_QOS
-        output_qos = RELIABLE_QOS if lockstep else LATEST_RELIABLE_QOS
+        output_qos = LOCKSTEP_QOS if lockstep else LATEST_RELIABLE_QOS  # keep-all: no loss
         n = len(self.joint_names)
         self._command = JointState()
         self._command.name = list(self.joint_names)

@@ -15,6 +15,7 @@ Every wait has a timeout; no test asserts a wall-clock duration (the
 real-time latency figures are printed and recorded, not asserted).
 """
 
+import collections
 import contextlib
 import json
 import math
@@ -30,7 +31,6 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
-diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -45,6 +45,7 @@ from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.bag_replay import (CUSTOM_DATA_SCENARIO, series_from_bag,  # noqa: E402
                                          stamp_ns)
 from takegaki_control.inprocess_runner import run_inprocess  # noqa: E402
+from takegaki_control.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
 from takegaki_control.ros_runner import run_ros, run_scenario_ros  # noqa: E402
 from takegaki_control.scenario import Scenario  # noqa: E402
 from takegaki_control.task import TaskSpace  # noqa: E402
@@ -59,10 +60,12 @@ WAIT_S = 60.0
 OLD_W = [30.0, 30.0, 30.0, 5.0]
 NEW_W = [45.0, 40.0, 35.0, 6.0]
 BAD_W = [-1.0, 30.0, 30.0, 5.0]
-#: Sim times (s) at which the tuner acts, and the target shift (task units).
-INVALID_AT_S, VALID_AT_S, TARGET_AT_S = 0.3, 0.6, 1.0
+#: Steps k whose answer the tuner holds while it acts, and the target shift (task units).
+INVALID_STEP, VALID_STEP, TARGET_STEP = 300, 600, 1000
 TARGET_SHIFT = np.array([-0.05, 0.05, 0.03, 0.0])
 TUNED_DURATION_S = 3.0
+#: Where the tuned run's servo publishes its commands (the tuner forwards them).
+TUNER_COMMANDS = '/tuner/joint_commands'
 
 
 def _scenario_file(tmp_path_factory, name, overrides):
@@ -180,25 +183,32 @@ def test_analyze_reproduces_the_run_metrics(lockstep_run, tmp_path):
 # -- a tuned run ----------------------------------------------------------------------------
 
 class Tuner(threading.Thread):
-    """On the bridge's sim clock: an invalid W, a valid W, then a new target.
+    """Between the servo and the bridge: forwards every command, acting first at planned steps.
 
-    Runs its own rclpy context on the run's domain; results land in attributes.
+    The servo's ``joint_commands`` is remapped to ``tuner/joint_commands`` (see
+    ``tuned_run``) and this node forwards each command to ``/joint_commands``
+    unchanged. The lock-step bridge publishes state k+1 only once the command of
+    state k has arrived, so holding command k while acting (a W set, done once the
+    servo's parameter service answered; a target, followed by a parameter request
+    whose answer comes after the servo took it) makes the action apply from cycle
+    k+1 exactly, however slowly any of the processes runs. Runs its own rclpy
+    context on the run's domain; results land in attributes.
     """
 
-    def __init__(self, domain_id, target):
+    def __init__(self, domain_id, target, period_s):
         super().__init__(daemon=True)
         self.domain_id = domain_id
         self.target = [float(v) for v in target]
+        self.period_ns = round(period_s * 1e9)
         self.stop = threading.Event()
-        self.ready = threading.Event()
         self.results = {}
-        self.sim_at = {}
-        self.sim_done = {}
+        self.steps = {}
+        self.forwarded = 0
         self.initial_w = None
         self.error = None
 
     def run(self):
-        """The thread: tune, keep any error for the test."""
+        """The thread: forward and tune, keep any error for the test."""
         try:
             with self._node() as (node, executor):
                 self._tune(node, executor)
@@ -228,81 +238,104 @@ class Tuner(threading.Thread):
             context.try_shutdown()
 
     def _tune(self, node, executor):
-        sim_s = [0.0]
-
-        def on_diagnostics(message):
-            for status in message.status:
-                if status.name == 'bridge':
-                    values = {kv.key: kv.value for kv in status.values}
-                    sim_s[0] = float(values.get('sim_time_s', sim_s[0]))
-
-        node.create_subscription(diagnostic_msgs.DiagnosticArray, '/diagnostics',
-                                 on_diagnostics, 50)
-        target_publisher = node.create_publisher(
-            Float64MultiArray, '/servo/target',
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        held = collections.deque()
+        node.create_subscription(JointState, TUNER_COMMANDS, lambda message: held.append(message),
+                                 RELIABLE_QOS)
+        forward = node.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
+        target_publisher = node.create_publisher(Float64MultiArray, '/servo/target',
+                                                 RELIABLE_QOS)
         client = AsyncParameterClient(node, 'servo')
         deadline = time.monotonic() + WAIT_S
         if not client.wait_for_services(timeout_sec=WAIT_S):
             raise AssertionError('the servo parameter services never appeared')
-        # A first request settles the service's reply path before anything is timed.
         self.initial_w = list(self._wait(executor, client.get_parameters(['W']),
                                          deadline).values[0].double_array_value)
-        # The servo and the recorder must hear the target.
-        while target_publisher.get_subscription_count() < 2:
-            assert time.monotonic() < deadline, 'servo and recorder never subscribed the target'
+        # Servo and recorder hear the target; bridge and recorder the forwarded commands.
+        while (target_publisher.get_subscription_count() < 2
+               or forward.get_subscription_count() < 2):
+            assert time.monotonic() < deadline, 'target or commands never matched'
             executor.spin_once(timeout_sec=0.02)
-        # The bridge waits for this subscription before it steps (tuned_run), so the
-        # plan's sim times hold however long the set-up above took.
+        # The bridge waits for this subscription before it steps (tuned_run).
         node.create_subscription(JointState, '/joint_states', lambda message: None,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self.ready.set()
-        plan = [(INVALID_AT_S, 'invalid', BAD_W), (VALID_AT_S, 'valid', NEW_W),
-                (TARGET_AT_S, 'target', None)]
-        done_s = 0.0
-        for at_s, name, w in plan:
-            at_s = max(at_s, done_s + 0.1)  # cycles between one action and the next
-            while sim_s[0] < at_s:
-                assert time.monotonic() < deadline and not self.stop.is_set(), f'no sim {at_s} s'
-                executor.spin_once(timeout_sec=0.01)
-            self.sim_at[name] = sim_s[0]
-            if w is None:
-                target_publisher.publish(Float64MultiArray(data=self.target))
-            else:
-                future = client.set_parameters([Parameter('W', value=w)])
-                self.results[name] = self._wait(executor, future, deadline).results[0]
-            done_s = self.sim_done[name] = sim_s[0]
-        while not self.stop.is_set() and time.monotonic() < deadline:
+        plan = {INVALID_STEP: 'invalid', VALID_STEP: 'valid', TARGET_STEP: 'target'}
+        while not self.stop.is_set():
             executor.spin_once(timeout_sec=0.05)
+            while held:
+                command = held.popleft()
+                step = round(stamp_ns(command.header.stamp) / self.period_ns)
+                name = plan.pop(step, None)
+                if name is not None:
+                    self._act(name, client, target_publisher, executor)
+                    self.steps[name] = step
+                forward.publish(command)
+                self.forwarded += 1
+
+    def _act(self, name, client, target_publisher, executor):
+        deadline = time.monotonic() + WAIT_S
+        if name == 'target':
+            # The servo takes the target before the request that follows it (its executor
+            # handles what arrived in order, subscriptions before services), so once the
+            # answer is here the target is set.
+            target_publisher.publish(Float64MultiArray(data=self.target))
+            self._wait(executor, client.get_parameters(['W']), deadline)
+            return
+        w = BAD_W if name == 'invalid' else NEW_W
+        future = client.set_parameters([Parameter('W', value=w)])
+        self.results[name] = self._wait(executor, future, deadline).results[0]
 
 
 @pytest.fixture(scope='module')
 def tuned_run(tmp_path_factory):
-    """fig6_5 for 3 s in lock-step with gain changes and a new target: (scenario, out, tuner)."""
+    """fig6_5 for 3 s in lock-step with gain changes and a new target: (scenario, out, tuner).
+
+    The tuner sits between the servo (its commands remapped to the tuner) and
+    the bridge, and the bridge waits for the tuner's /joint_states subscription too.
+    """
     scenario = Scenario.from_file(FIG6_5).variant({'duration_s': TUNED_DURATION_S},
                                                   name='fig6_5_tuned')
     y0 = TaskSpace.from_spec(scenario.model, scenario.servo.system).evaluate(
         scenario.model.kinematics(scenario.initial_positions))[0]
     target = y0 + scenario.servo.reference.delta + TARGET_SHIFT
-    tuner = Tuner(TUNED_DOMAIN, target)
+    tuner = Tuner(TUNED_DOMAIN, target, scenario.period_s)
     tuner.start()
     out = str(tmp_path_factory.mktemp('tuned'))
-    bridge_parameters = ros_runner.bridge_parameters
+    bridge_parameters, node_command = ros_runner.bridge_parameters, ros_runner.node_command
 
     def waiting_for_the_tuner(*args, **kwargs):
         parameters = bridge_parameters(*args, **kwargs)
         parameters['wait_for_subscribers'] += 1  # the tuner's /joint_states
         return parameters
 
+    def commanding_the_tuner(name, *args, **kwargs):
+        command = node_command(name, *args, **kwargs)
+        if name == 'servo':
+            command += ['--ros-args', '-r', f'joint_commands:={TUNER_COMMANDS}', '--']
+        return command
+
     try:
         with pytest.MonkeyPatch.context() as patch:
             patch.setattr(ros_runner, 'bridge_parameters', waiting_for_the_tuner)
+            patch.setattr(ros_runner, 'node_command', commanding_the_tuner)
             result = run_ros(scenario, out, domain_id=TUNED_DOMAIN)
+    except ros_runner.RosRunError as error:
+        raise AssertionError(f'tuner: {tuner.error!r}') from error
     finally:
         tuner.stop.set()
         tuner.join(timeout=WAIT_S)
     assert tuner.error is None, tuner.error
     return scenario, result, tuner
+
+
+def _tuned_series(tuned_run):
+    """The tuned run's series, checked to hold every cycle k at row k (t = k P)."""
+    scenario, result, tuner = tuned_run
+    series = series_from_bag(result.bag_dir, scenario)
+    assert len(series) == scenario.cycles + 1 == tuner.forwarded
+    np.testing.assert_allclose(series.t_s, np.arange(len(series)) * scenario.period_s,
+                               rtol=0.0, atol=1e-12)
+    assert tuner.steps == {'invalid': INVALID_STEP, 'valid': VALID_STEP, 'target': TARGET_STEP}
+    return series
 
 
 def _law_torques(scenario, series, w):
@@ -330,39 +363,52 @@ def _parameter_events(bag_dir):
     return events
 
 
+def test_tuned_run_holds_every_cycle_and_acts_at_the_planned_steps(tuned_run):
+    """The tuned run's bag holds every cycle k at t = k P, and the tuner acted at its steps."""
+    scenario, result, tuner = tuned_run
+    _tuned_series(tuned_run)
+    counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
+    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
+                  '/clock'):
+        assert counts[topic] == scenario.cycles + 1, topic
+
+
 def test_invalid_gain_change_is_rejected_and_the_old_gains_run_on(tuned_run):
-    """An invalid W is refused with its reason; the torques keep following the old W."""
+    """An invalid W is refused with its reason; the torques keep following the old W.
+
+    Every cycle up to the valid set, those after the refusal included, follows the old W.
+    """
     scenario, result, tuner = tuned_run
     rejected = tuner.results['invalid']
     assert tuner.initial_w == OLD_W
     assert not rejected.successful
     assert rejected.reason.startswith('W:') and 'positive semi-definite' in rejected.reason
-    series = series_from_bag(result.bag_dir, scenario)
-    switch = np.flatnonzero(series.t_s >= tuner.sim_at['valid'])[0]
+    series = _tuned_series(tuned_run)
     old = _law_torques(scenario, series, OLD_W)
-    assert np.any(series.t_s[:switch] > tuner.sim_done['invalid'])  # cycles after the refusal
-    np.testing.assert_allclose(series['torque'][:switch], old[:switch], rtol=0.0, atol=1e-9)
+    last_old = VALID_STEP + 1
+    np.testing.assert_allclose(series['torque'][:last_old], old[:last_old], rtol=0.0, atol=1e-9)
     assert all(w != BAD_W for _, w in _parameter_events(result.bag_dir))
 
 
 def test_gain_change_takes_effect_at_the_next_cycle_and_is_in_the_bag(tuned_run):
     """A W set mid-run drives the torque from the first cycle after the set, as the bag shows.
 
-    The recorded torques follow the old W up to one cycle and the new W from
-    the next on; the /parameter_events of the set is stamped (servo's sim
-    clock) between those two cycles, and the replayed potential energy uses
-    the new W from that cycle on.
+    The set is made while the answer to state VALID_STEP is held: the recorded
+    torques follow the old W up to that cycle and the new W from the next on;
+    the /parameter_events of the set is stamped (servo's sim clock) between
+    those two cycles, the servo's ``parameters`` status names that state, and
+    the replayed potential energy uses the new W from the next cycle on.
     """
     scenario, result, tuner = tuned_run
     assert tuner.results['valid'].successful
-    series = series_from_bag(result.bag_dir, scenario)
+    series = _tuned_series(tuned_run)
     old = _law_torques(scenario, series, OLD_W)
     new = _law_torques(scenario, series, NEW_W)
     torque = series['torque']
     matches_old = np.all(np.abs(torque - old) <= 1e-9, axis=1)
     matches_new = np.all(np.abs(torque - new) <= 1e-9, axis=1)
-    first_new = int(np.flatnonzero(matches_new)[0])
-    assert first_new > 0 and np.all(matches_old[:first_new])
+    first_new = VALID_STEP + 1
+    assert np.all(matches_old[:first_new]) and not np.any(matches_new[:first_new])
     assert np.all(matches_new[first_new:])
     events = _parameter_events(result.bag_dir)
     assert [w for _, w in events] == [NEW_W]
@@ -374,19 +420,24 @@ def test_gain_change_takes_effect_at_the_next_cycle_and_is_in_the_bag(tuned_run)
             0.5 * float(error[k] @ np.diag(w) @ error[k]), rel=1e-12, abs=1e-15)
     changes = series.metadata['ros']['parameter_changes']
     assert [change['parameters'] for change in changes] == [{'W': NEW_W}]
+    assert changes[0]['applies_after_t_s'] == pytest.approx(series.t_s[VALID_STEP], abs=1e-12)
 
 
 def test_new_target_mid_run_is_tracked(tuned_run):
-    """A target sent on /servo/target becomes the reference at once and the hand follows it."""
+    """A target sent on /servo/target is the reference from the next cycle on; the hand follows.
+
+    The target is sent while the answer to state TARGET_STEP is held: the
+    reference is the old one up to that cycle and exactly the target after it.
+    """
     scenario, result, tuner = tuned_run
-    series = series_from_bag(result.bag_dir, scenario)
+    series = _tuned_series(tuned_run)
     target = np.array(tuner.target)
-    after = series.t_s > tuner.sim_at['target'] + 0.1
-    np.testing.assert_allclose(series['y_ref'][after], np.broadcast_to(target, (after.sum(), 4)),
+    after = slice(TARGET_STEP + 1, None)
+    y_ref = series['y_ref']
+    np.testing.assert_allclose(y_ref[after], np.broadcast_to(target, y_ref[after].shape),
                                rtol=0.0, atol=1e-12)
-    before = series.t_s < tuner.sim_at['target']
-    assert np.all(np.abs(series['y_ref'][before] - target).max(axis=1) > 0.02)
-    jump = np.linalg.norm(series['y'][after][0] - target)
+    assert np.all(np.abs(y_ref[:TARGET_STEP + 1] - target).max(axis=1) > 0.02)
+    jump = np.linalg.norm(series['y'][TARGET_STEP + 1] - target)
     final = np.linalg.norm(series['y'][-1] - target)
     assert jump > 0.04 and final < 0.1 * jump
     assert any(True for _ in read_bag(result.bag_dir, topics=['/servo/target']))
