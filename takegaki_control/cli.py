@@ -69,7 +69,9 @@ def _run_command(arguments):
         from takegaki_control.inprocess_runner import run_scenario_inprocess
         metrics = run_scenario_inprocess(path, arguments.out)
     else:
-        from takegaki_control.ros_runner import run_scenario_ros
+        from takegaki_control.ros_runner import check_domain_id, run_scenario_ros
+        if arguments.domain_id is not None:
+            check_domain_id(arguments.domain_id, field='--domain-id')
         try:
             metrics = run_scenario_ros(path, arguments.out, realtime=arguments.realtime,
                                        domain_id=arguments.domain_id)
@@ -111,7 +113,8 @@ def build_parser():
     run.add_argument('--realtime', action='store_true',
                      help='ros transport: wall-clock physics instead of lock-step')
     run.add_argument('--domain-id', type=int, default=None,
-                     help='ros transport: ROS_DOMAIN_ID (default 200 + pid %% 31)')
+                     help='ros transport: ROS_DOMAIN_ID, 0-101 (default: the first of 79-101 '
+                     'that no other run on this machine holds)')
     run.set_defaults(handler=_run_command)
     analyze = commands.add_parser(
         'analyze', help='recompute metrics.json and figures of a run from its bag alone')

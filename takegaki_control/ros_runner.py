@@ -37,10 +37,15 @@ the recorder (the bag is finalised) and re-raises ``KeyboardInterrupt``. The
 children run in their own process groups (a terminal's Ctrl-C reaches the
 runner only, which stops them in order) and get SIGTERM if the runner dies.
 
-Domain: ``domain_id`` or, by default, ``200 + pid % 31`` (200-230; the tests
-own 60-199, see CONTRIBUTING.md).
+Domain: ``domain_id`` (0-101), or by default the first of
+:data:`DOMAIN_ID_POOL` (79-101; the tests own 1-78, see CONTRIBUTING.md)
+that no other run on this machine holds. A run holds its domain for its whole
+length through ``domain_coordinator`` (a TCP port 32768 + domain bound,
+released when the runner exits however it exits), so runs started at once
+take different domains; an explicit ``domain_id`` another run holds is refused.
 """
 
+import contextlib
 from dataclasses import dataclass
 import os
 import shutil
@@ -50,6 +55,7 @@ import sys
 import threading
 import time
 
+import domain_coordinator
 from sim_bridge.device_config import SECTIONS as DEVICE_SECTIONS
 from takegaki_control.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
                                          CUSTOM_DATA_SCENARIO_PATH, write_bag_outputs)
@@ -60,8 +66,12 @@ from takegaki_control.servo_parameters import parameters_from_config
 import yaml
 
 PACKAGE = 'takegaki_control'
-#: Default domains of ``takegaki run`` (one per run, from the runner's pid).
-DOMAIN_ID_RANGE = range(200, 231)
+#: ``ROS_DOMAIN_ID`` values a run accepts: what the ROS 2 documentation advises on Linux
+#: (above ~101 the middleware's ports fall into the kernel's ephemeral port range, where a
+#: port taken by another socket delays discovery; Fast DDS refuses domains above 232).
+DOMAIN_ID_RANGE = range(0, 102)
+#: Domains a run picks from when it is given none: the first one no other run holds.
+DOMAIN_ID_POOL = range(79, 102)
 #: Node name -> Python module run with ``python -m`` (the console scripts' targets).
 NODE_MODULES = {
     'recorder': 'takegaki_control.recorder_node',
@@ -113,10 +123,87 @@ class RosRunError(TakegakiError):
         super().__init__(message)
 
 
-def default_domain_id(pid=None):
-    """The runner's default ``ROS_DOMAIN_ID``: 200 + pid % 31 (200-230)."""
-    pid = os.getpid() if pid is None else pid
-    return DOMAIN_ID_RANGE.start + pid % len(DOMAIN_ID_RANGE)
+def check_domain_id(domain_id, field='domain_id'):
+    """Return ``domain_id`` as an int if it is in :data:`DOMAIN_ID_RANGE` (0-101).
+
+    Raises:
+        ConfigError: naming ``field``, for anything else.
+    """
+    if isinstance(domain_id, bool) or not isinstance(domain_id, int) \
+            or domain_id not in DOMAIN_ID_RANGE:
+        raise ConfigError(field, domain_id,
+                          f'expected a whole number {DOMAIN_ID_RANGE.start}-'
+                          f'{DOMAIN_ID_RANGE.stop - 1} (above 101 the DDS ports fall into '
+                          "Linux's ephemeral port range)")
+    return domain_id
+
+
+#: Domains this process holds (a comparison run reuses its main run's).
+_held_domains = set()
+_held_lock = threading.Lock()
+
+
+class _NoneFree(Exception):
+    """Every candidate domain is held."""
+
+
+def _first_free(candidates):
+    """A ``domain_coordinator`` selector: the next candidate this process does not hold."""
+    candidates = iter(candidates)
+
+    def select():
+        with _held_lock:
+            for candidate in candidates:
+                if candidate not in _held_domains:
+                    return candidate
+        raise _NoneFree()
+    return select
+
+
+@contextlib.contextmanager
+def reserved_domain(domain_id=None):
+    """Hold a ``ROS_DOMAIN_ID`` for this process while the context lasts; yield it.
+
+    ``domain_coordinator`` holds domain d by binding TCP port 32768 + d: no other
+    process of the same network namespace (whose loopback carries the run's
+    localhost discovery) can hold it until this one releases it or exits.
+
+    Args:
+        domain_id: The domain to hold (0-101), or None for the first free one of
+            :data:`DOMAIN_ID_POOL`. One this process already holds is yielded as is.
+
+    Raises:
+        ConfigError: ``domain_id`` is out of range or held by another process, or
+            every domain of the pool is.
+    """
+    if domain_id is not None:
+        domain_id = check_domain_id(domain_id)
+        with _held_lock:
+            nested = domain_id in _held_domains
+        if nested:
+            yield domain_id
+            return
+    candidates = DOMAIN_ID_POOL if domain_id is None else [domain_id]
+    reservation = domain_coordinator.domain_id(_first_free(candidates))
+    try:
+        held = reservation.__enter__()
+    except (_NoneFree, RuntimeError):
+        if domain_id is not None:
+            raise ConfigError('domain_id', domain_id, 'held by another run on this machine '
+                              '(choose another, or leave it out for a free one)') from None
+        raise ConfigError('domain_id', None,
+                          f'every domain {DOMAIN_ID_POOL.start}-{DOMAIN_ID_POOL.stop - 1} is '
+                          'held by another run on this machine; pass a free one') from None
+    with _held_lock:
+        _held_domains.add(held)
+    try:
+        yield held
+    finally:
+        with _held_lock:
+            _held_domains.discard(held)
+        # Closed as on a normal exit whatever the body raised: domain_coordinator would
+        # take an OSError of the body for a busy port and try the next domain.
+        reservation.__exit__(None, None, None)
 
 
 # -- parameters ---------------------------------------------------------------------------
@@ -293,8 +380,14 @@ def write_params_file(path, parameters):
 # -- processes ----------------------------------------------------------------------------
 
 def _child_setup(niceness):
-    """Child pre-exec: SIGTERM when the runner dies (Linux), so no node outlives it; nice."""
+    """Child pre-exec: default SIGINT/SIGTERM, SIGTERM when the runner dies (Linux); nice.
+
+    Ignored signals survive ``exec``: a runner started with SIGINT ignored would
+    pass that on (the nodes install their own handlers, but only once running).
+    """
     def setup():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_DFL)
         try:
             import ctypes
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
@@ -459,7 +552,8 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
         scenario: A :class:`~takegaki_control.scenario.Scenario`.
         out_dir: Output directory (created): ``params.yaml``, ``logs/``, the bag.
         realtime: Wall-clock stepping instead of lock-step.
-        domain_id: ``ROS_DOMAIN_ID``; default :func:`default_domain_id`.
+        domain_id: ``ROS_DOMAIN_ID`` (0-101); default the first free one of
+            :data:`DOMAIN_ID_POOL`. Held for the run (:func:`reserved_domain`).
         bag_name: Name of the bag directory below ``out_dir``.
         launcher: How the nodes are started (:func:`node_command`).
         timeout_s: Wall time allowed for the whole run; default
@@ -471,12 +565,19 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
 
     Raises:
         RosRunError: A node failed or the run timed out (all nodes are stopped).
-        ConfigError: The scenario cannot run over ROS, or ``out_dir`` holds
-            something else where the bag goes.
-        KeyboardInterrupt: Ctrl-C or SIGTERM; the nodes are stopped and the bag finalised.
+        ConfigError: The scenario cannot run over ROS, ``out_dir`` holds
+            something else where the bag goes, or ``domain_id`` is out of range
+            or held by another run.
+        KeyboardInterrupt: SIGINT or SIGTERM (handled even where the runner was
+            started with SIGINT ignored, as a background job of a script is); the
+            nodes are stopped and the bag finalised.
     """
+    with reserved_domain(domain_id) as held:
+        return _run_ros(scenario, out_dir, realtime, held, bag_name, launcher, timeout_s, text)
+
+
+def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout_s, text):
     started = time.monotonic()
-    domain_id = default_domain_id() if domain_id is None else int(domain_id)
     os.makedirs(out_dir, exist_ok=True)
     bag_dir = os.path.abspath(os.path.join(out_dir, bag_name))
     suffix = '' if bag_name == 'bag' else '_' + bag_name
@@ -491,7 +592,7 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
     environment = node_environment(domain_id, launcher)
     niceness = REALTIME_NICENESS if realtime else {}
     nodes = {}
-    previous_handler = _install_sigterm_handler()
+    previous_handlers = _install_stop_handlers()
     try:
         for name in START_ORDER:
             nodes[name] = NodeProcess(name, node_command(name, launcher), params_path,
@@ -505,7 +606,7 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
         _stop_all(nodes)
         raise
     finally:
-        _restore_sigterm_handler(previous_handler)
+        _restore_handlers(previous_handlers)
         for node in nodes.values():
             node.close()
     return RosRunResult(scenario=scenario, bag_dir=bag_dir, params_path=params_path,
@@ -565,19 +666,26 @@ def _stop_all(nodes):
             nodes[name].stop()
 
 
-def _install_sigterm_handler():
-    if threading.current_thread() is not threading.main_thread():
-        return None
+def _install_stop_handlers():
+    """SIGINT raises KeyboardInterrupt, SIGTERM :class:`_Terminated`; return the old handlers.
 
-    def handler(signum, frame):
+    Installed explicitly: a process started with SIGINT ignored (a background job
+    of a non-interactive shell) keeps it ignored, and Python then installs no
+    KeyboardInterrupt handler of its own.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def terminated(signum, frame):
         raise _Terminated()
 
-    return signal.signal(signal.SIGTERM, handler)
+    return {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+            signal.SIGTERM: signal.signal(signal.SIGTERM, terminated)}
 
 
-def _restore_sigterm_handler(previous):
-    if previous is not None and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, previous)
+def _restore_handlers(previous):
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
 
 
 def runner_section(result):
@@ -600,7 +708,8 @@ def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
         path: Scenario YAML.
         out_dir: Output directory (created if missing).
         realtime: Wall-clock stepping instead of lock-step.
-        domain_id: ``ROS_DOMAIN_ID``; default :func:`default_domain_id`.
+        domain_id: ``ROS_DOMAIN_ID`` (0-101); default the first free one of
+            :data:`DOMAIN_ID_POOL`, held for both runs of a comparison.
 
     Returns:
         dict: The metrics written to ``out_dir/metrics.json``.
@@ -611,14 +720,15 @@ def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, 'scenario.yaml'), 'w', encoding='utf-8') as stream:
         stream.write(text)
-    result = run_ros(scenario, out_dir, realtime=realtime, domain_id=domain_id, text=text)
-    compared = scenario.compared()
-    compare_bag = None
-    if compared is not None:
-        label = scenario.compare_label
-        compare_result = run_ros(compared, out_dir, realtime=realtime,
-                                 domain_id=result.domain_id, bag_name=f'bag_{label}')
-        compare_bag = compare_result.bag_dir
+    with reserved_domain(domain_id) as held:
+        result = run_ros(scenario, out_dir, realtime=realtime, domain_id=held, text=text)
+        compared = scenario.compared()
+        compare_bag = None
+        if compared is not None:
+            label = scenario.compare_label
+            compare_result = run_ros(compared, out_dir, realtime=realtime, domain_id=held,
+                                     bag_name=f'bag_{label}')
+            compare_bag = compare_result.bag_dir
     return write_bag_outputs(result.bag_dir, out_dir, scenario=scenario,
                              compare_bag_dir=compare_bag,
                              extra={'runner': runner_section(result)})

@@ -12,6 +12,32 @@ if ROOT not in sys.path:
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 
+#: The ``ROS_DOMAIN_ID`` range of each DDS test file, disjoint and within 0-101 (above
+#: ~101 the middleware's ports fall into Linux's ephemeral port range). A file takes its
+#: domains as ``domain_range(__file__)[i]``, so it cannot leave its range without an
+#: IndexError. ``takegaki run`` picks from ``ros_runner.DOMAIN_ID_POOL`` (79-101);
+#: CONTRIBUTING.md shows this table and test_ros_domains.py checks both.
+TEST_DOMAINS = {
+    'test_install.py': range(1, 5),
+    'test_node_runtime.py': range(5, 6),
+    'test_rosbag2_writer.py': range(6, 8),
+    'test_rosbag2_reader.py': range(8, 9),
+    'test_gain_certificates.py': range(9, 10),
+    'test_servo_node.py': range(10, 30),
+    'test_recorder_node.py': range(30, 35),
+    'test_bridge_node.py': range(35, 55),
+    'test_launch.py': range(55, 57),
+    'test_servo_safety.py': range(57, 59),
+    'test_cli.py': range(59, 69),
+    'test_ros_runner.py': range(69, 79),
+}
+
+
+def domain_range(path):
+    """The ``ROS_DOMAIN_ID`` range owned by the test file at ``path`` (see TEST_DOMAINS)."""
+    return TEST_DOMAINS[os.path.basename(path)]
+
+
 SI_URDF = os.path.join(ROOT, 'config', 'urdf', 'si_4dof.urdf')
 ARM6_URDF = os.path.join(ROOT, 'config', 'urdf', 'arm_6dof.urdf')
 CRANK_URDF = os.path.join(ROOT, 'config', 'urdf', 'crank.urdf')

@@ -5,10 +5,18 @@ import subprocess
 import sys
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Highest ROS_DOMAIN_ID a test may use (above, DDS ports meet Linux's ephemeral ports).
+MAX_TEST_DOMAIN_ID = 101
 
 
 def node_environment(domain_id):
-    """Environment of a node process: private domain, localhost discovery, this checkout."""
+    """Environment of a node process: private domain, localhost discovery, this checkout.
+
+    Raises:
+        ValueError: ``domain_id`` is not in 0-101 (the tests' domains, conftest.TEST_DOMAINS).
+    """
+    if not 0 <= int(domain_id) <= MAX_TEST_DOMAIN_ID:
+        raise ValueError(f'ROS_DOMAIN_ID {domain_id}: tests use 0-{MAX_TEST_DOMAIN_ID}')
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

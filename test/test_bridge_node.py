@@ -1,7 +1,7 @@
 """Tests of sim_bridge.bridge_node: the bridge in a subprocess, a servo stand-in in-process.
 
 Each end-to-end test runs ``python -m sim_bridge.bridge_node`` on its own
-``ROS_DOMAIN_ID`` (150-169) with localhost discovery; the test node lives in
+``ROS_DOMAIN_ID`` (``DOMAINS``) with localhost discovery; the test node lives in
 a private rclpy context of the test process and answers each state with the
 gravity torque of :class:`takegaki_control.RobotModel` (which holds the arm
 still), stamped with the state's stamp. Every wait has a timeout; no test
@@ -16,6 +16,7 @@ import signal
 import threading
 import time
 
+from conftest import domain_range
 from node_processes import finish as finish_node, start_node
 import numpy as np
 import pytest
@@ -42,6 +43,8 @@ RESOLUTION_RAD = math.pi / 2048
 START_TIMEOUT_S = 20.0
 RUN_TIMEOUT_S = 30.0
 EXIT_TIMEOUT_S = 20.0
+#: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS).
+DOMAINS = domain_range(__file__)
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ERROR = diagnostic_msgs.DiagnosticStatus.ERROR
 
@@ -285,7 +288,7 @@ def held_runs(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp('held')
     params = lockstep_params(0.2, 'lockstep_timeout_s:=10.0', 'diagnostics_period_s:=0.01')
     return run_many(tmp_path, [(domain, params, {'tamper': tamper_stale_and_rejected})
-                               for domain in (150, 151)])
+                               for domain in (DOMAINS[0], DOMAINS[1])])
 
 
 def test_lockstep_holds_the_arm_still(held_runs):
@@ -340,7 +343,7 @@ def test_potentiometer_quantisation_and_crank_topic(tmp_path):
     """π/2048 potentiometers give readings on that grid; the crank publishes joint `crank`."""
     devices = ('devices:="{potentiometer: {resolution_rad: %r}, '
                'crank_potentiometer: {resolution_rad: %r}}"' % (RESOLUTION_RAD, RESOLUTION_RAD))
-    servo, code, stderr = run_to_end(tmp_path, 152, lockstep_params(
+    servo, code, stderr = run_to_end(tmp_path, DOMAINS[2], lockstep_params(
         0.02, devices, 'crank_enabled:=true', 'publish_velocity:=true'))
     assert code == 0, stderr
     assert len(servo.states) >= 20
@@ -369,9 +372,10 @@ def side_runs(tmp_path_factory):
     missing = [(domain_id, lockstep_params(
         0.005, 'lockstep_timeout_s:=0.05', f'missing_command_policy:={policy}',
         'diagnostics_period_s:=1.0', f'executor:={executor}'), {'answer': False})
-        for domain_id, policy, executor in ((153, 'gravity', 'events'), (154, 'zero', 'single'))]
-    realtime = (162, ['initial_positions:=' + str(Q0), 'duration_s:=0.3', 'lockstep:=false',
-                      'watchdog_timeout_s:=1.0'], {})
+        for domain_id, policy, executor in ((DOMAINS[3], 'gravity', 'events'),
+                                            (DOMAINS[4], 'zero', 'single'))]
+    realtime = (DOMAINS[12], ['initial_positions:=' + str(Q0), 'duration_s:=0.3',
+                              'lockstep:=false', 'watchdog_timeout_s:=1.0'], {})
     results = run_many(tmp_path, missing + [realtime])
     return {'gravity': results[0], 'zero': results[1], 'realtime': results[2]}
 
@@ -412,9 +416,9 @@ def start_realtime(tmp_path, domain_id, *extra):
 
 def test_realtime_watchdog_reports_error_and_holds_the_arm(tmp_path):
     """Real time without commands: the watchdog trips, /diagnostics says ERROR, gravity holds."""
-    process = start_realtime(tmp_path, 155, 'watchdog_timeout_s:=0.05')
+    process = start_realtime(tmp_path, DOMAINS[5], 'watchdog_timeout_s:=0.05')
     try:
-        with ros_node(155) as (node, executor):
+        with ros_node(DOMAINS[5]) as (node, executor):
             servo = ServoStandIn(node, answer=False)
             spin_until(executor, lambda: any(
                 d.status[0].level == ERROR for d in servo.diagnostics),
@@ -432,7 +436,7 @@ def test_realtime_watchdog_reports_error_and_holds_the_arm(tmp_path):
     assert code == 0, stderr
 
 
-SIGNALS = {'SIGINT': (156, signal.SIGINT), 'SIGTERM': (157, signal.SIGTERM)}
+SIGNALS = {'SIGINT': (DOMAINS[6], signal.SIGINT), 'SIGTERM': (DOMAINS[7], signal.SIGTERM)}
 
 
 @pytest.fixture(scope='module')
@@ -463,11 +467,11 @@ def test_signal_stops_cleanly(signalled, name):
 
 
 BAD_PARAMETERS = [
-    (158, 'period_s:=-0.001', 'period_s'),
-    (159, 'missing_command_policy:=explode', 'missing_command_policy'),
-    (160, 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
+    (DOMAINS[8], 'period_s:=-0.001', 'period_s'),
+    (DOMAINS[9], 'missing_command_policy:=explode', 'missing_command_policy'),
+    (DOMAINS[10], 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
      'devices.potentiometer.resolution_rad'),
-    (161, 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
+    (DOMAINS[11], 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
 ]
 
 

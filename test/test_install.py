@@ -4,9 +4,12 @@ import os
 import subprocess
 import sys
 
+from conftest import domain_range
 import pytest
 
 PACKAGE = 'takegaki_control'
+#: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS).
+DOMAINS = domain_range(__file__)
 # Each node executable, started with a configuration error, must run its node code
 # and exit 2 naming the offending parameter (a start-up check that needs no peers).
 NODE_CHECKS = {
@@ -68,7 +71,7 @@ def test_lib_node_executables_run(name):
     path = os.path.join(sys.prefix, 'lib', PACKAGE, name)
     assert os.access(path, os.X_OK), path
     arguments, parameter = NODE_CHECKS[name]
-    domain_id = 60 + sorted(NODE_CHECKS).index(name)
+    domain_id = DOMAINS[sorted(NODE_CHECKS).index(name)]
     result = subprocess.run([path, '--ros-args'] + arguments, env=_environment(domain_id),
                             capture_output=True, text=True, cwd='/', timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr

@@ -1,7 +1,8 @@
-"""Tests of takegaki_control.node_runtime's parameter services, over DDS on domain 100."""
+"""Tests of takegaki_control.node_runtime's parameter services, over DDS on its own domain."""
 
 import time
 
+from conftest import domain_range
 from rcl_interfaces.msg import Parameter as ParameterMessage
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -11,7 +12,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from takegaki_control.node_runtime import GuardedParameterService
 
-DOMAIN_ID = 100
+DOMAIN_ID = domain_range(__file__)[0]
 WAIT_S = 20.0
 
 

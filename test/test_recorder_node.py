@@ -1,7 +1,7 @@
 """End-to-end tests of takegaki_control.recorder_node: a recorder process and a publisher node.
 
 Each test runs the recorder as a subprocess on its own ``ROS_DOMAIN_ID``
-(141-149) with localhost discovery; the publishers live in a private rclpy
+(``DOMAINS``) with localhost discovery; the publishers live in a private rclpy
 context of the test process. Every wait has a timeout; no test asserts a
 wall-clock duration.
 """
@@ -11,6 +11,7 @@ import os
 import signal
 import time
 
+from conftest import domain_range
 from node_processes import finish as finish_node, start_node
 import pytest
 
@@ -30,6 +31,8 @@ BEST_EFFORT_TOPIC = '/servo/task_state'
 COUNT = 40
 MATCH_TIMEOUT_S = 15.0
 EXIT_TIMEOUT_S = 20.0
+#: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS).
+DOMAINS = domain_range(__file__)
 
 
 def start_recorder(tmp_path, domain_id, *params):
@@ -127,7 +130,8 @@ def all_acked(*publishers):
 
 
 @pytest.mark.parametrize('signal_number, domain_id',
-                         [(signal.SIGINT, 141), (signal.SIGTERM, 142)], ids=['SIGINT', 'SIGTERM'])
+                         [(signal.SIGINT, DOMAINS[0]), (signal.SIGTERM, DOMAINS[1])],
+                         ids=['SIGINT', 'SIGTERM'])
 def test_signal_finalises_bag_with_every_message(tmp_path, signal_number, domain_id):
     """SIGINT/SIGTERM: exit 0, no traceback, metadata counts = published, content round-trips.
 
@@ -183,7 +187,7 @@ def test_sigkill_bag_recovers_everything_flushed(tmp_path):
     the kill may be lost, but only as a suffix, and the recovered bag is valid.
     """
     bag_dir = tmp_path / 'bag'
-    domain_id = 143
+    domain_id = DOMAINS[2]
     process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}',
                              'flush_period_s:=0.5')
     try:
@@ -230,7 +234,7 @@ def test_existing_output_dir_is_refused(tmp_path):
     bag_dir = tmp_path / 'old_bag'
     bag_dir.mkdir()
     (bag_dir / 'keep.txt').write_text('previous run')
-    process = start_recorder(tmp_path, 144, f'output_dir:={bag_dir}')
+    process = start_recorder(tmp_path, DOMAINS[3], f'output_dir:={bag_dir}')
     code, stderr = finish(process)
     assert code == 2, stderr
     assert 'output_dir' in stderr and str(bag_dir) in stderr
@@ -241,7 +245,7 @@ def test_existing_output_dir_is_refused(tmp_path):
 
 def test_missing_output_dir_is_refused(tmp_path):
     """No output_dir parameter: exit 2 with an error naming output_dir, nothing written."""
-    process = start_recorder(tmp_path, 145, 'flush_period_s:=1')
+    process = start_recorder(tmp_path, DOMAINS[4], 'flush_period_s:=1')
     code, stderr = finish(process)
     assert code == 2, stderr
     assert 'output_dir' in stderr

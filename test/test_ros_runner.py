@@ -1,13 +1,15 @@
 """The ROS runner end to end: bridge, servo and recorder as processes over loopback DDS.
 
-Three runs, each a module-scoped fixture on its own ``ROS_DOMAIN_ID`` (170,
-171, 172; this file owns 170-179 of the 170-199 range) with localhost
-discovery, are shared by the tests (a fourth, on 173, is interrupted):
+Three runs, each a module-scoped fixture on its own ``ROS_DOMAIN_ID`` (this
+file's ``DOMAINS``, conftest.TEST_DOMAINS) with localhost discovery, are
+shared by the tests; others are interrupted, have their recorder paused, or
+run two at once on domains the runner picks:
 
 - ``lockstep_run``: fig6_5 shortened to 1 s, through ``run_scenario_ros``;
-- ``tuned_run``: fig6_5 for 3 s with a tuner (rclpy, private context) that,
-  on the bridge's sim clock, sends an invalid then a valid ``W`` through
-  ``AsyncParameterClient`` and a new target on ``/servo/target``;
+- ``tuned_run``: fig6_5 for 3 s with a tuner (rclpy, private context)
+  between the servo and the bridge that, holding the answer of a planned
+  step, sends an invalid then a valid ``W`` through ``AsyncParameterClient``
+  and a new target on ``/servo/target``;
 - ``realtime_run``: fig6_5 at 500 Hz for 10 s in real time, the nodes
   started as the executables the ament index finds.
 
@@ -20,13 +22,16 @@ import contextlib
 import json
 import math
 import os
+import shlex
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
 
-from conftest import ROOT
+from conftest import domain_range, ROOT
 import numpy as np
 import pytest
 
@@ -44,6 +49,7 @@ from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.bag_replay import (CUSTOM_DATA_SCENARIO, series_from_bag,  # noqa: E402
                                          stamp_ns)
+from takegaki_control.errors import ConfigError  # noqa: E402
 from takegaki_control.inprocess_runner import run_inprocess  # noqa: E402
 from takegaki_control.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
 from takegaki_control.ros_runner import run_ros, run_scenario_ros  # noqa: E402
@@ -55,7 +61,9 @@ pytestmark = pytest.mark.ros
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 FIG6_5 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml')
-LOCKSTEP_DOMAIN, TUNED_DOMAIN, REALTIME_DOMAIN, INTERRUPT_DOMAIN = 170, 171, 172, 173
+DOMAINS = domain_range(__file__)
+(LOCKSTEP_DOMAIN, TUNED_DOMAIN, REALTIME_DOMAIN, INTERRUPT_DOMAIN, PAUSED_DOMAIN,
+ IGNORED_SIGINT_DOMAIN, HELD_DOMAIN) = DOMAINS[:7]
 WAIT_S = 60.0
 OLD_W = [30.0, 30.0, 30.0, 5.0]
 NEW_W = [45.0, 40.0, 35.0, 6.0]
@@ -574,4 +582,212 @@ def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path_factory):
         time.sleep(0.1)
     info = bag_info(out / 'bag')
     assert info.message_count > 0
+    assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
+
+
+def _node_pid(domain_id, module):
+    """Pid of the node process running ``python -m module`` on ``domain_id``, or None."""
+    for pid in _processes_on_domain(domain_id):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as stream:
+                if module.encode() in stream.read().split(b'\0'):
+                    return pid
+        except OSError:
+            continue
+    return None
+
+
+def _wait_for_stepping(out, deadline, runner=None):
+    """Wait until the bridge of the run in ``out`` logged 'stepping'; False on timeout."""
+    bridge_log = out / 'logs' / 'bridge.log'
+    while not (bridge_log.is_file() and 'stepping' in bridge_log.read_text()):
+        if runner is not None:
+            assert runner.poll() is None, runner.communicate()
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
+
+
+PAUSE_S = 2.0
+
+
+@pytest.mark.skipif(not os.path.isdir('/proc'), reason='needs /proc to find the recorder')
+def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
+    """The recorder stopped (SIGSTOP) for 2 s once stepping starts: its bag still has every cycle.
+
+    The lock-step writers keep every sample until the recorder acknowledged
+    it, and bridge and servo wait for those acknowledgements before they
+    exit; with the former keep-last-10 writers such a run kept 519 of 2001.
+    """
+    scenario = Scenario.from_file(FIG6_5).variant({'duration_s': 2.0}, name='fig6_5_paused')
+    out = tmp_path_factory.mktemp('paused') / 'run'
+    paused = []
+
+    def pause():
+        if not _wait_for_stepping(out, time.monotonic() + WAIT_S):
+            return
+        pid = _node_pid(PAUSED_DOMAIN, ros_runner.NODE_MODULES['recorder'])
+        if pid is None:
+            return
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            paused.append(pid)
+            time.sleep(PAUSE_S)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+
+    thread = threading.Thread(target=pause, daemon=True)
+    thread.start()
+    result = run_ros(scenario, str(out), domain_id=PAUSED_DOMAIN)
+    thread.join(timeout=WAIT_S)
+    assert paused, 'the recorder was never paused'
+    counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
+    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
+                  '/clock'):
+        assert counts[topic] == scenario.cycles + 1, (topic, counts)
+    series = series_from_bag(result.bag_dir, scenario)
+    assert np.all(np.isfinite(series['torque'])) and np.all(np.isfinite(series['q']))
+
+
+# -- domains ----------------------------------------------------------------------------------
+
+def _bound_port(domain_id):
+    """A socket holding ``domain_id`` as another process's domain_coordinator would, or None."""
+    from domain_coordinator.impl import PORT_BASE
+    holder = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        holder.bind(('', PORT_BASE + domain_id))
+    except OSError:
+        holder.close()
+        return None
+    return holder
+
+
+def test_a_run_skips_a_domain_held_elsewhere_and_refuses_to_share_it():
+    """With a pool domain held by another process: a run takes another; naming it is refused."""
+    holders = []
+    try:
+        for domain_id in ros_runner.DOMAIN_ID_POOL:
+            holder = _bound_port(domain_id)
+            if holder is not None:
+                held = domain_id
+                holders.append(holder)
+                break
+        assert holders, 'no domain of the pool is free here'
+        with ros_runner.reserved_domain() as picked:
+            assert picked != held and picked in ros_runner.DOMAIN_ID_POOL
+            with ros_runner.reserved_domain(picked) as again:  # a comparison run: the same
+                assert again == picked
+        with pytest.raises(ConfigError) as refused:
+            with ros_runner.reserved_domain(held):
+                pass
+        assert refused.value.field == 'domain_id' and 'held by another run' in str(refused.value)
+        for domain_id in ros_runner.DOMAIN_ID_POOL:
+            holder = _bound_port(domain_id)
+            if holder is not None:
+                holders.append(holder)
+        with pytest.raises(ConfigError) as exhausted:
+            with ros_runner.reserved_domain():
+                pass
+        assert exhausted.value.field == 'domain_id' and 'every domain' in str(exhausted.value)
+    finally:
+        for holder in holders:
+            holder.close()
+
+
+@pytest.mark.parametrize('out_of_range', ['102', '230', '-1'])
+def test_run_rejects_a_domain_outside_0_101(out_of_range, tmp_path, capsys):
+    """`takegaki run --domain-id N` outside 0-101: exit 2, the reason names --domain-id.
+
+    (Refused before any process starts: these values never reach DDS.)
+    """
+    assert cli.main(['run', FIG6_5, '--out', str(tmp_path / 'run'),
+                     '--domain-id', out_of_range]) == 2
+    message = capsys.readouterr().err
+    assert '--domain-id' in message and '0-101' in message
+    assert not (tmp_path / 'run').exists()
+
+
+def _cli_environment():
+    environment = dict(os.environ, PYTHONPATH=ROOT, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    environment.pop('ROS_DOMAIN_ID', None)
+    return environment
+
+
+def test_two_runs_started_at_once_both_finish_with_their_own_bags(tmp_path_factory):
+    """Two `takegaki run` started together, no --domain-id: two pool domains, two correct bags.
+
+    Each bag holds its own run only: sample by sample the in-process run of
+    the scenario (a run that heard the other's bridge or servo would not be).
+    """
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_twice', {'duration_s': 0.5})
+    outs = [directory / f'run{index}' for index in range(2)]
+    runners = [subprocess.Popen([sys.executable, '-m', 'takegaki_control.cli', 'run', path,
+                                 '--out', str(out)], env=_cli_environment(),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+               for out in outs]
+    try:
+        outputs = [runner.communicate(timeout=2 * WAIT_S) for runner in runners]
+    finally:
+        for runner in runners:
+            if runner.poll() is None:
+                runner.kill()
+                runner.communicate()
+    for runner, (_, stderr) in zip(runners, outputs):
+        assert runner.returncode in (0, 1), stderr  # 1: a pass criterion failed
+    domains = []
+    for out in outs:
+        with open(out / 'metrics.json', encoding='utf-8') as stream:
+            domains.append(json.load(stream)['runner']['domain_id'])
+    assert len(set(domains)) == 2 and set(domains) <= set(ros_runner.DOMAIN_ID_POOL)
+    local = run_inprocess(Scenario.from_file(path)).series
+    for out in outs:
+        ros = TimeSeries.load(os.path.join(out, 'series.npz'))
+        assert len(ros) == len(local)
+        assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
+        assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
+
+
+# -- SIGINT in the background of a script ----------------------------------------------------
+
+@pytest.mark.skipif(shutil.which('bash') is None or not os.path.isdir('/proc'),
+                    reason='needs bash and /proc')
+def test_sigint_stops_a_run_started_in_the_background_of_a_script(tmp_path_factory):
+    """`takegaki run ... &` in a non-interactive shell ignores SIGINT; it still stops on it.
+
+    Exit 130, no node left on its domain, and a finalised (metadata.yaml), readable bag.
+    """
+    probe = subprocess.run(['bash', '-c', 'sleep 30 & cat /proc/$!/status; kill $!'],
+                           capture_output=True, text=True, timeout=WAIT_S)
+    ignored = next(line for line in probe.stdout.splitlines() if line.startswith('SigIgn:'))
+    assert int(ignored.split()[1], 16) >> (signal.SIGINT - 1) & 1, 'premise: SIGINT ignored'
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_background',
+                                     {'duration_s': 60.0})
+    out = directory / 'run'
+    command = shlex.join([sys.executable, '-m', 'takegaki_control.cli', 'run', path, '--out',
+                          str(out), '--domain-id', str(IGNORED_SIGINT_DOMAIN)])
+    shell = subprocess.Popen(['bash', '-c', f'{command} & echo $!; wait $!'],
+                             env=_cli_environment(), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    pid = None
+    try:
+        pid = int(shell.stdout.readline())
+        assert _wait_for_stepping(out, time.monotonic() + WAIT_S, shell), 'never stepped'
+        os.kill(pid, signal.SIGINT)
+        _, stderr = shell.communicate(timeout=WAIT_S)
+    finally:
+        if shell.poll() is None:
+            with contextlib.suppress(ProcessLookupError, TypeError):
+                os.kill(pid, signal.SIGKILL)  # its nodes get SIGTERM (PR_SET_PDEATHSIG)
+            shell.kill()
+            shell.communicate()
+    assert shell.returncode == 130, stderr
+    assert 'interrupted' in stderr
+    deadline = time.monotonic() + 10.0
+    while _processes_on_domain(IGNORED_SIGINT_DOMAIN):
+        assert time.monotonic() < deadline, _processes_on_domain(IGNORED_SIGINT_DOMAIN)
+        time.sleep(0.1)
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert bag_info(out / 'bag').message_count > 0
     assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0

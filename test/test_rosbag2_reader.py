@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 
+from conftest import domain_range
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
@@ -260,7 +261,8 @@ def test_recorder_killed_with_sigkill_loses_only_the_unflushed_chunk(tmp_path):
     """A writer process killed by SIGKILL leaves a bag that recovers to every flushed message."""
     bag = tmp_path / 'killed'
     env = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get('PYTHONPATH', ''),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='112')
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(domain_range(__file__)[0]))
     result = subprocess.run([sys.executable, '-c', KILLED_RECORDER, str(bag), '123'], env=env,
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == -signal.SIGKILL, result.stderr

@@ -9,6 +9,7 @@ import sys
 import textwrap
 import types
 
+from conftest import domain_range
 from mcap.reader import make_reader
 from mcap_ros2._dynamic import serialize_dynamic
 import numpy as np
@@ -18,6 +19,9 @@ from takegaki_control.bag import read_bag, Rosbag2Writer
 from takegaki_control.bag.qos import DURATION_INFINITE_NS
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 import yaml
+
+#: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS).
+DOMAINS = domain_range(__file__)
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -239,7 +243,8 @@ def _joint_state_layout(data):
 def _rclpy_round_trip(cases):
     try:
         result = subprocess.run([sys.executable, '-c', RCLPY_SCRIPT], input=json.dumps(cases),
-                                capture_output=True, text=True, env=ros_env(110), timeout=120)
+                                capture_output=True, text=True, env=ros_env(DOMAINS[0]),
+                                timeout=120)
     except (OSError, subprocess.TimeoutExpired) as exc:
         pytest.skip(f'cannot run rclpy subprocess: {exc}')
     if result.returncode != 0:
@@ -597,5 +602,5 @@ def test_bag_package_imports_without_rclpy():
             'list(bag.read_bag(d))\n'
             'assert "rclpy" not in sys.modules, "rclpy imported"\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            env=ros_env(111), timeout=120)
+                            env=ros_env(DOMAINS[1]), timeout=120)
     assert result.returncode == 0, result.stderr

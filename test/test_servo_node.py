@@ -6,7 +6,6 @@ for an event, bounded by a timeout; the executable tests run it as a
 subprocess. Expected torques come from a core Servo stepped on the same input.
 """
 
-import itertools
 import math
 import os
 import selectors
@@ -15,7 +14,7 @@ import subprocess
 import sys
 import time
 
-from conftest import ROOT, SI_URDF
+from conftest import domain_range, ROOT, SI_URDF
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
@@ -45,8 +44,10 @@ JOINTS = ['joint1', 'joint2', 'joint3', 'joint4']
 THETA4 = '{name: theta4, weights: {joint2: 1.0, joint3: 1.0, joint4: 1.0}}'
 CARTESIAN = f'[x, y, z, {THETA4}]'
 WAIT_S = 10.0
-#: In-process tests take 121..135 in order; the subprocess tests 136..139.
-DOMAIN_IDS = itertools.count(121)
+#: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS): the in-process tests take the
+#: first 15 in order, the subprocess tests the next two.
+DOMAINS = domain_range(__file__)
+HARNESS_DOMAIN_IDS = iter(DOMAINS[:15])
 BASE = {'lockstep': True, 'watchdog_timeout_s': 0.0, 'diagnostics_period_s': 0.1,
         'W': [10.0, 20.0, 30.0, 40.0], 'Q1': [1.0, 2.0, 3.0, 4.0], 'Q2': [0.5, 0.5, 0.5, 0.5],
         'target': [0.1, 0.2, 0.3, 0.4]}
@@ -68,8 +69,8 @@ class Harness:
     """
 
     def __init__(self, parameters, args=None):
-        self.domain_id = next(DOMAIN_IDS)
-        assert self.domain_id <= 135
+        self.domain_id = next(HARNESS_DOMAIN_IDS, None)
+        assert self.domain_id is not None, 'more harnesses than domains for them'
         self.context = Context()
         rclpy.init(args=args, context=self.context, domain_id=self.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -496,7 +497,7 @@ def _run_until_ready(params_file, domain_id):
 
 
 @pytest.mark.parametrize('signum, params_file, domain_id', [
-    (signal.SIGTERM, 'cacs_si.yaml', 136), (signal.SIGINT, 'cycs_si.yaml', 137)])
+    (signal.SIGTERM, 'cacs_si.yaml', DOMAINS[15]), (signal.SIGINT, 'cycs_si.yaml', DOMAINS[16])])
 def test_executable_exits_cleanly_on_signal(signum, params_file, domain_id):
     """The executable (-m takegaki_control.servo_node) exits 0 on the signal, no traceback."""
     process, output = _run_until_ready(params_file, domain_id)
