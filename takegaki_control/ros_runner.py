@@ -14,8 +14,9 @@ finalises the bag (``OUT/bag``). The time series is rebuilt from the bag
 Lock-step (default): the bridge publishes state k and integrates the period
 only once the command stamped t_k arrived, so the run is deterministic and
 equals the in-process run of the same scenario sample by sample. The bridge
-starts stepping only once the servo and the recorder are subscribed to the
-states and a short settling delay has passed (late discovery matches), and
+is started only once the recorder has subscribed the servo's topics, starts
+stepping only once the servo and the recorder are subscribed to the states
+and a short settling delay has passed (late discovery matches), and
 the servo holds its first answer until its command publisher is matched, so
 no sample is lost at the start. Nor later: in lock-step the bridge's and the
 servo's writers keep all and the recorder's readers keep all, so a recorder
@@ -99,6 +100,8 @@ FINAL_ANSWER_GRACE_S = 0.5
 #: Wall time a node gets to exit after SIGINT before it is terminated, s.
 STOP_TIMEOUT_S = 15.0
 _POLL_S = 0.05
+#: What the recorder logs once it subscribed a topic (recorder_node).
+RECORDING_LOG_LINE = 'Recording {topic} ['
 _LOG_TAIL_LINES = 25
 _PR_SET_PDEATHSIG = 1
 
@@ -595,6 +598,8 @@ def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout
     previous_handlers = _install_stop_handlers()
     try:
         for name in START_ORDER:
+            if name == 'bridge':
+                _wait_for_recording(nodes, servo_topics(scenario), started + STARTUP_TIMEOUT_S)
             nodes[name] = NodeProcess(name, node_command(name, launcher), params_path,
                                       environment, os.path.join(log_dir, f'{name}{suffix}.log'),
                                       niceness=niceness.get(name, 0))
@@ -613,6 +618,41 @@ def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout
                         domain_id=domain_id, realtime=realtime,
                         wall_time_s=time.monotonic() - started,
                         bridge_wall_time_s=bridge_wall_time_s, exit_codes=codes)
+
+
+def servo_topics(scenario):
+    """The topics the servo publishes every cycle for ``scenario`` (the recorder records them)."""
+    topics = ['/joint_commands', '/effort_controller/commands', '/servo/task_state',
+              '/servo/reference']
+    if scenario.servo.adaptive is not None:
+        topics.append('/servo/adaptive_gains')
+    return topics
+
+
+def _wait_for_recording(nodes, topics, deadline):
+    """Wait until the recorder has subscribed every one of ``topics`` (its log says so).
+
+    The bridge is started only then: the recorder's graph poll and subscriptions
+    no longer race the first cycles, however slowly it is scheduled.
+    """
+    recorder = nodes['recorder']
+    wanted = {RECORDING_LOG_LINE.format(topic=topic) for topic in topics}
+    while True:
+        try:
+            with open(recorder.log_path, encoding='utf-8', errors='replace') as stream:
+                text = stream.read()
+        except OSError:
+            text = ''
+        missing = sorted(line for line in wanted if line not in text)
+        if not missing:
+            return
+        for name, node in nodes.items():
+            code = node.poll()
+            if code is not None:
+                raise node.error(f'exited with status {code} before the run started')
+        if time.monotonic() > deadline:
+            raise recorder.error(f'did not subscribe {missing} in time')
+        time.sleep(_POLL_S)
 
 
 def _wait_for_bridge(nodes, deadline):
