@@ -20,9 +20,9 @@ RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           durability=DurabilityPolicy.VOLATILE)
 #: Reliable keep-all: the per-cycle writers in lock-step. A sample stays in the writer until
 #: every reliable reader (the recorder too) has acknowledged it, so a reader the scheduler
-#: starves falls behind and catches up instead of losing cycles; once the middleware's
-#: resource limit is reached (Fast DDS: 5000 samples) ``publish`` blocks, and fails after
-#: its blocking time (100 ms) without progress: loud, never a silent gap in the bag.
+#: starves falls behind and catches up instead of losing cycles (a recorder stopped for 8 s
+#: mid-run lost nothing). Should the middleware's resource limits be reached, ``publish``
+#: blocks and then fails (Fast DDS: after 100 ms) and the node exits 1: loud, never a gap.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
