@@ -256,8 +256,17 @@ class Tuner(threading.Thread):
         deadline = time.monotonic() + WAIT_S
         if not client.wait_for_services(timeout_sec=WAIT_S):
             raise AssertionError('the servo parameter services never appeared')
-        self.initial_w = list(self._wait(executor, client.get_parameters(['W']),
-                                         deadline).values[0].double_array_value)
+        # The first request can go unanswered (the server's reply writer not yet matched
+        # with this client's reader drops the reply): ask again until one is answered.
+        while True:
+            future = client.get_parameters(['W'])
+            retry = min(deadline, time.monotonic() + 1.0)
+            while not future.done() and time.monotonic() < retry:
+                executor.spin_once(timeout_sec=0.01)
+            if future.done():
+                break
+            assert time.monotonic() < deadline, 'no answer from the servo parameter services'
+        self.initial_w = list(future.result().values[0].double_array_value)
         # Servo and recorder hear the target; bridge and recorder the forwarded commands.
         while (target_publisher.get_subscription_count() < 2
                or forward.get_subscription_count() < 2):
