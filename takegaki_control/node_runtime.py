@@ -9,9 +9,11 @@ import os
 import re
 import signal
 import sys
+import time
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -33,8 +35,18 @@ EXIT_CONFIG_ERROR = 2
 MAX_DOMAIN_ID = 232
 
 #: Reliable keep-last 10: states, commands and clock in lock-step, targets and
-#: diagnostics; nothing is dropped, and a reliable writer also serves best-effort readers.
+#: diagnostics; a reliable writer also serves best-effort readers. A keep-last writer
+#: drops what a slow reader has not acknowledged once 10 newer samples are written; the
+#: lock-step writers use LOCKSTEP_QOS.
 RELIABLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+#: Reliable keep-all: the per-cycle writers in lock-step. A sample stays in the writer until
+#: every reliable reader (the recorder too) has acknowledged it, so a reader the scheduler
+#: starves falls behind and catches up instead of losing cycles (a recorder stopped for 8 s
+#: mid-run lost nothing). Should the middleware's resource limits be reached, ``publish``
+#: blocks and then fails (Fast DDS: after 100 ms) and the node exits 1: loud, never a gap.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 #: SensorData-style best effort keep-last 1: a real-time state, only the latest matters.
@@ -109,11 +121,44 @@ def spin_node(node, stop):
     executor.add_node(node)
     try:
         spin_until_stopped(executor, stop)
+        if rclpy.ok():
+            flush_publishers(node.publishers)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         shut_down(executor, node)
     return EXIT_OK
+
+
+#: Longest wait of :func:`flush_publishers` for the readers' acknowledgements, s.
+FLUSH_TIMEOUT_S = 5.0
+
+
+def flush_publishers(publishers, timeout_s=FLUSH_TIMEOUT_S):
+    """Wait until every matched reliable reader acknowledged what ``publishers`` wrote.
+
+    A keep-all writer (:data:`LOCKSTEP_QOS`) that is destroyed takes the samples a
+    slow reader (the recorder) has not acknowledged with it; waiting here first
+    keeps them. Returns at once when all is acknowledged; at most ``timeout_s`` in all.
+
+    Args:
+        publishers: rclpy publishers (None entries are skipped).
+        timeout_s: Longest wait in all, s.
+
+    Returns:
+        bool: True if every publisher was acknowledged in time.
+    """
+    deadline = time.monotonic() + timeout_s
+    acknowledged = True
+    for publisher in publishers:
+        remaining_s = deadline - time.monotonic()
+        if publisher is None:
+            continue
+        if remaining_s <= 0.0:
+            return False
+        acknowledged &= publisher.wait_for_all_acked(
+            Duration(nanoseconds=int(remaining_s * 1e9)))
+    return acknowledged
 
 
 def shut_down(executor, node):

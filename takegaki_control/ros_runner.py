@@ -14,12 +14,17 @@ finalises the bag (``OUT/bag``). The time series is rebuilt from the bag
 Lock-step (default): the bridge publishes state k and integrates the period
 only once the command stamped t_k arrived, so the run is deterministic and
 equals the in-process run of the same scenario sample by sample. The bridge
-starts stepping only once the servo and the recorder are subscribed to the
-states and a short settling delay has passed (late discovery matches), and
+is started only once the recorder has subscribed the servo's topics, starts
+stepping only once the servo and the recorder are subscribed to the states
+and a short settling delay has passed (late discovery matches), and
 the servo holds its first answer until its command publisher is matched, so
-no sample is lost at the start. Real time (``realtime=True``): the bridge
-steps on a wall-clock timer at the servo period and the servo answers what
-it receives.
+no sample is lost at the start. Nor later: in lock-step the bridge's and the
+servo's writers keep all and the recorder's readers keep all, so a recorder
+the scheduler starves falls behind and catches up (a keep-last writer would
+drop what it had not acknowledged); the bridge ends once the answer to its
+last state arrived, and every node waits for its readers' acknowledgements
+before it exits. Real time (``realtime=True``): the bridge steps on a
+wall-clock timer at the servo period and the servo answers what it receives.
 
 The scenario's raw YAML goes into the bag's ``custom_data``
 (``takegaki_control.scenario``) and next to it (``OUT/scenario.yaml``), so
@@ -33,10 +38,15 @@ the recorder (the bag is finalised) and re-raises ``KeyboardInterrupt``. The
 children run in their own process groups (a terminal's Ctrl-C reaches the
 runner only, which stops them in order) and get SIGTERM if the runner dies.
 
-Domain: ``domain_id`` or, by default, ``200 + pid % 31`` (200-230; the tests
-own 60-199, see CONTRIBUTING.md).
+Domain: ``domain_id`` (0-101), or by default the first of
+:data:`DOMAIN_ID_POOL` (79-101; the tests own 1-78, see CONTRIBUTING.md)
+that no other run on this machine holds. A run holds its domain for its whole
+length through ``domain_coordinator`` (a TCP port 32768 + domain bound,
+released when the runner exits however it exits), so runs started at once
+take different domains; an explicit ``domain_id`` another run holds is refused.
 """
 
+import contextlib
 from dataclasses import dataclass
 import os
 import shutil
@@ -46,6 +56,7 @@ import sys
 import threading
 import time
 
+import domain_coordinator
 from sim_bridge.device_config import SECTIONS as DEVICE_SECTIONS
 from takegaki_control.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
                                          CUSTOM_DATA_SCENARIO_PATH, write_bag_outputs)
@@ -56,8 +67,12 @@ from takegaki_control.servo_parameters import parameters_from_config
 import yaml
 
 PACKAGE = 'takegaki_control'
-#: Default domains of ``takegaki run`` (one per run, from the runner's pid).
-DOMAIN_ID_RANGE = range(200, 231)
+#: ``ROS_DOMAIN_ID`` values a run accepts: what the ROS 2 documentation advises on Linux
+#: (above ~101 the middleware's ports fall into the kernel's ephemeral port range, where a
+#: port taken by another socket delays discovery; Fast DDS refuses domains above 232).
+DOMAIN_ID_RANGE = range(0, 102)
+#: Domains a run picks from when it is given none: the first one no other run holds.
+DOMAIN_ID_POOL = range(79, 102)
 #: Node name -> Python module run with ``python -m`` (the console scripts' targets).
 NODE_MODULES = {
     'recorder': 'takegaki_control.recorder_node',
@@ -66,9 +81,11 @@ NODE_MODULES = {
 }
 #: Start order: the recorder first (it subscribes as publishers appear), the bridge last.
 START_ORDER = ('recorder', 'servo', 'bridge')
-#: Niceness of the node processes: the recorder yields the CPU to the control loop (its
-#: reader queues, 1000 messages per topic, absorb the delay).
-NICENESS = {'recorder': 10}
+#: Niceness of the node processes in real time: the recorder yields the CPU to the control
+#: loop (its reader queues, 1000 messages per topic, absorb the delay). Not in lock-step:
+#: there the keep-all writers hold every cycle until the recorder took it, and a starved
+#: recorder would only make them wait.
+REALTIME_NICENESS = {'recorder': 10}
 #: Wall time the bridge waits, once servo and recorder are subscribed, before stepping, s.
 START_DELAY_S = 0.5
 #: Lock-step: wall time the bridge waits for one command before its policy acts, s.
@@ -77,11 +94,14 @@ LOCKSTEP_TIMEOUT_S = 5.0
 STARTUP_TIMEOUT_S = 60.0
 #: Lock-step runs may be this many times slower than real time before the runner gives up.
 LOCKSTEP_SLOWEST_FACTOR = 20.0
-#: After the bridge ended: wall time the servo gets to answer the last state, s.
+#: Real time, after the bridge ended: wall time the servo gets to answer the last state, s.
+#: (In lock-step the bridge ends only once that answer arrived.)
 FINAL_ANSWER_GRACE_S = 0.5
 #: Wall time a node gets to exit after SIGINT before it is terminated, s.
 STOP_TIMEOUT_S = 15.0
 _POLL_S = 0.05
+#: What the recorder logs once it subscribed a topic (recorder_node).
+RECORDING_LOG_LINE = 'Recording {topic} ['
 _LOG_TAIL_LINES = 25
 _PR_SET_PDEATHSIG = 1
 
@@ -106,10 +126,87 @@ class RosRunError(TakegakiError):
         super().__init__(message)
 
 
-def default_domain_id(pid=None):
-    """The runner's default ``ROS_DOMAIN_ID``: 200 + pid % 31 (200-230)."""
-    pid = os.getpid() if pid is None else pid
-    return DOMAIN_ID_RANGE.start + pid % len(DOMAIN_ID_RANGE)
+def check_domain_id(domain_id, field='domain_id'):
+    """Return ``domain_id`` as an int if it is in :data:`DOMAIN_ID_RANGE` (0-101).
+
+    Raises:
+        ConfigError: naming ``field``, for anything else.
+    """
+    if isinstance(domain_id, bool) or not isinstance(domain_id, int) \
+            or domain_id not in DOMAIN_ID_RANGE:
+        raise ConfigError(field, domain_id,
+                          f'expected a whole number {DOMAIN_ID_RANGE.start}-'
+                          f'{DOMAIN_ID_RANGE.stop - 1} (above 101 the DDS ports fall into '
+                          "Linux's ephemeral port range)")
+    return domain_id
+
+
+#: Domains this process holds (a comparison run reuses its main run's).
+_held_domains = set()
+_held_lock = threading.Lock()
+
+
+class _NoneFree(Exception):
+    """Every candidate domain is held."""
+
+
+def _first_free(candidates):
+    """A ``domain_coordinator`` selector: the next candidate this process does not hold."""
+    candidates = iter(candidates)
+
+    def select():
+        with _held_lock:
+            for candidate in candidates:
+                if candidate not in _held_domains:
+                    return candidate
+        raise _NoneFree()
+    return select
+
+
+@contextlib.contextmanager
+def reserved_domain(domain_id=None):
+    """Hold a ``ROS_DOMAIN_ID`` for this process while the context lasts; yield it.
+
+    ``domain_coordinator`` holds domain d by binding TCP port 32768 + d: no other
+    process of the same network namespace (whose loopback carries the run's
+    localhost discovery) can hold it until this one releases it or exits.
+
+    Args:
+        domain_id: The domain to hold (0-101), or None for the first free one of
+            :data:`DOMAIN_ID_POOL`. One this process already holds is yielded as is.
+
+    Raises:
+        ConfigError: ``domain_id`` is out of range or held by another process, or
+            every domain of the pool is.
+    """
+    if domain_id is not None:
+        domain_id = check_domain_id(domain_id)
+        with _held_lock:
+            nested = domain_id in _held_domains
+        if nested:
+            yield domain_id
+            return
+    candidates = DOMAIN_ID_POOL if domain_id is None else [domain_id]
+    reservation = domain_coordinator.domain_id(_first_free(candidates))
+    try:
+        held = reservation.__enter__()
+    except (_NoneFree, RuntimeError):
+        if domain_id is not None:
+            raise ConfigError('domain_id', domain_id, 'held by another run on this machine '
+                              '(choose another, or leave it out for a free one)') from None
+        raise ConfigError('domain_id', None,
+                          f'every domain {DOMAIN_ID_POOL.start}-{DOMAIN_ID_POOL.stop - 1} is '
+                          'held by another run on this machine; pass a free one') from None
+    with _held_lock:
+        _held_domains.add(held)
+    try:
+        yield held
+    finally:
+        with _held_lock:
+            _held_domains.discard(held)
+        # Closed as on a normal exit whatever the body raised: domain_coordinator would
+        # take an OSError of the body for a busy port and try the next domain.
+        reservation.__exit__(None, None, None)
 
 
 # -- parameters ---------------------------------------------------------------------------
@@ -227,9 +324,16 @@ def servo_node_parameters(scenario, realtime=False):
     return parameters
 
 
-def recorder_parameters(bag_dir, custom_data=None):
-    """The recorder node's parameters: the bag directory, sim time, ``custom_data``."""
+def recorder_parameters(bag_dir, custom_data=None, realtime=False):
+    """The recorder node's parameters: the bag directory, sim time, ``custom_data``.
+
+    In lock-step the readers keep all (``subscription_depth: 0``): with the
+    bridge's and the servo's keep-all writers no cycle is lost however far the
+    recorder falls behind; in real time they keep the last 1000 per topic.
+    """
     parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True}
+    if not realtime:
+        parameters['subscription_depth'] = 0
     if custom_data:
         parameters['custom_data'] = [f'{key}={value}' for key, value in custom_data.items()]
     return parameters
@@ -263,7 +367,7 @@ def node_parameters(scenario, bag_dir, realtime=False, text=None):
     }
     return {'bridge': bridge_parameters(scenario, realtime),
             'servo': servo_node_parameters(scenario, realtime),
-            'recorder': recorder_parameters(bag_dir, custom_data)}
+            'recorder': recorder_parameters(bag_dir, custom_data, realtime)}
 
 
 def write_params_file(path, parameters):
@@ -279,8 +383,14 @@ def write_params_file(path, parameters):
 # -- processes ----------------------------------------------------------------------------
 
 def _child_setup(niceness):
-    """Child pre-exec: SIGTERM when the runner dies (Linux), so no node outlives it; nice."""
+    """Child pre-exec: default SIGINT/SIGTERM, SIGTERM when the runner dies (Linux); nice.
+
+    Ignored signals survive ``exec``: a runner started with SIGINT ignored would
+    pass that on (the nodes install their own handlers, but only once running).
+    """
     def setup():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_DFL)
         try:
             import ctypes
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
@@ -445,7 +555,8 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
         scenario: A :class:`~takegaki_control.scenario.Scenario`.
         out_dir: Output directory (created): ``params.yaml``, ``logs/``, the bag.
         realtime: Wall-clock stepping instead of lock-step.
-        domain_id: ``ROS_DOMAIN_ID``; default :func:`default_domain_id`.
+        domain_id: ``ROS_DOMAIN_ID`` (0-101); default the first free one of
+            :data:`DOMAIN_ID_POOL`. Held for the run (:func:`reserved_domain`).
         bag_name: Name of the bag directory below ``out_dir``.
         launcher: How the nodes are started (:func:`node_command`).
         timeout_s: Wall time allowed for the whole run; default
@@ -457,12 +568,19 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
 
     Raises:
         RosRunError: A node failed or the run timed out (all nodes are stopped).
-        ConfigError: The scenario cannot run over ROS, or ``out_dir`` holds
-            something else where the bag goes.
-        KeyboardInterrupt: Ctrl-C or SIGTERM; the nodes are stopped and the bag finalised.
+        ConfigError: The scenario cannot run over ROS, ``out_dir`` holds
+            something else where the bag goes, or ``domain_id`` is out of range
+            or held by another run.
+        KeyboardInterrupt: SIGINT or SIGTERM (handled even where the runner was
+            started with SIGINT ignored, as a background job of a script is); the
+            nodes are stopped and the bag finalised.
     """
+    with reserved_domain(domain_id) as held:
+        return _run_ros(scenario, out_dir, realtime, held, bag_name, launcher, timeout_s, text)
+
+
+def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout_s, text):
     started = time.monotonic()
-    domain_id = default_domain_id() if domain_id is None else int(domain_id)
     os.makedirs(out_dir, exist_ok=True)
     bag_dir = os.path.abspath(os.path.join(out_dir, bag_name))
     suffix = '' if bag_name == 'bag' else '_' + bag_name
@@ -475,28 +593,66 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
         factor = 1.0 if realtime else LOCKSTEP_SLOWEST_FACTOR
         timeout_s = STARTUP_TIMEOUT_S + factor * scenario.duration_s
     environment = node_environment(domain_id, launcher)
+    niceness = REALTIME_NICENESS if realtime else {}
     nodes = {}
-    previous_handler = _install_sigterm_handler()
+    previous_handlers = _install_stop_handlers()
     try:
         for name in START_ORDER:
+            if name == 'bridge':
+                _wait_for_recording(nodes, servo_topics(scenario), started + STARTUP_TIMEOUT_S)
             nodes[name] = NodeProcess(name, node_command(name, launcher), params_path,
                                       environment, os.path.join(log_dir, f'{name}{suffix}.log'),
-                                      niceness=NICENESS.get(name, 0))
+                                      niceness=niceness.get(name, 0))
         bridge_started = time.monotonic()
         _wait_for_bridge(nodes, started + timeout_s)
         bridge_wall_time_s = time.monotonic() - bridge_started
-        codes = _finish(nodes)
+        codes = _finish(nodes, realtime)
     except BaseException:
         _stop_all(nodes)
         raise
     finally:
-        _restore_sigterm_handler(previous_handler)
+        _restore_handlers(previous_handlers)
         for node in nodes.values():
             node.close()
     return RosRunResult(scenario=scenario, bag_dir=bag_dir, params_path=params_path,
                         domain_id=domain_id, realtime=realtime,
                         wall_time_s=time.monotonic() - started,
                         bridge_wall_time_s=bridge_wall_time_s, exit_codes=codes)
+
+
+def servo_topics(scenario):
+    """The topics the servo publishes every cycle for ``scenario`` (the recorder records them)."""
+    topics = ['/joint_commands', '/effort_controller/commands', '/servo/task_state',
+              '/servo/reference']
+    if scenario.servo.adaptive is not None:
+        topics.append('/servo/adaptive_gains')
+    return topics
+
+
+def _wait_for_recording(nodes, topics, deadline):
+    """Wait until the recorder has subscribed every one of ``topics`` (its log says so).
+
+    The bridge is started only then: the recorder's graph poll and subscriptions
+    no longer race the first cycles, however slowly it is scheduled.
+    """
+    recorder = nodes['recorder']
+    wanted = {RECORDING_LOG_LINE.format(topic=topic) for topic in topics}
+    while True:
+        try:
+            with open(recorder.log_path, encoding='utf-8', errors='replace') as stream:
+                text = stream.read()
+        except OSError:
+            text = ''
+        missing = sorted(line for line in wanted if line not in text)
+        if not missing:
+            return
+        for name, node in nodes.items():
+            code = node.poll()
+            if code is not None:
+                raise node.error(f'exited with status {code} before the run started')
+        if time.monotonic() > deadline:
+            raise recorder.error(f'did not subscribe {missing} in time')
+        time.sleep(_POLL_S)
 
 
 def _wait_for_bridge(nodes, deadline):
@@ -516,9 +672,14 @@ def _wait_for_bridge(nodes, deadline):
         time.sleep(_POLL_S)
 
 
-def _finish(nodes):
-    """Stop the servo (after it answered the last state), then the recorder; check exits."""
-    time.sleep(FINAL_ANSWER_GRACE_S)
+def _finish(nodes, realtime):
+    """Stop the servo (after it answered the last state), then the recorder; check exits.
+
+    Each node waits, before it exits, until its readers acknowledged what it
+    published, so the recorder, stopped last, has every message.
+    """
+    if realtime:
+        time.sleep(FINAL_ANSWER_GRACE_S)
     codes = {'bridge': nodes['bridge'].poll()}
     for name in ('servo', 'recorder'):
         node = nodes[name]
@@ -545,19 +706,26 @@ def _stop_all(nodes):
             nodes[name].stop()
 
 
-def _install_sigterm_handler():
-    if threading.current_thread() is not threading.main_thread():
-        return None
+def _install_stop_handlers():
+    """SIGINT raises KeyboardInterrupt, SIGTERM :class:`_Terminated`; return the old handlers.
 
-    def handler(signum, frame):
+    Installed explicitly: a process started with SIGINT ignored (a background job
+    of a non-interactive shell) keeps it ignored, and Python then installs no
+    KeyboardInterrupt handler of its own.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def terminated(signum, frame):
         raise _Terminated()
 
-    return signal.signal(signal.SIGTERM, handler)
+    return {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+            signal.SIGTERM: signal.signal(signal.SIGTERM, terminated)}
 
 
-def _restore_sigterm_handler(previous):
-    if previous is not None and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, previous)
+def _restore_handlers(previous):
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
 
 
 def runner_section(result):
@@ -580,7 +748,8 @@ def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
         path: Scenario YAML.
         out_dir: Output directory (created if missing).
         realtime: Wall-clock stepping instead of lock-step.
-        domain_id: ``ROS_DOMAIN_ID``; default :func:`default_domain_id`.
+        domain_id: ``ROS_DOMAIN_ID`` (0-101); default the first free one of
+            :data:`DOMAIN_ID_POOL`, held for both runs of a comparison.
 
     Returns:
         dict: The metrics written to ``out_dir/metrics.json``.
@@ -591,14 +760,15 @@ def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, 'scenario.yaml'), 'w', encoding='utf-8') as stream:
         stream.write(text)
-    result = run_ros(scenario, out_dir, realtime=realtime, domain_id=domain_id, text=text)
-    compared = scenario.compared()
-    compare_bag = None
-    if compared is not None:
-        label = scenario.compare_label
-        compare_result = run_ros(compared, out_dir, realtime=realtime,
-                                 domain_id=result.domain_id, bag_name=f'bag_{label}')
-        compare_bag = compare_result.bag_dir
+    with reserved_domain(domain_id) as held:
+        result = run_ros(scenario, out_dir, realtime=realtime, domain_id=held, text=text)
+        compared = scenario.compared()
+        compare_bag = None
+        if compared is not None:
+            label = scenario.compare_label
+            compare_result = run_ros(compared, out_dir, realtime=realtime, domain_id=held,
+                                     bag_name=f'bag_{label}')
+            compare_bag = compare_result.bag_dir
     return write_bag_outputs(result.bag_dir, out_dir, scenario=scenario,
                              compare_bag_dir=compare_bag,
                              extra={'runner': runner_section(result)})

@@ -48,8 +48,9 @@ from takegaki_control.diagnostic_names import PARAMETERS_TASK, SERVO_TASK, statu
 from takegaki_control.errors import InputError, TakegakiError
 from takegaki_control.joint_state_input import JointStateReader
 from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
-                                           LATEST_RELIABLE_QOS, malformed_parameters,
-                                           RELIABLE_QOS, run_node, spin_node)
+                                           LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
+                                           malformed_parameters, RELIABLE_QOS, run_node,
+                                           spin_node)
 from takegaki_control.servo import FAULT_TORQUE_NOT_FINITE, Servo
 from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
                                                config_from_parameters, descriptor_fields,
@@ -198,7 +199,7 @@ class ServoNode(Node):
         self._answer_matched = not lockstep
         self._last_stamp_ns = None
         self._state_qos = RELIABLE_QOS if lockstep else LATEST_QOS
-        output_qos = RELIABLE_QOS if lockstep else LATEST_RELIABLE_QOS
+        output_qos = LOCKSTEP_QOS if lockstep else LATEST_RELIABLE_QOS  # keep-all: no loss
         n = len(self.joint_names)
         self._command = JointState()
         self._command.name = list(self.joint_names)

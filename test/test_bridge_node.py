@@ -1,13 +1,12 @@
 """Tests of sim_bridge.bridge_node: the bridge in a subprocess, a servo stand-in in-process.
 
 Each end-to-end test runs ``python -m sim_bridge.bridge_node`` on its own
-``ROS_DOMAIN_ID`` (150-169, and 80-89 for the reliability tests) with
-localhost discovery; the test node lives in a private rclpy context of the
-test process and answers each state with the gravity torque of
-:class:`takegaki_control.RobotModel` (which holds the arm still), stamped
-with the state's stamp. Every wait has a timeout; no test asserts a
-wall-clock duration. The command and configuration checks at the top need
-no ROS graph.
+``ROS_DOMAIN_ID`` (``DOMAINS``) with localhost discovery; the test node lives in
+a private rclpy context of the test process and answers each state with the
+gravity torque of :class:`takegaki_control.RobotModel` (which holds the arm
+still), stamped with the state's stamp. Every wait has a timeout; no test
+asserts a wall-clock duration. The command and configuration checks at the
+top need no ROS graph.
 """
 
 import contextlib
@@ -17,6 +16,7 @@ import signal
 import threading
 import time
 
+from conftest import domain_range
 from node_processes import finish as finish_node, start_node
 import numpy as np
 import pytest
@@ -46,6 +46,8 @@ RESOLUTION_RAD = math.pi / 2048
 START_TIMEOUT_S = 20.0
 RUN_TIMEOUT_S = 30.0
 EXIT_TIMEOUT_S = 20.0
+#: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS).
+DOMAINS = domain_range(__file__)
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ERROR = diagnostic_msgs.DiagnosticStatus.ERROR
 
@@ -330,7 +332,7 @@ def held_runs(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp('held')
     params = lockstep_params(0.2, 'lockstep_timeout_s:=10.0', 'diagnostics_period_s:=0.01')
     return run_many(tmp_path, [(domain, params, {'tamper': tamper_stale_and_rejected})
-                               for domain in (150, 151)])
+                               for domain in (DOMAINS[0], DOMAINS[1])])
 
 
 def test_lockstep_holds_the_arm_still(held_runs):
@@ -392,7 +394,7 @@ def test_potentiometer_quantisation_and_crank_topic(tmp_path):
     """π/2048 potentiometers give readings on that grid; the crank publishes joint `crank`."""
     devices = ('devices:="{potentiometer: {resolution_rad: %r}, '
                'crank_potentiometer: {resolution_rad: %r}}"' % (RESOLUTION_RAD, RESOLUTION_RAD))
-    servo, code, stderr = run_to_end(tmp_path, 152, lockstep_params(
+    servo, code, stderr = run_to_end(tmp_path, DOMAINS[2], lockstep_params(
         0.02, devices, 'crank_enabled:=true', 'publish_velocity:=true'))
     assert code == 0, stderr
     assert len(servo.states) >= 20
@@ -421,9 +423,10 @@ def side_runs(tmp_path_factory):
     missing = [(domain_id, lockstep_params(
         0.005, 'lockstep_timeout_s:=0.05', f'missing_command_policy:={policy}',
         'diagnostics_period_s:=1.0', f'executor:={executor}'), {'answer': False})
-        for domain_id, policy, executor in ((153, 'gravity', 'events'), (154, 'zero', 'single'))]
-    realtime = (162, ['initial_positions:=' + str(Q0), 'duration_s:=0.3', 'lockstep:=false',
-                      'watchdog_timeout_s:=1.0'], {})
+        for domain_id, policy, executor in ((DOMAINS[3], 'gravity', 'events'),
+                                            (DOMAINS[4], 'zero', 'single'))]
+    realtime = (DOMAINS[12], ['initial_positions:=' + str(Q0), 'duration_s:=0.3',
+                              'lockstep:=false', 'watchdog_timeout_s:=1.0'], {})
     results = run_many(tmp_path, missing + [realtime])
     return {'gravity': results[0], 'zero': results[1], 'realtime': results[2]}
 
@@ -464,9 +467,9 @@ def start_realtime(tmp_path, domain_id, *extra):
 
 def test_realtime_watchdog_reports_error_and_holds_the_arm(tmp_path):
     """Real time without commands: the watchdog trips, /diagnostics says ERROR, gravity holds."""
-    process = start_realtime(tmp_path, 155, 'watchdog_timeout_s:=0.05')
+    process = start_realtime(tmp_path, DOMAINS[5], 'watchdog_timeout_s:=0.05')
     try:
-        with ros_node(155) as (node, executor):
+        with ros_node(DOMAINS[5]) as (node, executor):
             servo = ServoStandIn(node, answer=False)
             spin_until(executor, lambda: any(
                 d.status[0].level == ERROR for d in servo.diagnostics),
@@ -484,7 +487,7 @@ def test_realtime_watchdog_reports_error_and_holds_the_arm(tmp_path):
     assert code == 0, stderr
 
 
-SIGNALS = {'SIGINT': (156, signal.SIGINT), 'SIGTERM': (157, signal.SIGTERM)}
+SIGNALS = {'SIGINT': (DOMAINS[6], signal.SIGINT), 'SIGTERM': (DOMAINS[7], signal.SIGTERM)}
 
 
 @pytest.fixture(scope='module')
@@ -516,15 +519,16 @@ def test_signal_stops_cleanly(signalled, name):
 
 BAD_URDF_DIR = '<directory of write_bad_urdfs>'
 BAD_PARAMETERS = [
-    (158, 'period_s:=-0.001', 'period_s'),
-    (159, 'missing_command_policy:=explode', 'missing_command_policy'),
-    (160, 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
+    (DOMAINS[8], 'period_s:=-0.001', 'period_s'),
+    (DOMAINS[9], 'missing_command_policy:=explode', 'missing_command_policy'),
+    (DOMAINS[10], 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
      'devices.potentiometer.resolution_rad'),
     (161, 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
-    (83, 'use_sim_time:=true', 'use_sim_time'),
-    (84, f'urdf_path:={BAD_URDF_DIR}/two_roots.urdf', BAD_URDFS['two_roots'][1]),
-    (85, f'urdf_path:={BAD_URDF_DIR}/nan_mass.urdf', BAD_URDFS['nan_mass'][1]),
-    (86, f'urdf_path:={BAD_URDF_DIR}/no_effort_limit.urdf', BAD_URDFS['no_effort_limit'][1]),
+    (DOMAINS[13], 'use_sim_time:=true', 'use_sim_time'),
+    (DOMAINS[14], f'urdf_path:={BAD_URDF_DIR}/two_roots.urdf', BAD_URDFS['two_roots'][1]),
+    (DOMAINS[15], f'urdf_path:={BAD_URDF_DIR}/nan_mass.urdf', BAD_URDFS['nan_mass'][1]),
+    (DOMAINS[16], f'urdf_path:={BAD_URDF_DIR}/no_effort_limit.urdf',
+     BAD_URDFS['no_effort_limit'][1]),
 ]
 
 
@@ -553,9 +557,9 @@ def test_use_sim_time_set_mid_run_is_refused(tmp_path):
 
     The bridge is the source of /clock: on sim time its own clock would stop.
     """
-    process = start_bridge(tmp_path, 87, 'initial_positions:=' + str(Q0))
+    process = start_bridge(tmp_path, DOMAINS[17], 'initial_positions:=' + str(Q0))
     try:
-        with ros_node(87) as (node, executor):
+        with ros_node(DOMAINS[17]) as (node, executor):
             client = node.create_client(SetParameters, '/bridge/set_parameters')
             spin_until(executor, client.service_is_ready, process, START_TIMEOUT_S,
                        'the parameter service')
@@ -604,9 +608,9 @@ def effort_runs(tmp_path_factory):
     params = lockstep_params(0.06, 'lockstep_timeout_s:=10.0', 'diagnostics_period_s:=0.01')
     amplifier = ('devices:="{amplifier: {torque_constant_nm_per_a: 1.0, '
                  'current_limit_a: [50.0, 5.0, 50.0, 50.0]}}"')
-    results = run_many(tmp_path, [(80, params, {'tamper': tamper_efforts(True)}),
-                                  (81, params, {'tamper': tamper_efforts(False)}),
-                                  (82, params + [amplifier], {})])
+    results = run_many(tmp_path, [(DOMAINS[18], params, {'tamper': tamper_efforts(True)}),
+                                  (DOMAINS[19], params, {'tamper': tamper_efforts(False)}),
+                                  (DOMAINS[20], params + [amplifier], {})])
     return dict(zip(('huge', 'limit', 'amplifier'), results))
 
 

@@ -7,7 +7,7 @@ import shlex
 import subprocess
 import sys
 
-from conftest import ROOT
+from conftest import domain_range, ROOT
 import pytest
 from takegaki_control.cli import _print_run_summary, main
 from takegaki_control.errors import ConfigError
@@ -18,7 +18,7 @@ README = os.path.join(ROOT, 'README.md')
 VERDICTS = {'all checks that ran pass': 0, 'some checks do not pass (see above)': 1,
             'nothing was checked: every check was skipped (see the reasons above)': 1}
 #: ROS_DOMAIN_IDs of the README's runs over ROS (one each, in README order).
-README_DOMAINS = range(90, 100)
+README_DOMAINS = domain_range(__file__)
 README_TIMEOUT_S = 600
 
 
@@ -159,8 +159,8 @@ def test_readme_command_works(readme_dir, words, domain):
     """Every `takegaki ...` command the README shows runs as written, from a fresh directory.
 
     Shipped names are found from any directory; relative outputs land in a temporary
-    one. Runs over ROS get ROS_DOMAIN_ID 90-99 (`--domain-id`, which the README leaves
-    to the default) and localhost discovery. Exit 0 (a run's pass criteria hold), and
+    one. Runs over ROS get a ROS_DOMAIN_ID of this file's range (`--domain-id`, which the
+    README leaves to the default) and localhost discovery. Exit 0 (a run's pass criteria hold), and
     for check-gains the exit code of the verdict it prints.
     """
     arguments = list(words[1:])

@@ -8,7 +8,7 @@ import os
 import subprocess
 import sys
 
-from conftest import ARM6_URDF, ROOT, SI_URDF
+from conftest import ARM6_URDF, domain_range, ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, RobotModel
@@ -747,8 +747,8 @@ def test_the_servo_node_gives_check_gains_reason(tmp_path, name):
     path = _cacs(tmp_path, edit)
     with pytest.raises(TakegakiError) as error:
         check_gains(path)
-    environment = dict(os.environ, ROS_DOMAIN_ID='96', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                       PYTHONPATH=ROOT)
+    environment = dict(os.environ, ROS_DOMAIN_ID=str(domain_range(__file__)[0]),
+                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONPATH=ROOT)
     node = subprocess.run([sys.executable, '-m', 'takegaki_control.servo_node', '--ros-args',
                            '--params-file', path], env=environment, capture_output=True,
                           text=True, timeout=120, cwd=str(tmp_path))

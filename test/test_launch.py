@@ -5,7 +5,7 @@ each names parameter files, executables and included launch files that
 exist, and each parameter file has the bridge and servo sections a launch
 needs, with the scenario's initial positions. The last ones import the
 launch files with ``launch``/``launch_ros`` (not on the package index; they
-are skipped where ``launch`` is not importable) and run one, on domain 70.
+are skipped where ``launch`` is not importable) and run one, on its domain (conftest.TEST_DOMAINS).
 """
 
 import ast
@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 
+from conftest import domain_range
 import numpy as np
 import pytest
 import yaml
@@ -26,7 +27,7 @@ PARAMS_FILES = sorted(glob.glob(os.path.join(PARAMS_DIR, '*.yaml')))
 #: Parameter file -> the scenario it is the ROS form of (same arm, start and duration).
 SCENARIOS = {'cacs_si.yaml': 'fig6_5.yaml', 'jcs_si.yaml': 'fig6_4.yaml',
              'cycs_si.yaml': 'fig6_7.yaml'}
-DOMAIN_ID = 70
+DOMAIN_ID = domain_range(__file__)[0]
 
 
 def _constants(path):

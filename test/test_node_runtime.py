@@ -1,7 +1,7 @@
-"""Tests of takegaki_control.node_runtime: parameter services (DDS, domain 100), run_node.
+"""Tests of takegaki_control.node_runtime: parameter services over DDS on its own domain, run_node.
 
 The start-up tests run each node's executable with a bad start-up input
-(domains 88, 89, or an invalid ROS_DOMAIN_ID, so no DDS traffic).
+(domains of this file's range, or an invalid ROS_DOMAIN_ID; no DDS traffic).
 """
 
 import os
@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+from conftest import domain_range
 from node_processes import node_environment
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMessage
@@ -24,7 +25,8 @@ from takegaki_control.node_runtime import (domain_id_problem, EXIT_CONFIG_ERROR,
                                            GuardedParameterService, MAX_DOMAIN_ID, one_line,
                                            params_file_problem, run_node)
 
-DOMAIN_ID = 100
+DOMAIN_IDS = domain_range(__file__)
+DOMAIN_ID = DOMAIN_IDS[0]
 WAIT_S = 20.0
 START_UP_TIMEOUT_S = 90.0
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -150,9 +152,10 @@ def test_run_node_returns_the_spin_status_and_0_on_ctrl_c(monkeypatch, restored_
 NODE_MODULES = ('takegaki_control.servo_node', 'takegaki_control.recorder_node',
                 'sim_bridge.bridge_node')
 START_UP_CASES = {  # name: (ROS_DOMAIN_ID, extra ROS arguments, phrase of the reason)
-    'missing params file': ('88', ['--params-file', '/nonexistent/params.yaml'],
+    'missing params file': (str(DOMAIN_IDS[1]), ['--params-file', '/nonexistent/params.yaml'],
                             '--params-file /nonexistent/params.yaml: no such file'),
-    'malformed params file': ('89', ['--params-file', '{malformed}'], "Couldn't parse params"),
+    'malformed params file': (str(DOMAIN_IDS[2]), ['--params-file', '{malformed}'],
+                              "Couldn't parse params"),
     'domain 300': ('300', [], "ROS_DOMAIN_ID='300'"),
     'domain -1': ('-1', [], "ROS_DOMAIN_ID='-1'"),
     'domain abc': ('abc', [], "ROS_DOMAIN_ID='abc'"),
@@ -168,7 +171,7 @@ def start_up_runs(tmp_path_factory):
     processes = {}
     for module in NODE_MODULES:
         for case, (domain, extra, _) in START_UP_CASES.items():
-            env = node_environment(0)
+            env = node_environment(DOMAIN_ID)
             env['ROS_DOMAIN_ID'] = domain
             stderr = open(tmp_path / f'{module}_{case}.stderr'.replace(' ', '_'), 'w+')
             command = [sys.executable, '-m', module, '--ros-args',

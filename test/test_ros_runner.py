@@ -1,13 +1,15 @@
 """The ROS runner end to end: bridge, servo and recorder as processes over loopback DDS.
 
-Three runs, each a module-scoped fixture on its own ``ROS_DOMAIN_ID`` (170,
-171, 172; this file owns 170-179 of the 170-199 range) with localhost
-discovery, are shared by the tests (a fourth, on 173, is interrupted):
+Three runs, each a module-scoped fixture on its own ``ROS_DOMAIN_ID`` (this
+file's ``DOMAINS``, conftest.TEST_DOMAINS) with localhost discovery, are
+shared by the tests; others are interrupted, have their recorder paused, or
+run two at once on domains the runner picks:
 
 - ``lockstep_run``: fig6_5 shortened to 1 s, through ``run_scenario_ros``;
-- ``tuned_run``: fig6_5 for 3 s with a tuner (rclpy, private context) that,
-  on the bridge's sim clock, sends an invalid then a valid ``W`` through
-  ``AsyncParameterClient`` and a new target on ``/servo/target``;
+- ``tuned_run``: fig6_5 for 3 s with a tuner (rclpy, private context)
+  between the servo and the bridge that, holding the answer of a planned
+  step, sends an invalid then a valid ``W`` through ``AsyncParameterClient``
+  and a new target on ``/servo/target``;
 - ``realtime_run``: fig6_5 at 500 Hz for 10 s in real time, the nodes
   started as the executables the ament index finds.
 
@@ -15,22 +17,25 @@ Every wait has a timeout; no test asserts a wall-clock duration (the
 real-time latency figures are printed and recorded, not asserted).
 """
 
+import collections
 import contextlib
 import json
 import math
 import os
+import shlex
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
 
-from conftest import ROOT
+from conftest import domain_range, ROOT
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
-diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -44,7 +49,9 @@ from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.bag_replay import (CUSTOM_DATA_SCENARIO, series_from_bag,  # noqa: E402
                                          stamp_ns)
+from takegaki_control.errors import ConfigError  # noqa: E402
 from takegaki_control.inprocess_runner import run_inprocess  # noqa: E402
+from takegaki_control.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
 from takegaki_control.ros_runner import run_ros, run_scenario_ros  # noqa: E402
 from takegaki_control.scenario import Scenario  # noqa: E402
 from takegaki_control.task import TaskSpace  # noqa: E402
@@ -54,15 +61,19 @@ pytestmark = pytest.mark.ros
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 FIG6_5 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml')
-LOCKSTEP_DOMAIN, TUNED_DOMAIN, REALTIME_DOMAIN, INTERRUPT_DOMAIN = 170, 171, 172, 173
+DOMAINS = domain_range(__file__)
+(LOCKSTEP_DOMAIN, TUNED_DOMAIN, REALTIME_DOMAIN, INTERRUPT_DOMAIN, PAUSED_DOMAIN,
+ IGNORED_SIGINT_DOMAIN, HELD_DOMAIN) = DOMAINS[:7]
 WAIT_S = 60.0
 OLD_W = [30.0, 30.0, 30.0, 5.0]
 NEW_W = [45.0, 40.0, 35.0, 6.0]
 BAD_W = [-1.0, 30.0, 30.0, 5.0]
-#: Sim times (s) at which the tuner acts, and the target shift (task units).
-INVALID_AT_S, VALID_AT_S, TARGET_AT_S = 0.3, 0.6, 1.0
+#: Steps k whose answer the tuner holds while it acts, and the target shift (task units).
+INVALID_STEP, VALID_STEP, TARGET_STEP = 300, 600, 1000
 TARGET_SHIFT = np.array([-0.05, 0.05, 0.03, 0.0])
 TUNED_DURATION_S = 3.0
+#: Where the tuned run's servo publishes its commands (the tuner forwards them).
+TUNER_COMMANDS = '/tuner/joint_commands'
 
 
 def _scenario_file(tmp_path_factory, name, overrides):
@@ -180,25 +191,32 @@ def test_analyze_reproduces_the_run_metrics(lockstep_run, tmp_path):
 # -- a tuned run ----------------------------------------------------------------------------
 
 class Tuner(threading.Thread):
-    """On the bridge's sim clock: an invalid W, a valid W, then a new target.
+    """Between the servo and the bridge: forwards every command, acting first at planned steps.
 
-    Runs its own rclpy context on the run's domain; results land in attributes.
+    The servo's ``joint_commands`` is remapped to ``tuner/joint_commands`` (see
+    ``tuned_run``) and this node forwards each command to ``/joint_commands``
+    unchanged. The lock-step bridge publishes state k+1 only once the command of
+    state k has arrived, so holding command k while acting (a W set, done once the
+    servo's parameter service answered; a target, followed by a parameter request
+    whose answer comes after the servo took it) makes the action apply from cycle
+    k+1 exactly, however slowly any of the processes runs. Runs its own rclpy
+    context on the run's domain; results land in attributes.
     """
 
-    def __init__(self, domain_id, target):
+    def __init__(self, domain_id, target, period_s):
         super().__init__(daemon=True)
         self.domain_id = domain_id
         self.target = [float(v) for v in target]
+        self.period_ns = round(period_s * 1e9)
         self.stop = threading.Event()
-        self.ready = threading.Event()
         self.results = {}
-        self.sim_at = {}
-        self.sim_done = {}
+        self.steps = {}
+        self.forwarded = 0
         self.initial_w = None
         self.error = None
 
     def run(self):
-        """The thread: tune, keep any error for the test."""
+        """The thread: forward and tune, keep any error for the test."""
         try:
             with self._node() as (node, executor):
                 self._tune(node, executor)
@@ -228,81 +246,113 @@ class Tuner(threading.Thread):
             context.try_shutdown()
 
     def _tune(self, node, executor):
-        sim_s = [0.0]
-
-        def on_diagnostics(message):
-            for status in message.status:
-                if status.name == 'bridge: simulation':
-                    values = {kv.key: kv.value for kv in status.values}
-                    sim_s[0] = float(values.get('sim_time_s', sim_s[0]))
-
-        node.create_subscription(diagnostic_msgs.DiagnosticArray, '/diagnostics',
-                                 on_diagnostics, 50)
-        target_publisher = node.create_publisher(
-            Float64MultiArray, '/servo/target',
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        held = collections.deque()
+        node.create_subscription(JointState, TUNER_COMMANDS, lambda message: held.append(message),
+                                 RELIABLE_QOS)
+        forward = node.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
+        target_publisher = node.create_publisher(Float64MultiArray, '/servo/target',
+                                                 RELIABLE_QOS)
         client = AsyncParameterClient(node, 'servo')
         deadline = time.monotonic() + WAIT_S
         if not client.wait_for_services(timeout_sec=WAIT_S):
             raise AssertionError('the servo parameter services never appeared')
-        # A first request settles the service's reply path before anything is timed.
-        self.initial_w = list(self._wait(executor, client.get_parameters(['W']),
-                                         deadline).values[0].double_array_value)
-        # The servo and the recorder must hear the target.
-        while target_publisher.get_subscription_count() < 2:
-            assert time.monotonic() < deadline, 'servo and recorder never subscribed the target'
+        # The first request can go unanswered (the server's reply writer not yet matched
+        # with this client's reader drops the reply): ask again until one is answered.
+        while True:
+            future = client.get_parameters(['W'])
+            retry = min(deadline, time.monotonic() + 1.0)
+            while not future.done() and time.monotonic() < retry:
+                executor.spin_once(timeout_sec=0.01)
+            if future.done():
+                break
+            assert time.monotonic() < deadline, 'no answer from the servo parameter services'
+        self.initial_w = list(future.result().values[0].double_array_value)
+        # Servo and recorder hear the target; bridge and recorder the forwarded commands.
+        while (target_publisher.get_subscription_count() < 2
+               or forward.get_subscription_count() < 2):
+            assert time.monotonic() < deadline, 'target or commands never matched'
             executor.spin_once(timeout_sec=0.02)
-        # The bridge waits for this subscription before it steps (tuned_run), so the
-        # plan's sim times hold however long the set-up above took.
+        # The bridge waits for this subscription before it steps (tuned_run).
         node.create_subscription(JointState, '/joint_states', lambda message: None,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self.ready.set()
-        plan = [(INVALID_AT_S, 'invalid', BAD_W), (VALID_AT_S, 'valid', NEW_W),
-                (TARGET_AT_S, 'target', None)]
-        done_s = 0.0
-        for at_s, name, w in plan:
-            at_s = max(at_s, done_s + 0.1)  # cycles between one action and the next
-            while sim_s[0] < at_s:
-                assert time.monotonic() < deadline and not self.stop.is_set(), f'no sim {at_s} s'
-                executor.spin_once(timeout_sec=0.01)
-            self.sim_at[name] = sim_s[0]
-            if w is None:
-                target_publisher.publish(Float64MultiArray(data=self.target))
-            else:
-                future = client.set_parameters([Parameter('W', value=w)])
-                self.results[name] = self._wait(executor, future, deadline).results[0]
-            done_s = self.sim_done[name] = sim_s[0]
-        while not self.stop.is_set() and time.monotonic() < deadline:
+        plan = {INVALID_STEP: 'invalid', VALID_STEP: 'valid', TARGET_STEP: 'target'}
+        while not self.stop.is_set():
             executor.spin_once(timeout_sec=0.05)
+            while held:
+                command = held.popleft()
+                step = round(stamp_ns(command.header.stamp) / self.period_ns)
+                name = plan.pop(step, None)
+                if name is not None:
+                    self._act(name, client, target_publisher, executor)
+                    self.steps[name] = step
+                forward.publish(command)
+                self.forwarded += 1
+
+    def _act(self, name, client, target_publisher, executor):
+        deadline = time.monotonic() + WAIT_S
+        if name == 'target':
+            # The servo takes the target before the request that follows it (its executor
+            # handles what arrived in order, subscriptions before services), so once the
+            # answer is here the target is set.
+            target_publisher.publish(Float64MultiArray(data=self.target))
+            self._wait(executor, client.get_parameters(['W']), deadline)
+            return
+        w = BAD_W if name == 'invalid' else NEW_W
+        future = client.set_parameters([Parameter('W', value=w)])
+        self.results[name] = self._wait(executor, future, deadline).results[0]
 
 
 @pytest.fixture(scope='module')
 def tuned_run(tmp_path_factory):
-    """fig6_5 for 3 s in lock-step with gain changes and a new target: (scenario, out, tuner)."""
+    """fig6_5 for 3 s in lock-step with gain changes and a new target: (scenario, out, tuner).
+
+    The tuner sits between the servo (its commands remapped to the tuner) and
+    the bridge, and the bridge waits for the tuner's /joint_states subscription too.
+    """
     scenario = Scenario.from_file(FIG6_5).variant({'duration_s': TUNED_DURATION_S},
                                                   name='fig6_5_tuned')
     y0 = TaskSpace.from_spec(scenario.model, scenario.servo.system).evaluate(
         scenario.model.kinematics(scenario.initial_positions))[0]
     target = y0 + scenario.servo.reference.delta + TARGET_SHIFT
-    tuner = Tuner(TUNED_DOMAIN, target)
+    tuner = Tuner(TUNED_DOMAIN, target, scenario.period_s)
     tuner.start()
     out = str(tmp_path_factory.mktemp('tuned'))
-    bridge_parameters = ros_runner.bridge_parameters
+    bridge_parameters, node_command = ros_runner.bridge_parameters, ros_runner.node_command
 
     def waiting_for_the_tuner(*args, **kwargs):
         parameters = bridge_parameters(*args, **kwargs)
         parameters['wait_for_subscribers'] += 1  # the tuner's /joint_states
         return parameters
 
+    def commanding_the_tuner(name, *args, **kwargs):
+        command = node_command(name, *args, **kwargs)
+        if name == 'servo':
+            command += ['--ros-args', '-r', f'joint_commands:={TUNER_COMMANDS}', '--']
+        return command
+
     try:
         with pytest.MonkeyPatch.context() as patch:
             patch.setattr(ros_runner, 'bridge_parameters', waiting_for_the_tuner)
+            patch.setattr(ros_runner, 'node_command', commanding_the_tuner)
             result = run_ros(scenario, out, domain_id=TUNED_DOMAIN)
+    except ros_runner.RosRunError as error:
+        raise AssertionError(f'tuner: {tuner.error!r}') from error
     finally:
         tuner.stop.set()
         tuner.join(timeout=WAIT_S)
     assert tuner.error is None, tuner.error
     return scenario, result, tuner
+
+
+def _tuned_series(tuned_run):
+    """The tuned run's series, checked to hold every cycle k at row k (t = k P)."""
+    scenario, result, tuner = tuned_run
+    series = series_from_bag(result.bag_dir, scenario)
+    assert len(series) == scenario.cycles + 1 == tuner.forwarded
+    np.testing.assert_allclose(series.t_s, np.arange(len(series)) * scenario.period_s,
+                               rtol=0.0, atol=1e-12)
+    assert tuner.steps == {'invalid': INVALID_STEP, 'valid': VALID_STEP, 'target': TARGET_STEP}
+    return series
 
 
 def _law_torques(scenario, series, w):
@@ -330,39 +380,52 @@ def _parameter_events(bag_dir):
     return events
 
 
+def test_tuned_run_holds_every_cycle_and_acts_at_the_planned_steps(tuned_run):
+    """The tuned run's bag holds every cycle k at t = k P, and the tuner acted at its steps."""
+    scenario, result, tuner = tuned_run
+    _tuned_series(tuned_run)
+    counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
+    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
+                  '/clock'):
+        assert counts[topic] == scenario.cycles + 1, topic
+
+
 def test_invalid_gain_change_is_rejected_and_the_old_gains_run_on(tuned_run):
-    """An invalid W is refused with its reason; the torques keep following the old W."""
+    """An invalid W is refused with its reason; the torques keep following the old W.
+
+    Every cycle up to the valid set, those after the refusal included, follows the old W.
+    """
     scenario, result, tuner = tuned_run
     rejected = tuner.results['invalid']
     assert tuner.initial_w == OLD_W
     assert not rejected.successful
     assert rejected.reason.startswith('W:') and 'positive semi-definite' in rejected.reason
-    series = series_from_bag(result.bag_dir, scenario)
-    switch = np.flatnonzero(series.t_s >= tuner.sim_at['valid'])[0]
+    series = _tuned_series(tuned_run)
     old = _law_torques(scenario, series, OLD_W)
-    assert np.any(series.t_s[:switch] > tuner.sim_done['invalid'])  # cycles after the refusal
-    np.testing.assert_allclose(series['torque'][:switch], old[:switch], rtol=0.0, atol=1e-9)
+    last_old = VALID_STEP + 1
+    np.testing.assert_allclose(series['torque'][:last_old], old[:last_old], rtol=0.0, atol=1e-9)
     assert all(w != BAD_W for _, w in _parameter_events(result.bag_dir))
 
 
 def test_gain_change_takes_effect_at_the_next_cycle_and_is_in_the_bag(tuned_run):
     """A W set mid-run drives the torque from the first cycle after the set, as the bag shows.
 
-    The recorded torques follow the old W up to one cycle and the new W from
-    the next on; the /parameter_events of the set is stamped (servo's sim
-    clock) between those two cycles, and the replayed potential energy uses
-    the new W from that cycle on.
+    The set is made while the answer to state VALID_STEP is held: the recorded
+    torques follow the old W up to that cycle and the new W from the next on;
+    the /parameter_events of the set is stamped (servo's sim clock) between
+    those two cycles, the servo's ``parameters`` status names that state, and
+    the replayed potential energy uses the new W from the next cycle on.
     """
     scenario, result, tuner = tuned_run
     assert tuner.results['valid'].successful
-    series = series_from_bag(result.bag_dir, scenario)
+    series = _tuned_series(tuned_run)
     old = _law_torques(scenario, series, OLD_W)
     new = _law_torques(scenario, series, NEW_W)
     torque = series['torque']
     matches_old = np.all(np.abs(torque - old) <= 1e-9, axis=1)
     matches_new = np.all(np.abs(torque - new) <= 1e-9, axis=1)
-    first_new = int(np.flatnonzero(matches_new)[0])
-    assert first_new > 0 and np.all(matches_old[:first_new])
+    first_new = VALID_STEP + 1
+    assert np.all(matches_old[:first_new]) and not np.any(matches_new[:first_new])
     assert np.all(matches_new[first_new:])
     events = _parameter_events(result.bag_dir)
     assert [w for _, w in events] == [NEW_W]
@@ -374,19 +437,24 @@ def test_gain_change_takes_effect_at_the_next_cycle_and_is_in_the_bag(tuned_run)
             0.5 * float(error[k] @ np.diag(w) @ error[k]), rel=1e-12, abs=1e-15)
     changes = series.metadata['ros']['parameter_changes']
     assert [change['parameters'] for change in changes] == [{'W': NEW_W}]
+    assert changes[0]['applies_after_t_s'] == pytest.approx(series.t_s[VALID_STEP], abs=1e-12)
 
 
 def test_new_target_mid_run_is_tracked(tuned_run):
-    """A target sent on /servo/target becomes the reference at once and the hand follows it."""
+    """A target sent on /servo/target is the reference from the next cycle on; the hand follows.
+
+    The target is sent while the answer to state TARGET_STEP is held: the
+    reference is the old one up to that cycle and exactly the target after it.
+    """
     scenario, result, tuner = tuned_run
-    series = series_from_bag(result.bag_dir, scenario)
+    series = _tuned_series(tuned_run)
     target = np.array(tuner.target)
-    after = series.t_s > tuner.sim_at['target'] + 0.1
-    np.testing.assert_allclose(series['y_ref'][after], np.broadcast_to(target, (after.sum(), 4)),
+    after = slice(TARGET_STEP + 1, None)
+    y_ref = series['y_ref']
+    np.testing.assert_allclose(y_ref[after], np.broadcast_to(target, y_ref[after].shape),
                                rtol=0.0, atol=1e-12)
-    before = series.t_s < tuner.sim_at['target']
-    assert np.all(np.abs(series['y_ref'][before] - target).max(axis=1) > 0.02)
-    jump = np.linalg.norm(series['y'][after][0] - target)
+    assert np.all(np.abs(y_ref[:TARGET_STEP + 1] - target).max(axis=1) > 0.02)
+    jump = np.linalg.norm(series['y'][TARGET_STEP + 1] - target)
     final = np.linalg.norm(series['y'][-1] - target)
     assert jump > 0.04 and final < 0.1 * jump
     assert any(True for _ in read_bag(result.bag_dir, topics=['/servo/target']))
@@ -523,4 +591,212 @@ def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path_factory):
         time.sleep(0.1)
     info = bag_info(out / 'bag')
     assert info.message_count > 0
+    assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
+
+
+def _node_pid(domain_id, module):
+    """Pid of the node process running ``python -m module`` on ``domain_id``, or None."""
+    for pid in _processes_on_domain(domain_id):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as stream:
+                if module.encode() in stream.read().split(b'\0'):
+                    return pid
+        except OSError:
+            continue
+    return None
+
+
+def _wait_for_stepping(out, deadline, runner=None):
+    """Wait until the bridge of the run in ``out`` logged 'stepping'; False on timeout."""
+    bridge_log = out / 'logs' / 'bridge.log'
+    while not (bridge_log.is_file() and 'stepping' in bridge_log.read_text()):
+        if runner is not None:
+            assert runner.poll() is None, runner.communicate()
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
+
+
+PAUSE_S = 2.0
+
+
+@pytest.mark.skipif(not os.path.isdir('/proc'), reason='needs /proc to find the recorder')
+def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
+    """The recorder stopped (SIGSTOP) for 2 s once stepping starts: its bag still has every cycle.
+
+    The lock-step writers keep every sample until the recorder acknowledged
+    it, and bridge and servo wait for those acknowledgements before they
+    exit; with the former keep-last-10 writers such a run kept 519 of 2001.
+    """
+    scenario = Scenario.from_file(FIG6_5).variant({'duration_s': 2.0}, name='fig6_5_paused')
+    out = tmp_path_factory.mktemp('paused') / 'run'
+    paused = []
+
+    def pause():
+        if not _wait_for_stepping(out, time.monotonic() + WAIT_S):
+            return
+        pid = _node_pid(PAUSED_DOMAIN, ros_runner.NODE_MODULES['recorder'])
+        if pid is None:
+            return
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            paused.append(pid)
+            time.sleep(PAUSE_S)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+
+    thread = threading.Thread(target=pause, daemon=True)
+    thread.start()
+    result = run_ros(scenario, str(out), domain_id=PAUSED_DOMAIN)
+    thread.join(timeout=WAIT_S)
+    assert paused, 'the recorder was never paused'
+    counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
+    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
+                  '/clock'):
+        assert counts[topic] == scenario.cycles + 1, (topic, counts)
+    series = series_from_bag(result.bag_dir, scenario)
+    assert np.all(np.isfinite(series['torque'])) and np.all(np.isfinite(series['q']))
+
+
+# -- domains ----------------------------------------------------------------------------------
+
+def _bound_port(domain_id):
+    """A socket holding ``domain_id`` as another process's domain_coordinator would, or None."""
+    from domain_coordinator.impl import PORT_BASE
+    holder = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        holder.bind(('', PORT_BASE + domain_id))
+    except OSError:
+        holder.close()
+        return None
+    return holder
+
+
+def test_a_run_skips_a_domain_held_elsewhere_and_refuses_to_share_it():
+    """With a pool domain held by another process: a run takes another; naming it is refused."""
+    holders = []
+    try:
+        for domain_id in ros_runner.DOMAIN_ID_POOL:
+            holder = _bound_port(domain_id)
+            if holder is not None:
+                held = domain_id
+                holders.append(holder)
+                break
+        assert holders, 'no domain of the pool is free here'
+        with ros_runner.reserved_domain() as picked:
+            assert picked != held and picked in ros_runner.DOMAIN_ID_POOL
+            with ros_runner.reserved_domain(picked) as again:  # a comparison run: the same
+                assert again == picked
+        with pytest.raises(ConfigError) as refused:
+            with ros_runner.reserved_domain(held):
+                pass
+        assert refused.value.field == 'domain_id' and 'held by another run' in str(refused.value)
+        for domain_id in ros_runner.DOMAIN_ID_POOL:
+            holder = _bound_port(domain_id)
+            if holder is not None:
+                holders.append(holder)
+        with pytest.raises(ConfigError) as exhausted:
+            with ros_runner.reserved_domain():
+                pass
+        assert exhausted.value.field == 'domain_id' and 'every domain' in str(exhausted.value)
+    finally:
+        for holder in holders:
+            holder.close()
+
+
+@pytest.mark.parametrize('out_of_range', ['102', '230', '-1'])
+def test_run_rejects_a_domain_outside_0_101(out_of_range, tmp_path, capsys):
+    """`takegaki run --domain-id N` outside 0-101: exit 2, the reason names --domain-id.
+
+    (Refused before any process starts: these values never reach DDS.)
+    """
+    assert cli.main(['run', FIG6_5, '--out', str(tmp_path / 'run'),
+                     '--domain-id', out_of_range]) == 2
+    message = capsys.readouterr().err
+    assert '--domain-id' in message and '0-101' in message
+    assert not (tmp_path / 'run').exists()
+
+
+def _cli_environment():
+    environment = dict(os.environ, PYTHONPATH=ROOT, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    environment.pop('ROS_DOMAIN_ID', None)
+    return environment
+
+
+def test_two_runs_started_at_once_both_finish_with_their_own_bags(tmp_path_factory):
+    """Two `takegaki run` started together, no --domain-id: two pool domains, two correct bags.
+
+    Each bag holds its own run only: sample by sample the in-process run of
+    the scenario (a run that heard the other's bridge or servo would not be).
+    """
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_twice', {'duration_s': 0.5})
+    outs = [directory / f'run{index}' for index in range(2)]
+    runners = [subprocess.Popen([sys.executable, '-m', 'takegaki_control.cli', 'run', path,
+                                 '--out', str(out)], env=_cli_environment(),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+               for out in outs]
+    try:
+        outputs = [runner.communicate(timeout=2 * WAIT_S) for runner in runners]
+    finally:
+        for runner in runners:
+            if runner.poll() is None:
+                runner.kill()
+                runner.communicate()
+    for runner, (_, stderr) in zip(runners, outputs):
+        assert runner.returncode in (0, 1), stderr  # 1: a pass criterion failed
+    domains = []
+    for out in outs:
+        with open(out / 'metrics.json', encoding='utf-8') as stream:
+            domains.append(json.load(stream)['runner']['domain_id'])
+    assert len(set(domains)) == 2 and set(domains) <= set(ros_runner.DOMAIN_ID_POOL)
+    local = run_inprocess(Scenario.from_file(path)).series
+    for out in outs:
+        ros = TimeSeries.load(os.path.join(out, 'series.npz'))
+        assert len(ros) == len(local)
+        assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
+        assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
+
+
+# -- SIGINT in the background of a script ----------------------------------------------------
+
+@pytest.mark.skipif(shutil.which('bash') is None or not os.path.isdir('/proc'),
+                    reason='needs bash and /proc')
+def test_sigint_stops_a_run_started_in_the_background_of_a_script(tmp_path_factory):
+    """`takegaki run ... &` in a non-interactive shell ignores SIGINT; it still stops on it.
+
+    Exit 130, no node left on its domain, and a finalised (metadata.yaml), readable bag.
+    """
+    probe = subprocess.run(['bash', '-c', 'sleep 30 & cat /proc/$!/status; kill $!'],
+                           capture_output=True, text=True, timeout=WAIT_S)
+    ignored = next(line for line in probe.stdout.splitlines() if line.startswith('SigIgn:'))
+    assert int(ignored.split()[1], 16) >> (signal.SIGINT - 1) & 1, 'premise: SIGINT ignored'
+    path, directory = _scenario_file(tmp_path_factory, 'fig6_5_background',
+                                     {'duration_s': 60.0})
+    out = directory / 'run'
+    command = shlex.join([sys.executable, '-m', 'takegaki_control.cli', 'run', path, '--out',
+                          str(out), '--domain-id', str(IGNORED_SIGINT_DOMAIN)])
+    shell = subprocess.Popen(['bash', '-c', f'{command} & echo $!; wait $!'],
+                             env=_cli_environment(), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    pid = None
+    try:
+        pid = int(shell.stdout.readline())
+        assert _wait_for_stepping(out, time.monotonic() + WAIT_S, shell), 'never stepped'
+        os.kill(pid, signal.SIGINT)
+        _, stderr = shell.communicate(timeout=WAIT_S)
+    finally:
+        if shell.poll() is None:
+            with contextlib.suppress(ProcessLookupError, TypeError):
+                os.kill(pid, signal.SIGKILL)  # its nodes get SIGTERM (PR_SET_PDEATHSIG)
+            shell.kill()
+            shell.communicate()
+    assert shell.returncode == 130, stderr
+    assert 'interrupted' in stderr
+    deadline = time.monotonic() + 10.0
+    while _processes_on_domain(IGNORED_SIGINT_DOMAIN):
+        assert time.monotonic() < deadline, _processes_on_domain(IGNORED_SIGINT_DOMAIN)
+        time.sleep(0.1)
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert bag_info(out / 'bag').message_count > 0
     assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0

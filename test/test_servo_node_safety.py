@@ -10,7 +10,7 @@ import math
 import os
 import time
 
-from conftest import SI_URDF
+from conftest import domain_range, SI_URDF
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
@@ -32,7 +32,7 @@ JOINTS = ['joint1', 'joint2', 'joint3', 'joint4']
 Q_A = [0.1, -0.3, 1.4, 0.4]
 BASE = {'lockstep': False, 'watchdog_timeout_s': 0.0, 'W': [10.0, 20.0, 30.0, 40.0],
         'Q2': [0.5, 0.5, 0.5, 0.5], 'target': [0.1, 0.2, 0.3, 0.4]}
-DIRECT_DOMAIN_ID, FLOOD_DOMAIN_ID = 120, 140
+DIRECT_DOMAIN_ID, FLOOD_DOMAIN_ID = domain_range(__file__)
 WAIT_S = 10.0
 
 
