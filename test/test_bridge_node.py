@@ -523,7 +523,7 @@ BAD_PARAMETERS = [
     (DOMAINS[9], 'missing_command_policy:=explode', 'missing_command_policy'),
     (DOMAINS[10], 'devices:="{potentiometer: {resolution_rad: -1.0}}"',
      'devices.potentiometer.resolution_rad'),
-    (161, 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
+    (DOMAINS[11], 'initial_positions:=[0.0, 1.0]', 'initial_positions'),
     (DOMAINS[13], 'use_sim_time:=true', 'use_sim_time'),
     (DOMAINS[14], f'urdf_path:={BAD_URDF_DIR}/two_roots.urdf', BAD_URDFS['two_roots'][1]),
     (DOMAINS[15], f'urdf_path:={BAD_URDF_DIR}/nan_mass.urdf', BAD_URDFS['nan_mass'][1]),
