@@ -7,7 +7,8 @@
 the bridge's ``duration_s``). The bridge publishes ``/clock``; the servo and
 the recorder run on it (``use_sim_time``). When the bridge exits (after
 ``duration_s`` of sim time, or on an error) the whole launch shuts down,
-which stops the servo and finalises the recorder's bag.
+which stops the servo and finalises the recorder's bag; so does a servo that
+exits (refused parameters), which would otherwise leave the bridge waiting.
 """
 
 import time
@@ -29,7 +30,7 @@ EXECUTABLES = ('bridge', 'servo', 'recorder')
 
 
 def generate_launch_description():
-    """Bridge + servo (+ recorder), shut down when the bridge exits."""
+    """Bridge + servo (+ recorder), shut down when the bridge or the servo exits."""
     params_file = LaunchConfiguration('params_file')
     use_sim_time = LaunchConfiguration('use_sim_time')
     record = LaunchConfiguration('record')
@@ -61,4 +62,8 @@ def generate_launch_description():
         RegisterEventHandler(OnProcessExit(
             target_action=bridge,
             on_exit=[EmitEvent(event=Shutdown(reason='the bridge exited'))])),
+        # A servo that exits (refused parameters, a crash) would leave the bridge waiting.
+        RegisterEventHandler(OnProcessExit(
+            target_action=servo,
+            on_exit=[EmitEvent(event=Shutdown(reason='the servo exited'))])),
     ])

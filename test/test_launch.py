@@ -108,6 +108,24 @@ def test_params_file_is_a_whole_run(path):
     assert bridge['lockstep'] is True and servo['lockstep'] is True
 
 
+@pytest.mark.parametrize('path', PARAMS_FILES, ids=os.path.basename)
+def test_params_file_is_accepted_by_the_servo_and_the_bridge(path):
+    """Each section validates as its node validates it at start-up (a refused file stops a launch).
+
+    The servo section goes through the servo's own readers (a relative
+    ``delta`` without ``apply_delta`` is refused there), the bridge section
+    through ``BridgeConfig.from_parameters``.
+    """
+    from sim_bridge.bridge_node import BridgeConfig
+    from takegaki_control.servo_parameters import (coerce_parameter, config_from_parameters,
+                                                   model_from_parameters)
+    sections = _sections(os.path.basename(path))
+    servo = {name: coerce_parameter(name, value) for name, value in sections['servo'].items()
+             if name != 'use_sim_time'}
+    config_from_parameters(servo, model_from_parameters(servo)[1])
+    BridgeConfig.from_parameters(sections['bridge'])
+
+
 @pytest.mark.parametrize('name', sorted(SCENARIOS))
 def test_params_file_starts_as_its_scenario(name):
     """The bridge section starts where `takegaki run` of the scenario starts, for as long."""

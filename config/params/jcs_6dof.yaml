@@ -3,7 +3,8 @@
 # (3-19) with y = q, the six joint angles (servo_system: joint):
 #     u = g(x) - W (q - q_ref) - Q2 q_dot        (Q1 = 0)
 # W and Q2 per joint group (60 / 20 / 4 N m/rad, damping ratio about 1 at the
-# start pose); the target is the start plus delta, a step. Our choice (the
+# start pose); the target is absolute, a step 0.2-0.3 rad from the start pose
+# (a restarted servo goes to the same target, never a second move). Our choice (the
 # thesis gives no 6-DOF gains for this law): every joint settles within 1 mrad
 # in about 2 s (`takegaki run` of the same set-up in process, 4 s).
 servo:
@@ -14,7 +15,7 @@ servo:
     Q2: [20.0, 20.0, 6.0, 6.0, 0.8, 0.8]       # N m s / rad
     gravity_bias: current
     reference_kind: step
-    delta: [0.3, 0.2, -0.2, 0.3, 0.2, 0.3]     # rad from the first state
+    target: [0.3, 0.2, 0.2, 1.1, 0.2, 1.1]     # rad: start + (0.3, 0.2, -0.2, 0.3, 0.2, 0.3)
     velocity_source: measured
     watchdog_timeout_s: 0.5
     lockstep: true                   # reliable QoS, matching the lock-stepped bridge
