@@ -767,7 +767,11 @@ def test_sigint_stops_a_run_started_in_the_background_of_a_script(tmp_path_facto
 
     Exit 130, no node left on its domain, and a finalised (metadata.yaml), readable bag.
     """
-    probe = subprocess.run(['bash', '-c', 'sleep 30 & cat /proc/$!/status; kill $!'],
+    # Read the child's dispositions once it has exec'd sleep: before that, bash may not
+    # have set SIG_IGN yet in the forked child (a loaded machine showed SigIgn 0).
+    probe = subprocess.run(['bash', '-c', 'sleep 30 & pid=$!; '
+                            'until [ "$(cat /proc/$pid/comm)" = sleep ]; do :; done; '
+                            'cat /proc/$pid/status; kill $pid'],
                            capture_output=True, text=True, timeout=WAIT_S)
     ignored = next(line for line in probe.stdout.splitlines() if line.startswith('SigIgn:'))
     assert int(ignored.split()[1], 16) >> (signal.SIGINT - 1) & 1, 'premise: SIGINT ignored'
