@@ -157,31 +157,31 @@ def test_the_scan_finds_domains_in_every_form_they_were_written():
     """The scan reports each way a domain is written (so a domain above 101 cannot hide)."""
     source = """
 import pytest
-A_DOMAIN, B_DOMAIN = 170, 171
-SERVO_DOMAINS = range(121, 136)
-env = dict(os.environ, ROS_DOMAIN_ID='112')
-env['ROS_DOMAIN_ID'] = str(110)
-other = {'ROS_DOMAIN_ID': '113'}
+A_DOMAIN, B_DOMAIN = 70, 71
+SERVO_DOMAINS = range(21, 36)
+env = dict(os.environ, ROS_DOMAIN_ID='12')
+env['ROS_DOMAIN_ID'] = str(10)
+other = {'ROS_DOMAIN_ID': '13'}
 rclpy.init(context=context, domain_id=100)
-command = ['takegaki', 'run', 'x.yaml', '--domain-id', '205']
-runs = [start(d) for domain in (150, 151)]
-for domain_id, policy in ((153, 'gravity'), (154, 'zero')):
+command = ['takegaki', 'run', 'x.yaml', '--domain-id', '95']
+runs = [start(d) for domain in (50, 51)]
+for domain_id, policy in ((53, 'gravity'), (54, 'zero')):
     pass
-@pytest.mark.parametrize('signum, domain_id', [(2, 136), (15, 137)])
+@pytest.mark.parametrize('signum, domain_id', [(2, 36), (15, 37)])
 def test_x(signum, domain_id):
-    domain_id = 143
+    domain_id = 43
     node = ros_node(DOMAINS[3])
 def ros_env(domain_id):
     return {}
 def start_bridge(tmp_path, domain, *params):
     return ros_env(domain)
-env = ros_env(111)
-bridge = start_bridge(tmp_path, 152, 'period_s:=0.001')
-servo = start_node('takegaki_control.servo_node', tmp_path, 122)
+env = ros_env(11)
+bridge = start_bridge(tmp_path, 52, 'period_s:=0.001')
+servo = start_node('takegaki_control.servo_node', tmp_path, 22)
 """
     values = sorted(value for _, value in literal_domains(source, _helpers()))
-    assert values == [100, 110, 111, 112, 113, 121, 122, 135, 136, 137, 143, 150, 151, 152,
-                      153, 154, 170, 171, 205]
+    assert values == [10, 11, 12, 13, 21, 22, 35, 36, 37, 43, 50, 51, 52, 53, 54, 70, 71, 95,
+                      100]
 
 
 def test_the_domain_table_is_disjoint_and_within_0_101():
