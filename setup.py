@@ -8,8 +8,8 @@ from setuptools import find_packages, setup
 PACKAGE = 'takegaki_control'
 EXECUTABLES = {
     'takegaki': 'takegaki_control.cli:main',
-    'servo': 'takegaki_control.servo_node:main',
-    'recorder': 'takegaki_control.recorder_node:main',
+    'servo': 'takegaki_control.ros.servo_node:main',
+    'recorder': 'takegaki_control.ros.recorder_node:main',
     'bridge': 'sim_bridge.bridge_node:main',
 }
 

@@ -18,10 +18,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from sim_bridge import Plant  # noqa: E402
-from takegaki_control.inprocess_runner import run_inprocess  # noqa: E402
+from takegaki_control.law.servo import Servo  # noqa: E402
 from takegaki_control.resources import resolve_path  # noqa: E402
-from takegaki_control.scenario import Scenario  # noqa: E402
-from takegaki_control.servo import Servo  # noqa: E402
+from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
+from takegaki_control.runners.scenario import Scenario  # noqa: E402
 
 
 def bare_loop_real_time_factor(scenario):

@@ -8,7 +8,7 @@ other, each in its own process:
 
 (a) ``bench/echo_node.py``: a bare rclpy echo (zero efforts) with the servo
     node's real-time QoS and executor loop;
-(b) the servo node (``python -m takegaki_control.servo_node``) with
+(b) the servo node (``python -m takegaki_control.ros.servo_node``) with
     ``config/params/cacs_si.yaml`` (Ca.C.S., a step to a valid target: the
     full law (3-19) every cycle) and ``lockstep:=false``;
 (c) lock-step throughput: the next state is sent only once the answer to
@@ -57,7 +57,7 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 # The servo's own profiles: the driver offers and reads what the servo node does.
-from takegaki_control.node_runtime import LATEST_QOS, RELIABLE_QOS  # noqa: E402
+from takegaki_control.ros.node_runtime import LATEST_QOS, RELIABLE_QOS  # noqa: E402
 
 JOINT_NAMES = ['joint1', 'joint2', 'joint3', 'joint4']
 #: The bridge's initial S.I positions (rad) of config/params/cacs_si.yaml.
@@ -415,7 +415,7 @@ def echo_peer(lockstep):
 
 def servo_peer(lockstep, params_file, extra):
     """The servo node peer."""
-    command = [sys.executable, '-m', 'takegaki_control.servo_node', '--ros-args',
+    command = [sys.executable, '-m', 'takegaki_control.ros.servo_node', '--ros-args',
                '--params-file', params_file, '-p', f'lockstep:={str(lockstep).lower()}']
     for item in extra:
         command += ['-p', item]

@@ -3,7 +3,7 @@
 The least a servo node can do: each JointState is answered by a JointState
 with the same names, ``effort`` = zeros and the state's ``header.stamp``. It
 uses the servo node's QoS profiles and its spin loop (both from
-``takegaki_control.node_runtime``, so the two cannot drift: the default
+``takegaki_control.ros.node_runtime``, so the two cannot drift: the default
 executor spun one callback at a time, signals setting a flag), so the servo
 node's extra round trip is its own work.
 
@@ -25,8 +25,8 @@ import rclpy  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from takegaki_control.node_runtime import (LATEST_QOS, LATEST_RELIABLE_QOS,  # noqa: E402
-                                           RELIABLE_QOS, spin_node, StopRequest)
+from takegaki_control.ros.node_runtime import (LATEST_QOS, LATEST_RELIABLE_QOS,  # noqa: E402
+                                               RELIABLE_QOS, spin_node, StopRequest)
 
 #: As the servo node's spin loop.
 

@@ -6,15 +6,15 @@ transmission, friction, potentiometers and events around it) and
 :class:`Crank` (the crank the hand turns).
 """
 
-from sim_bridge.backlash import Backlash
 from sim_bridge.crank import Crank, crank_urdf, THESIS_RADIUS_M
-from sim_bridge.dc_amplifier import DcAmplifier
-from sim_bridge.device_config import DeviceConfig, SECTIONS as DEVICE_SECTIONS
+from sim_bridge.devices.backlash import Backlash
+from sim_bridge.devices.dc_amplifier import DcAmplifier
+from sim_bridge.devices.device_config import DeviceConfig, SECTIONS as DEVICE_SECTIONS
+from sim_bridge.devices.friction import Friction
+from sim_bridge.devices.potentiometer import Potentiometer
 from sim_bridge.emulated_arm import AppliedEffort, EmulatedArm, SensorReading
 from sim_bridge.events import AttachedPayload, Disturbance, EventSchedule, Payload
-from sim_bridge.friction import Friction
 from sim_bridge.plant import load_urdf_text, Plant, substep_plan
-from sim_bridge.potentiometer import Potentiometer
 from sim_bridge.urdf_check import check_urdf
 
 __all__ = [

@@ -27,7 +27,7 @@ import math
 import numpy as np
 import pybullet
 
-from sim_bridge.device_config import as_real
+from sim_bridge.devices.device_config import as_real
 from sim_bridge.plant import load_urdf_text
 from takegaki_control.errors import ConfigError, ModelError
 

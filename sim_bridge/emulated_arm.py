@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from sim_bridge.device_config import DeviceConfig
+from sim_bridge.devices.device_config import DeviceConfig
 from sim_bridge.events import Disturbance, EventSchedule, Payload
 from sim_bridge.plant import substep_plan
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
@@ -82,7 +82,7 @@ class EmulatedArm:
     Args:
         plant: The :class:`~sim_bridge.plant.Plant`; its time step at
             construction is the default ``max_substep_s``.
-        devices: A :class:`~sim_bridge.device_config.DeviceConfig`, a mapping
+        devices: A :class:`~sim_bridge.devices.device_config.DeviceConfig`, a mapping
             for :meth:`DeviceConfig.from_dict`, or None (ideal).
         events: An :class:`~sim_bridge.events.EventSchedule` (or None).
         crank: A :class:`~sim_bridge.crank.Crank` held by the plant's hand, or None.

@@ -26,7 +26,7 @@ import math
 
 import pybullet
 
-from sim_bridge.device_config import as_real, check_keys, check_mapping
+from sim_bridge.devices.device_config import as_real, check_keys, check_mapping
 from takegaki_control.errors import ConfigError, ConfigTypeError
 
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)

@@ -24,7 +24,7 @@ import tempfile
 import numpy as np
 import pybullet
 
-from sim_bridge.device_config import as_bool, as_int, as_real
+from sim_bridge.devices.device_config import as_bool, as_int, as_real
 from sim_bridge.urdf_check import check_urdf
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError, ModelError
 

@@ -7,7 +7,7 @@ silently replaces an inertia tensor that is not positive semi-definite or
 violates the triangle inequality by zero, turns an unknown joint type into
 a fixed joint, and ignores a joint limit whose lower bound exceeds the upper
 one. :func:`check_urdf` reads the description with the servo's own parser
-(:func:`takegaki_control.urdf.parse_urdf`: well-formed XML, unique names,
+(:func:`takegaki_control.model.urdf.parse_urdf`: well-formed XML, unique names,
 known joint types, finite numbers, masses >= 0, joints naming existing
 links) and then checks what PyBullet needs on top: one tree, physical
 inertias and ordered limits. Every error names the element at fault.
@@ -16,7 +16,7 @@ inertias and ordered limits. Every error names the element at fault.
 import numpy as np
 
 from takegaki_control.errors import ModelError
-from takegaki_control.urdf import parse_urdf
+from takegaki_control.model.urdf import parse_urdf
 
 #: Relative tolerance on principal moments (of the tensor's trace): rounding in a
 #: rotated or generated tensor is not a violation.
@@ -88,7 +88,7 @@ def check_urdf(path_or_xml):
         path_or_xml: Path of a ``.urdf`` file, or the XML text itself.
 
     Returns:
-        takegaki_control.urdf.UrdfRobot: The parsed description.
+        takegaki_control.model.urdf.UrdfRobot: The parsed description.
 
     Raises:
         ModelError: ``field`` names the element at fault, e.g.

@@ -6,23 +6,22 @@ lives in ``sim_bridge``, analysis in ``takegaki_control.analysis``). The
 ROS 2 nodes are thin adapters in ``*_node`` modules.
 """
 
-from takegaki_control.adaptation import AdaptiveCompensator
 from takegaki_control.errors import (ConfigError, ConfigTypeError, FieldError, InputError,
                                      ModelError, TakegakiError)
-from takegaki_control.integral_action import IntegralAction
-from takegaki_control.kinematics import Kinematics
-from takegaki_control.references import (CircleReference, CrankCarrotReference,
-                                         CubicReference, LinearReference, make_reference,
-                                         RampReference, Reference, REFERENCE_KINDS,
-                                         ReferenceSample, StepReference)
-from takegaki_control.robot_model import RobotModel
-from takegaki_control.servo import Servo, ServoRecord
-from takegaki_control.servo_config import (AdaptiveConfig, Gains, IntegralConfig,
-                                           ReferenceConfig, ServoConfig)
+from takegaki_control.law.adaptation import AdaptiveCompensator
+from takegaki_control.law.integral_action import IntegralAction
+from takegaki_control.law.servo import Servo, ServoRecord
+from takegaki_control.law.servo_config import (AdaptiveConfig, Gains, IntegralConfig,
+                                               ReferenceConfig, ServoConfig)
+from takegaki_control.law.velocity_estimator import VelocityEstimator
+from takegaki_control.model.kinematics import Kinematics
+from takegaki_control.model.robot_model import RobotModel
+from takegaki_control.references import (CircleReference, CrankCarrotReference, CubicReference,
+                                         LinearReference, make_reference, RampReference, Reference,
+                                         REFERENCE_KINDS, ReferenceSample, StepReference)
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle, preset_components,
                                    TaskCoordinate, TaskSpace)
-from takegaki_control.velocity_estimator import VelocityEstimator
 
 __all__ = [
     'AdaptiveCompensator', 'AdaptiveConfig', 'CircleReference', 'ConfigError',

@@ -7,10 +7,10 @@ import sys
 
 import numpy as np
 
+from takegaki_control.certificates.gain_certificates import add_check_gains_subcommand
 from takegaki_control.errors import TakegakiError
-from takegaki_control.gain_certificates import add_check_gains_subcommand
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
-from takegaki_control.robot_model import RobotModel
 
 
 def _model_command(arguments):
@@ -66,10 +66,10 @@ def _print_run_summary(metrics, out_dir):
 def _run_command(arguments):
     path = resolve_path(arguments.scenario, 'scenarios', field='scenario')
     if arguments.transport == 'inprocess':
-        from takegaki_control.inprocess_runner import run_scenario_inprocess
+        from takegaki_control.runners.inprocess_runner import run_scenario_inprocess
         metrics = run_scenario_inprocess(path, arguments.out)
     else:
-        from takegaki_control.ros_runner import check_domain_id, run_scenario_ros
+        from takegaki_control.runners.ros_runner import check_domain_id, run_scenario_ros
         if arguments.domain_id is not None:
             check_domain_id(arguments.domain_id, field='--domain-id')
         try:
@@ -83,7 +83,7 @@ def _run_command(arguments):
 
 
 def _analyze_command(arguments):
-    from takegaki_control.bag_replay import write_bag_outputs
+    from takegaki_control.runners.bag_replay import write_bag_outputs
     bag = resolve_path(arguments.bag, field='bag')
     out = arguments.out if arguments.out is not None else os.path.dirname(bag)
     metrics = write_bag_outputs(bag, out)

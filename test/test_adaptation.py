@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from takegaki_control.adaptation import AdaptiveCompensator
-from takegaki_control.servo_config import AdaptiveConfig
+from takegaki_control.law.adaptation import AdaptiveCompensator
+from takegaki_control.law.servo_config import AdaptiveConfig
 
 LAMBDA1, LAMBDA2, ALPHA, BETA = 20.0, 125.0, 10.0, 10.0
 GAMMA = np.array([30.0, 30.0, 20.0, 1.0])

@@ -1,4 +1,4 @@
-"""Tests of sim_bridge.backlash: the hybrid dead-zone transmission."""
+"""Tests of sim_bridge.devices.backlash: the hybrid dead-zone transmission."""
 
 import math
 import os
@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from sim_bridge.backlash import Backlash
+from sim_bridge.devices.backlash import Backlash
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError

@@ -17,12 +17,12 @@ import pytest
 from takegaki_control import cli
 from takegaki_control.analysis import compute_metrics
 from takegaki_control.bag import Rosbag2Writer
-from takegaki_control.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
-                                         CUSTOM_DATA_SCENARIO_PATH, scenario_from_bag,
-                                         series_from_bag, wrap_periodic, write_bag_outputs)
 from takegaki_control.errors import ConfigError
-from takegaki_control.inprocess_runner import run_inprocess
-from takegaki_control.scenario import Scenario
+from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
+                                                 CUSTOM_DATA_SCENARIO_PATH, scenario_from_bag,
+                                                 series_from_bag, wrap_periodic, write_bag_outputs)
+from takegaki_control.runners.inprocess_runner import run_inprocess
+from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import TaskSpace
 import yaml
 

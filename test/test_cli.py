@@ -11,8 +11,8 @@ from conftest import domain_range, ROOT
 import pytest
 from takegaki_control.cli import _print_run_summary, main
 from takegaki_control.errors import ConfigError
-from takegaki_control.scenario import Scenario
-from takegaki_control.servo_parameters import model_from_parameters
+from takegaki_control.ros.servo_parameters import model_from_parameters
+from takegaki_control.runners.scenario import Scenario
 
 README = os.path.join(ROOT, 'README.md')
 VERDICTS = {'all checks that ran pass': 0, 'some checks do not pass (see above)': 1,

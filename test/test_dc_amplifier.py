@@ -1,11 +1,11 @@
-"""Tests of sim_bridge.dc_amplifier: current loop lag and current saturation."""
+"""Tests of sim_bridge.devices.dc_amplifier: current loop lag and current saturation."""
 
 import math
 
 import numpy as np
 import pytest
 
-from sim_bridge.dc_amplifier import DcAmplifier
+from sim_bridge.devices.dc_amplifier import DcAmplifier
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 
 

@@ -1,4 +1,4 @@
-"""Tests of sim_bridge.emulated_arm and sim_bridge.device_config."""
+"""Tests of sim_bridge.emulated_arm and sim_bridge.devices.device_config."""
 
 import math
 import os
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sim_bridge.crank import Crank
-from sim_bridge.device_config import DeviceConfig
+from sim_bridge.devices.device_config import DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import Disturbance, EventSchedule, Payload
 from sim_bridge.plant import Plant

@@ -21,7 +21,7 @@ from takegaki_control.analysis.figures import (_same_curve, errors_figure, FIGUR
                                                thesis_figure, torques_figure, write_figures,
                                                xy_trace_figure)
 from takegaki_control.analysis.run_outputs import with_hand_trace
-from takegaki_control.scenario import Scenario
+from takegaki_control.runners.scenario import Scenario
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
@@ -346,7 +346,7 @@ def test_every_run_gets_a_hand_trace_and_its_reference(name):
         assert np.allclose(reference[:, 0], series['y_ref'][:, names.index('x')])
         assert np.allclose(reference[:, 1], series['y_ref'][:, names.index('y')])
     else:
-        from takegaki_control.servo_config import joint_space_map
+        from takegaki_control.law.servo_config import joint_space_map
         from takegaki_control.task import TaskSpace
         servo = scenario.servo
         matrix = joint_space_map(TaskSpace.from_spec(model, servo.system))

@@ -1,4 +1,4 @@
-"""Tests of sim_bridge.friction: Coulomb + viscous friction with a stick–slip cap."""
+"""Tests of sim_bridge.devices.friction: Coulomb + viscous friction with a stick–slip cap."""
 
 import math
 import os
@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
+from sim_bridge.devices.friction import Friction
 from sim_bridge.emulated_arm import EmulatedArm
-from sim_bridge.friction import Friction
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ConfigTypeError
 

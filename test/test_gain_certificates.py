@@ -12,15 +12,17 @@ from conftest import ARM6_URDF, domain_range, ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, RobotModel
+from takegaki_control.certificates.gain_certificates import (add_check_gains_subcommand,
+                                                             check_gains, format_report,
+                                                             integral_gain_condition,
+                                                             joint_pd_certificate,
+                                                             region_of_attraction,
+                                                             tracking_optimality_conditions)
+from takegaki_control.certificates.gain_conditions import task_dynamics
+from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.cli import main
 from takegaki_control.errors import ConfigTypeError, TakegakiError
-from takegaki_control.gain_certificates import (add_check_gains_subcommand, check_gains,
-                                                format_report, integral_gain_condition,
-                                                joint_pd_certificate, region_of_attraction,
-                                                tracking_optimality_conditions)
-from takegaki_control.gain_conditions import task_dynamics
-from takegaki_control.scenario import deep_merge, Scenario
-from takegaki_control.trig_potential import TrigPotential
+from takegaki_control.runners.scenario import deep_merge, Scenario
 import yaml
 
 ABSOLUTE = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 1, 1, 0], [0, 1, 1, 1]], dtype=float)
@@ -749,7 +751,7 @@ def test_the_servo_node_gives_check_gains_reason(tmp_path, name):
         check_gains(path)
     environment = dict(os.environ, ROS_DOMAIN_ID=str(domain_range(__file__)[0]),
                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONPATH=ROOT)
-    node = subprocess.run([sys.executable, '-m', 'takegaki_control.servo_node', '--ros-args',
+    node = subprocess.run([sys.executable, '-m', 'takegaki_control.ros.servo_node', '--ros-args',
                            '--params-file', path], env=environment, capture_output=True,
                           text=True, timeout=120, cwd=str(tmp_path))
     output = node.stdout + node.stderr

@@ -1,4 +1,4 @@
-"""Tests of takegaki_control.inprocess_runner: the Servo stepping the emulated arm directly."""
+"""Tests of takegaki_control.runners.inprocess_runner: the Servo steps the emulated arm."""
 
 import json
 import math
@@ -9,9 +9,9 @@ import pytest
 
 from takegaki_control.analysis import compute_metrics, TimeSeries
 from takegaki_control.errors import ConfigError
-from takegaki_control.inprocess_runner import (component_units, run_inprocess,
-                                               run_scenario_inprocess)
-from takegaki_control.scenario import Scenario
+from takegaki_control.runners.inprocess_runner import (component_units, run_inprocess,
+                                                       run_scenario_inprocess)
+from takegaki_control.runners.scenario import Scenario
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')

@@ -98,7 +98,7 @@ def test_setup_installs_the_launch_files():
 def test_params_file_is_a_whole_run(path):
     """Bridge and servo sections: one arm, an initial position per joint, a duration, lock-step."""
     from takegaki_control.resources import config_path
-    from takegaki_control.robot_model import RobotModel
+    from takegaki_control.model.robot_model import RobotModel
     sections = _sections(os.path.basename(path))
     bridge, servo = sections['bridge'], sections['servo']
     assert bridge['urdf_path'] == servo['urdf_path']
@@ -117,8 +117,9 @@ def test_params_file_is_accepted_by_the_servo_and_the_bridge(path):
     through ``BridgeConfig.from_parameters``.
     """
     from sim_bridge.bridge_node import BridgeConfig
-    from takegaki_control.servo_parameters import (coerce_parameter, config_from_parameters,
-                                                   model_from_parameters)
+    from takegaki_control.ros.servo_parameters import (coerce_parameter,
+                                                       config_from_parameters,
+                                                       model_from_parameters)
     sections = _sections(os.path.basename(path))
     servo = {name: coerce_parameter(name, value) for name, value in sections['servo'].items()
              if name != 'use_sim_time'}
@@ -129,8 +130,8 @@ def test_params_file_is_accepted_by_the_servo_and_the_bridge(path):
 @pytest.mark.parametrize('name', sorted(SCENARIOS))
 def test_params_file_starts_as_its_scenario(name):
     """The bridge section starts where `takegaki run` of the scenario starts, for as long."""
-    from takegaki_control.ros_runner import bridge_parameters
-    from takegaki_control.scenario import Scenario
+    from takegaki_control.runners.ros_runner import bridge_parameters
+    from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', SCENARIOS[name]))
     expected = bridge_parameters(scenario)
     bridge = _sections(name)['bridge']

@@ -1,4 +1,4 @@
-"""Tests of takegaki_control.node_runtime: parameter services over DDS on its own domain, run_node.
+"""Tests of takegaki_control.ros.node_runtime: parameter services over DDS, run_node.
 
 The start-up tests run each node's executable with a bad start-up input
 (domains of this file's range, or an invalid ROS_DOMAIN_ID; no DDS traffic).
@@ -21,9 +21,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from takegaki_control.errors import ConfigError
-from takegaki_control.node_runtime import (domain_id_problem, EXIT_CONFIG_ERROR, EXIT_OK,
-                                           GuardedParameterService, MAX_DOMAIN_ID, one_line,
-                                           params_file_problem, run_node)
+from takegaki_control.ros.node_runtime import (domain_id_problem, EXIT_CONFIG_ERROR, EXIT_OK,
+                                               GuardedParameterService, MAX_DOMAIN_ID, one_line,
+                                               params_file_problem, run_node)
 
 DOMAIN_IDS = domain_range(__file__)
 DOMAIN_ID = DOMAIN_IDS[0]
@@ -149,7 +149,7 @@ def test_run_node_returns_the_spin_status_and_0_on_ctrl_c(monkeypatch, restored_
     assert not rclpy.ok() and len(made) == 2
 
 
-NODE_MODULES = ('takegaki_control.servo_node', 'takegaki_control.recorder_node',
+NODE_MODULES = ('takegaki_control.ros.servo_node', 'takegaki_control.ros.recorder_node',
                 'sim_bridge.bridge_node')
 START_UP_CASES = {  # name: (ROS_DOMAIN_ID, extra ROS arguments, phrase of the reason)
     'missing params file': (str(DOMAIN_IDS[1]), ['--params-file', '/nonexistent/params.yaml'],

@@ -6,8 +6,8 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORE_MODULES = ['takegaki_control', 'takegaki_control.analysis', 'takegaki_control.bag',
-                'takegaki_control.scenario', 'takegaki_control.inprocess_runner',
-                'takegaki_control.gain_certificates', 'sim_bridge']
+                'takegaki_control.runners.scenario', 'takegaki_control.runners.inprocess_runner',
+                'takegaki_control.certificates.gain_certificates', 'sim_bridge']
 
 
 def test_core_imports_without_rclpy():

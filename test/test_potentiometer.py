@@ -1,12 +1,12 @@
-"""Tests of sim_bridge.potentiometer: quantisation grid, seeded noise, offset."""
+"""Tests of sim_bridge.devices.potentiometer: quantisation grid, seeded noise, offset."""
 
 import math
 
 import numpy as np
 import pytest
 
-from sim_bridge.device_config import DeviceConfig
-from sim_bridge.potentiometer import Potentiometer
+from sim_bridge.devices.device_config import DeviceConfig
+from sim_bridge.devices.potentiometer import Potentiometer
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 
 RESOLUTION = math.pi / 2048

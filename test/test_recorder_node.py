@@ -1,4 +1,4 @@
-"""End-to-end tests of takegaki_control.recorder_node: a recorder process and a publisher node.
+"""End-to-end tests of takegaki_control.ros.recorder_node: a recorder process and a publisher node.
 
 Each test runs the recorder as a subprocess on its own ``ROS_DOMAIN_ID``
 (``DOMAINS``) with localhost discovery; the publishers live in a private rclpy
@@ -40,8 +40,8 @@ DOMAINS = domain_range(__file__)
 
 
 def start_recorder(tmp_path, domain_id, *params):
-    """Start ``python -m takegaki_control.recorder_node`` with ``-p`` overrides."""
-    return start_node('takegaki_control.recorder_node', tmp_path, domain_id, *params)
+    """Start ``python -m takegaki_control.ros.recorder_node`` with ``-p`` overrides."""
+    return start_node('takegaki_control.ros.recorder_node', tmp_path, domain_id, *params)
 
 
 def finish(process):

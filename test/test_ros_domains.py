@@ -17,7 +17,7 @@ import re
 
 from conftest import ROOT, TEST_DOMAINS
 import pytest
-from takegaki_control import ros_runner
+from takegaki_control.runners import ros_runner
 
 MAX_DOMAIN_ID = 101
 TEST_DIR = os.path.join(ROOT, 'test')
@@ -177,7 +177,7 @@ def start_bridge(tmp_path, domain, *params):
     return ros_env(domain)
 env = ros_env(11)
 bridge = start_bridge(tmp_path, 52, 'period_s:=0.001')
-servo = start_node('takegaki_control.servo_node', tmp_path, 22)
+servo = start_node('takegaki_control.ros.servo_node', tmp_path, 22)
 """
     values = sorted(value for _, value in literal_domains(source, _helpers()))
     assert values == [10, 11, 12, 13, 21, 22, 35, 36, 37, 43, 50, 51, 52, 53, 54, 70, 71, 95,

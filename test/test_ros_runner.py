@@ -44,16 +44,17 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
-from takegaki_control import cli, ros_runner  # noqa: E402
+from takegaki_control import cli  # noqa: E402
 from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
-from takegaki_control.bag_replay import (CUSTOM_DATA_SCENARIO, series_from_bag,  # noqa: E402
-                                         stamp_ns)
 from takegaki_control.errors import ConfigError  # noqa: E402
-from takegaki_control.inprocess_runner import run_inprocess  # noqa: E402
-from takegaki_control.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
-from takegaki_control.ros_runner import run_ros, run_scenario_ros  # noqa: E402
-from takegaki_control.scenario import Scenario  # noqa: E402
+from takegaki_control.ros.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
+from takegaki_control.runners import ros_runner  # noqa: E402
+from takegaki_control.runners.bag_replay import (CUSTOM_DATA_SCENARIO,  # noqa: E402
+                                                 series_from_bag, stamp_ns)
+from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
+from takegaki_control.runners.ros_runner import run_ros, run_scenario_ros  # noqa: E402
+from takegaki_control.runners.scenario import Scenario  # noqa: E402
 from takegaki_control.task import TaskSpace  # noqa: E402
 import yaml  # noqa: E402
 
@@ -490,7 +491,7 @@ def realtime_run(tmp_path_factory):
             os.environ.pop('AMENT_PREFIX_PATH', None)
         else:
             os.environ['AMENT_PREFIX_PATH'] = previous
-    from takegaki_control.bag_replay import write_bag_outputs
+    from takegaki_control.runners.bag_replay import write_bag_outputs
     metrics = write_bag_outputs(result.bag_dir, out, scenario=scenario)
     return scenario, result, metrics
 

@@ -1,4 +1,4 @@
-"""Tests of takegaki_control.scenario: the scenario YAML schema and its validation."""
+"""Tests of takegaki_control.runners.scenario: the scenario YAML schema and its validation."""
 
 import copy
 import glob
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.scenario import (absolute_to_joint, deep_merge, joint_to_absolute,
-                                       parallel_runs, Scenario)
+from takegaki_control.runners.scenario import (absolute_to_joint, deep_merge, joint_to_absolute,
+                                               parallel_runs, Scenario)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENARIO_FILES = sorted(glob.glob(os.path.join(ROOT, 'config', 'scenarios', '*.yaml')))

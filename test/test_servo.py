@@ -6,8 +6,8 @@ from conftest import SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, InputError, RobotModel
-from takegaki_control.servo import Servo
-from takegaki_control.servo_config import ServoConfig
+from takegaki_control.law.servo import Servo
+from takegaki_control.law.servo_config import ServoConfig
 
 THETA4 = {'name': 'theta4', 'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}
 CARTESIAN = ['x', 'y', 'z', THETA4]

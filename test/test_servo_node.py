@@ -30,10 +30,10 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control import ConfigError, RobotModel
-from takegaki_control.node_runtime import RELIABLE_QOS
-from takegaki_control.servo import Servo
-from takegaki_control.servo_node import ServoNode
-from takegaki_control.servo_parameters import config_from_parameters
+from takegaki_control.law.servo import Servo
+from takegaki_control.ros.node_runtime import RELIABLE_QOS
+from takegaki_control.ros.servo_node import ServoNode
+from takegaki_control.ros.servo_parameters import config_from_parameters
 import yaml
 
 pytestmark = pytest.mark.ros
@@ -492,7 +492,7 @@ def _run_until_ready(params_file, domain_id):
                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                        RCUTILS_LOGGING_BUFFERED_STREAM='0')
     process = subprocess.Popen(
-        [sys.executable, '-m', 'takegaki_control.servo_node', '--ros-args', '--params-file',
+        [sys.executable, '-m', 'takegaki_control.ros.servo_node', '--ros-args', '--params-file',
          os.path.join(PARAMS_DIR, params_file)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=environment, cwd=ROOT)
     output = b''
@@ -510,7 +510,7 @@ def _run_until_ready(params_file, domain_id):
 @pytest.mark.parametrize('signum, params_file, domain_id', [
     (signal.SIGTERM, 'cacs_si.yaml', DOMAINS[15]), (signal.SIGINT, 'cycs_si.yaml', DOMAINS[16])])
 def test_executable_exits_cleanly_on_signal(signum, params_file, domain_id):
-    """The executable (-m takegaki_control.servo_node) exits 0 on the signal, no traceback."""
+    """The executable (-m takegaki_control.ros.servo_node) exits 0 on the signal, no traceback."""
     process, output = _run_until_ready(params_file, domain_id)
     try:
         assert b'servo ready' in output, output.decode(errors='replace')

@@ -22,8 +22,8 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from takegaki_control import RobotModel
-from takegaki_control.node_runtime import RELIABLE_QOS
-from takegaki_control.servo_node import ServoNode
+from takegaki_control.ros.node_runtime import RELIABLE_QOS
+from takegaki_control.ros.servo_node import ServoNode
 
 pytestmark = pytest.mark.ros
 

@@ -9,14 +9,14 @@ from conftest import ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, ConfigTypeError, RobotModel
-from takegaki_control.servo import Servo
-from takegaki_control.servo_config import ServoConfig
-from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
-                                               config_from_parameters, default_parameters,
-                                               descriptor_fields, markdown_table,
-                                               parameter_for_field, PARAMETERS,
-                                               parameters_from_config,
-                                               section_from_parameters, SPECS, TYPES)
+from takegaki_control.law.servo import Servo
+from takegaki_control.law.servo_config import ServoConfig
+from takegaki_control.ros.servo_parameters import (check_parameter, coerce_parameter,
+                                                   config_from_parameters, default_parameters,
+                                                   descriptor_fields, markdown_table,
+                                                   parameter_for_field, PARAMETERS,
+                                                   parameters_from_config, section_from_parameters,
+                                                   SPECS, TYPES)
 import yaml
 
 THETA4 = '{name: theta4, weights: {joint2: 1, joint3: 1, joint4: 1}}'
@@ -38,7 +38,7 @@ def _rejected(values, model):
 
 def test_importing_needs_no_rclpy():
     """servo_parameters imports without rclpy (so the node's validation is unit-testable)."""
-    code = ('import sys, takegaki_control.servo_parameters; '
+    code = ('import sys, takegaki_control.ros.servo_parameters; '
             "sys.exit(1 if 'rclpy' in sys.modules else 0)")
     environment = dict(os.environ, PYTHONPATH=ROOT)
     assert subprocess.run([sys.executable, '-c', code], env=environment).returncode == 0
@@ -236,7 +236,7 @@ def test_shipped_params_files_are_the_thesis_set_ups(model, file_name, system, g
         elif expected == 'double':
             assert isinstance(value, float), name
     config = config_from_parameters(values, model)
-    from takegaki_control.servo import Servo
+    from takegaki_control.law.servo import Servo
     assert list(Servo(model, config).names) == system
     assert not np.any(config.gains.Q1)
     for name, diagonal in gains.items():
@@ -247,7 +247,7 @@ def test_cylindrical_set_up_starts_on_its_circle(model):
     """cycs_si.yaml: at theta(0) of Fig. 6-7 the hand is at r = 0.20 m, phi = pi, on target."""
     with open(os.path.join(PARAMS_DIR, 'cycs_si.yaml')) as stream:
         values = yaml.safe_load(stream)['servo']['ros__parameters']
-    from takegaki_control.servo import Servo
+    from takegaki_control.law.servo import Servo
     servo = Servo(model, config_from_parameters(values, model))
     _, record = servo.step(0.0, [0.0, -0.7, 2.2, 0.07], np.zeros(4))
     np.testing.assert_allclose(record.y[[0, 2, 3]], [0.2, -0.494513, 1.57], atol=1e-6)
@@ -292,8 +292,8 @@ def test_delta_needs_apply_delta_so_a_restart_never_repeats_the_move(model):
 
 def test_scenario_parameters_keep_delta_and_reproduce_the_scenario_servo():
     """The ROS runner's servo parameters for fig6_5 opt into delta and give the same config."""
-    from takegaki_control.ros_runner import servo_node_parameters
-    from takegaki_control.scenario import Scenario
+    from takegaki_control.runners.ros_runner import servo_node_parameters
+    from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
     parameters = servo_node_parameters(scenario)
     assert parameters['apply_delta'] is True

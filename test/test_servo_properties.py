@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 from takegaki_control import RobotModel
 from takegaki_control.errors import FieldError
-from takegaki_control.joint_state_input import JointStateReader
-from takegaki_control.scenario import Scenario
-from takegaki_control.servo import Servo
-from takegaki_control.servo_config import ServoConfig
-from takegaki_control.servo_parameters import config_from_parameters, PARAMETERS
+from takegaki_control.law.joint_state_input import JointStateReader
+from takegaki_control.law.servo import Servo
+from takegaki_control.law.servo_config import ServoConfig
+from takegaki_control.ros.servo_parameters import config_from_parameters, PARAMETERS
+from takegaki_control.runners.scenario import Scenario
 import yaml
 
 settings.register_profile(

@@ -7,10 +7,10 @@ from conftest import SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, InputError, RobotModel
-from takegaki_control.plausibility import GAIN_MAX, StateBounds, TargetBounds
-from takegaki_control.servo import FAULT_TORQUE_NOT_FINITE, Servo
-from takegaki_control.servo_config import ServoConfig
-from takegaki_control.time_base import TimeBase
+from takegaki_control.law.plausibility import GAIN_MAX, StateBounds, TargetBounds
+from takegaki_control.law.servo import FAULT_TORQUE_NOT_FINITE, Servo
+from takegaki_control.law.servo_config import ServoConfig
+from takegaki_control.law.time_base import TimeBase
 
 THETA4 = {'name': 'theta4', 'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}
 CARTESIAN = ['x', 'y', 'z', THETA4]

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from takegaki_control.analysis import compute_metrics, evaluate_criteria
-from takegaki_control.inprocess_runner import run_inprocess
-from takegaki_control.scenario import absolute_to_joint, Scenario
+from takegaki_control.runners.inprocess_runner import run_inprocess
+from takegaki_control.runners.scenario import absolute_to_joint, Scenario
 from takegaki_control.task import TaskSpace
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -4,7 +4,7 @@ from conftest import ARM6_URDF
 import numpy as np
 import pytest
 from takegaki_control.errors import ModelError
-from takegaki_control.urdf import parse_urdf, rotation_from_rpy
+from takegaki_control.model.urdf import parse_urdf, rotation_from_rpy
 
 MINIMAL = """<robot name="r">
   <link name="a"/>

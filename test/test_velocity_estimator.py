@@ -1,4 +1,4 @@
-"""Tests of takegaki_control.velocity_estimator."""
+"""Tests of takegaki_control.law.velocity_estimator."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from takegaki_control.errors import ConfigError, InputError
-from takegaki_control.velocity_estimator import VelocityEstimator
+from takegaki_control.law.velocity_estimator import VelocityEstimator
 
 SLOPE = np.array([0.5, -2.0, 3.0])
 OFFSET = np.array([1.0, 0.0, -0.25])

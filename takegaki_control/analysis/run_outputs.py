@@ -104,7 +104,7 @@ def with_hand_trace(series, scenario):
     Returns:
         TimeSeries: ``series`` itself if nothing could be added.
     """
-    from takegaki_control.servo_config import joint_space_map
+    from takegaki_control.law.servo_config import joint_space_map
     from takegaki_control.task import HandPosition, TaskSpace
 
     model = scenario.model

@@ -4,8 +4,8 @@ import re
 
 import numpy as np
 
-from takegaki_control.chain_kernel import HAND_AXIS
 from takegaki_control.errors import ConfigError
+from takegaki_control.model.chain_kernel import HAND_AXIS
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 COMPONENT_PATTERN = re.compile(r'^e([123])([xyz])$')

@@ -1,7 +1,7 @@
 """Cartesian hand position components (x, y, z) of the hand reference point."""
 
-from takegaki_control.chain_kernel import HAND_POSITION
 from takegaki_control.errors import ConfigError
+from takegaki_control.model.chain_kernel import HAND_POSITION
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 AXES = 'xyz'

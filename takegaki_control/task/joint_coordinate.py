@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from takegaki_control.chain_kernel import LINEAR
 from takegaki_control.errors import ConfigError
+from takegaki_control.model.chain_kernel import LINEAR
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 

@@ -4,8 +4,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from takegaki_control.chain_kernel import PYTHON
-from takegaki_control.kinematics import Kinematics
+from takegaki_control.model.chain_kernel import PYTHON
+from takegaki_control.model.kinematics import Kinematics
 
 
 class TaskCoordinate(ABC):

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from takegaki_control.chain_kernel import gather_task, PYTHON
 from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.model.chain_kernel import gather_task, PYTHON
 from takegaki_control.task.cylindrical import COMPONENTS as CYLINDRICAL_COMPONENTS
 from takegaki_control.task.cylindrical import Cylindrical
 from takegaki_control.task.hand_orientation import COMPONENT_PATTERN, HandOrientation

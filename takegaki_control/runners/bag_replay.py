@@ -43,7 +43,7 @@ hand_position      model kinematics of q (crank and circle/carrot references)
 
 Not in a bag, so not in the series: ``torque_unclamped`` and ``integral``.
 
-The scenario comes from the bag's ``custom_data`` (``takegaki_control.scenario``,
+The scenario comes from the bag's ``custom_data`` (``takegaki_control.runners.scenario``,
 its YAML text, written by the ROS runner), else from ``scenario.yaml`` next to
 the bag. :func:`write_bag_outputs` turns a bag into ``metrics.json``, figures
 and ``series.npz`` (what ``takegaki analyze BAG_DIR`` does); the ``ros``
@@ -59,19 +59,19 @@ import numpy as np
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeriesBuilder
 from takegaki_control.bag import bag_info, read_bag
-from takegaki_control.diagnostic_names import BRIDGE_TASK, PARAMETERS_TASK, SERVO_TASK
-from takegaki_control.diagnostic_names import status_name
 from takegaki_control.errors import ConfigError, TakegakiError
-from takegaki_control.scenario import Scenario
-from takegaki_control.servo_config import joint_space_map
-from takegaki_control.servo_parameters import (check_parameter, checked_parameters,
-                                               config_from_parameters, parameters_from_config,
-                                               SPECS)
+from takegaki_control.law.servo_config import joint_space_map
+from takegaki_control.ros.diagnostic_names import BRIDGE_TASK, PARAMETERS_TASK, SERVO_TASK
+from takegaki_control.ros.diagnostic_names import status_name
+from takegaki_control.ros.servo_parameters import (check_parameter, checked_parameters,
+                                                   config_from_parameters, parameters_from_config,
+                                                   SPECS)
+from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import TaskSpace
 import yaml
 
 #: custom_data keys the ROS runner writes into the bag's metadata.yaml.
-CUSTOM_DATA_SCENARIO = 'takegaki_control.scenario'
+CUSTOM_DATA_SCENARIO = 'takegaki_control.runners.scenario'
 CUSTOM_DATA_SCENARIO_PATH = 'takegaki_control.scenario_path'
 CUSTOM_DATA_MODE = 'takegaki_control.mode'
 #: Name of the scenario file the runner leaves next to the bag.
@@ -382,7 +382,7 @@ class _GainSchedule:
 
 
 def _metadata(scenario, task, bag_dir, mode):
-    from takegaki_control.inprocess_runner import component_units
+    from takegaki_control.runners.inprocess_runner import component_units
     metadata = {
         'scenario': scenario.name, 'description': scenario.description,
         'source': 'ros_bag', 'bag': os.path.abspath(bag_dir), 'mode': mode,

@@ -11,11 +11,11 @@ import numbers
 import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.plausibility import GAIN_MAX, TargetBounds
+from takegaki_control.law.plausibility import GAIN_MAX, TargetBounds
 from takegaki_control.references import make_reference, REFERENCE_KINDS
 from takegaki_control.task import JointCoordinate, LinearJointMap, TaskSpace
-from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix,
-                                         mapping, signed_matrix)
+from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix, mapping,
+                                         signed_matrix)
 
 GRAVITY_BIAS = ('current', 'target', 'reference')
 VELOCITY_SOURCES = ('measured', 'difference')

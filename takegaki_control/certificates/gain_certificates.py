@@ -70,20 +70,22 @@ import time
 
 import numpy as np
 
+from takegaki_control.certificates.gain_conditions import (CONDITION_LIMIT,
+                                                           integral_gain_condition, task_dynamics,
+                                                           tracking_optimality_conditions)
+from takegaki_control.certificates.pd_certificate import (DEFAULT_RESOLUTION_RAD, joint_box,
+                                                          joint_pd_certificate, PdCertificate)
+from takegaki_control.certificates.region_of_attraction import (region_of_attraction,
+                                                                RegionOfAttraction,
+                                                                torus_box_reason)
+from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError
-from takegaki_control.gain_conditions import (CONDITION_LIMIT, integral_gain_condition,
-                                              task_dynamics, tracking_optimality_conditions)
-from takegaki_control.pd_certificate import (DEFAULT_RESOLUTION_RAD, joint_box,
-                                             joint_pd_certificate, PdCertificate)
-from takegaki_control.region_of_attraction import (region_of_attraction, RegionOfAttraction,
-                                                   torus_box_reason)
+from takegaki_control.law.servo_config import joint_space_map, ServoConfig
 from takegaki_control.resources import resolve_path
-from takegaki_control.scenario import ARM_KEYS, Scenario
-from takegaki_control.servo_config import joint_space_map, ServoConfig
-from takegaki_control.servo_parameters import (coerce_parameter, config_from_parameters,
-                                               model_from_parameters)
+from takegaki_control.ros.servo_parameters import (coerce_parameter, config_from_parameters,
+                                                   model_from_parameters)
+from takegaki_control.runners.scenario import ARM_KEYS, Scenario
 from takegaki_control.task import TaskSpace
-from takegaki_control.trig_potential import TrigPotential
 from takegaki_control.validation import finite_float, float_vector, mapping
 import yaml
 

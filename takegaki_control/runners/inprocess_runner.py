@@ -31,9 +31,9 @@ from sim_bridge import Crank, DEVICE_SECTIONS, EmulatedArm, Plant, substep_plan
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
 from takegaki_control.errors import ConfigError
-from takegaki_control.scenario import Scenario
-from takegaki_control.servo import Servo
-from takegaki_control.servo_config import joint_space_map
+from takegaki_control.law.servo import Servo
+from takegaki_control.law.servo_config import joint_space_map
+from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle)
 
@@ -131,7 +131,7 @@ def run_inprocess(scenario, direct=None):
     """Run a scenario with the Servo stepping the emulated arm directly.
 
     Args:
-        scenario: A :class:`~takegaki_control.scenario.Scenario`.
+        scenario: A :class:`~takegaki_control.runners.scenario.Scenario`.
         direct: Step the plant directly, bypassing ``EmulatedArm`` (same
             physics, bit-identical series, less overhead per cycle). Only
             possible for an ideal arm: no devices, events or crank. None

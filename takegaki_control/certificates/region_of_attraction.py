@@ -40,10 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from takegaki_control.box_bisection import bisect_boxes
+from takegaki_control.certificates.box_bisection import bisect_boxes
+from takegaki_control.certificates.pd_certificate import joint_pd_certificate, joint_stiffness
+from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.errors import ConfigError
-from takegaki_control.pd_certificate import joint_pd_certificate, joint_stiffness
-from takegaki_control.trig_potential import TrigPotential
 from takegaki_control.validation import finite_float, float_vector, gain_matrix
 
 DEFAULT_TOLERANCE = 1e-4

@@ -8,7 +8,7 @@ the servo and the recorder on the bridge's simulation clock
 (``use_sim_time``), and waits for the bridge to reach ``duration_s`` (it then
 exits 0). The servo and then the recorder are stopped with SIGINT, which
 finalises the bag (``OUT/bag``). The time series is rebuilt from the bag
-(:mod:`takegaki_control.bag_replay`) and analysed as the in-process runner's
+(:mod:`takegaki_control.runners.bag_replay`) and analysed as the in-process runner's
 (``OUT/metrics.json``, figures, ``series.npz``).
 
 Lock-step (default): the bridge publishes state k and integrates the period
@@ -27,7 +27,7 @@ before it exits. Real time (``realtime=True``): the bridge steps on a
 wall-clock timer at the servo period and the servo answers what it receives.
 
 The scenario's raw YAML goes into the bag's ``custom_data``
-(``takegaki_control.scenario``) and next to it (``OUT/scenario.yaml``), so
+(``takegaki_control.runners.scenario``) and next to it (``OUT/scenario.yaml``), so
 ``takegaki analyze OUT/bag`` recomputes the same metrics and figures from
 the bag alone.
 
@@ -57,13 +57,13 @@ import threading
 import time
 
 import domain_coordinator
-from sim_bridge.device_config import SECTIONS as DEVICE_SECTIONS
-from takegaki_control.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
-                                         CUSTOM_DATA_SCENARIO_PATH, write_bag_outputs)
+from sim_bridge.devices.device_config import SECTIONS as DEVICE_SECTIONS
 from takegaki_control.errors import ConfigError, TakegakiError
-from takegaki_control.robot_model import DEFAULT_GRAVITY_WORLD
-from takegaki_control.scenario import Scenario
-from takegaki_control.servo_parameters import parameters_from_config
+from takegaki_control.model.robot_model import DEFAULT_GRAVITY_WORLD
+from takegaki_control.ros.servo_parameters import parameters_from_config
+from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
+                                                 CUSTOM_DATA_SCENARIO_PATH, write_bag_outputs)
+from takegaki_control.runners.scenario import Scenario
 import yaml
 
 PACKAGE = 'takegaki_control'
@@ -75,8 +75,8 @@ DOMAIN_ID_RANGE = range(0, 102)
 DOMAIN_ID_POOL = range(79, 102)
 #: Node name -> Python module run with ``python -m`` (the console scripts' targets).
 NODE_MODULES = {
-    'recorder': 'takegaki_control.recorder_node',
-    'servo': 'takegaki_control.servo_node',
+    'recorder': 'takegaki_control.ros.recorder_node',
+    'servo': 'takegaki_control.ros.servo_node',
     'bridge': 'sim_bridge.bridge_node',
 }
 #: Start order: the recorder first (it subscribes as publishers appear), the bridge last.
@@ -249,7 +249,7 @@ def bridge_parameters(scenario, realtime=False):
     """The bridge node's parameters for a scenario (see ``docs/bridge_node.md``).
 
     Args:
-        scenario: A :class:`~takegaki_control.scenario.Scenario`.
+        scenario: A :class:`~takegaki_control.runners.scenario.Scenario`.
         realtime: Wall-clock stepping instead of lock-step.
 
     Returns:
@@ -374,7 +374,7 @@ def write_params_file(path, parameters):
     """Write a ROS 2 parameter file: one ``<node>: {ros__parameters: ...}`` section each."""
     document = {node: {'ros__parameters': values} for node, values in parameters.items()}
     with open(path, 'w', encoding='utf-8') as stream:
-        stream.write('# Written by takegaki_control.ros_runner; run a node by hand with\n'
+        stream.write('# Written by takegaki_control.runners.ros_runner; run a node by hand with\n'
                      '#   <node> --ros-args --params-file THIS_FILE\n')
         yaml.safe_dump(document, stream, sort_keys=False, width=1 << 16, allow_unicode=True)
     return path
@@ -552,7 +552,7 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
     """Run a scenario with bridge, servo and recorder as separate processes.
 
     Args:
-        scenario: A :class:`~takegaki_control.scenario.Scenario`.
+        scenario: A :class:`~takegaki_control.runners.scenario.Scenario`.
         out_dir: Output directory (created): ``params.yaml``, ``logs/``, the bag.
         realtime: Wall-clock stepping instead of lock-step.
         domain_id: ``ROS_DOMAIN_ID`` (0-101); default the first free one of

@@ -14,13 +14,13 @@ import numbers
 
 import numpy as np
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
-from takegaki_control.plausibility import GAIN_MAX
+from takegaki_control.law.plausibility import GAIN_MAX
+from takegaki_control.law.servo_config import (AdaptiveConfig, GRAVITY_BIAS, INTEGRAL_STARTS,
+                                               ServoConfig, VELOCITY_SOURCES)
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.references import REFERENCE_KINDS
 from takegaki_control.references.factory import reference_parameters
 from takegaki_control.resources import resolve_path
-from takegaki_control.robot_model import RobotModel
-from takegaki_control.servo_config import (AdaptiveConfig, GRAVITY_BIAS, INTEGRAL_STARTS,
-                                           ServoConfig, VELOCITY_SOURCES)
 from takegaki_control.task import PRESETS, TaskSpace
 import yaml
 

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from sim_bridge.channel_device import ChannelDevice
-from sim_bridge.device_config import as_channel_array, as_int, as_list_or_scalar, broadcast
+from sim_bridge.devices.channel_device import ChannelDevice
+from sim_bridge.devices.device_config import as_channel_array, as_int, as_list_or_scalar, broadcast
 from takegaki_control.errors import InputError
 
 

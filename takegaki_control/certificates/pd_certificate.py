@@ -58,9 +58,9 @@ import itertools
 
 import numpy as np
 
-from takegaki_control.box_bisection import bisect_boxes
+from takegaki_control.certificates.box_bisection import bisect_boxes
+from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.errors import ConfigError, ModelError
-from takegaki_control.trig_potential import TrigPotential
 from takegaki_control.validation import finite_float, float_vector, gain_matrix
 
 DEFAULT_RESOLUTION_RAD = 0.02

@@ -11,8 +11,8 @@ adaptive section the bracket becomes (5-4), K1 de + K2 e - K3 y_ref_ddot - k,
 with K1..k adapted by (5-11). Nothing here inverts the inertia matrix or J.
 
 Safety (docs/servo_node.md, "Plausibility and faults"): states, sensor
-readings and targets outside :mod:`~takegaki_control.plausibility`'s bounds
-raise ``InputError``; stamps follow :class:`~takegaki_control.time_base.TimeBase`
+readings and targets outside :mod:`~takegaki_control.law.plausibility`'s bounds
+raise ``InputError``; stamps follow :class:`~takegaki_control.law.time_base.TimeBase`
 (a bad stamp or a restarted clock is recovered from; after a restart the
 servo holds the y of its first new state); and a cycle whose law torque is
 not finite commands the safe torque g(x) within the effort limits instead,
@@ -25,15 +25,15 @@ import math
 
 import numpy as np
 
-from takegaki_control.adaptation import AdaptiveCompensator
 from takegaki_control.errors import ConfigError, InputError
-from takegaki_control.integral_action import IntegralAction
-from takegaki_control.plausibility import StateBounds, TargetBounds
+from takegaki_control.law.adaptation import AdaptiveCompensator
+from takegaki_control.law.integral_action import IntegralAction
+from takegaki_control.law.plausibility import StateBounds, TargetBounds
+from takegaki_control.law.servo_config import joint_space_map
+from takegaki_control.law.time_base import TimeBase
+from takegaki_control.law.velocity_estimator import VelocityEstimator
 from takegaki_control.references import make_reference
-from takegaki_control.servo_config import joint_space_map
 from takegaki_control.task import TaskSpace
-from takegaki_control.time_base import TimeBase
-from takegaki_control.velocity_estimator import VelocityEstimator
 
 #: ``ServoRecord.fault`` of a cycle whose law torque was not finite.
 FAULT_TORQUE_NOT_FINITE = 'torque_not_finite'

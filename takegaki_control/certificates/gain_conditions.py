@@ -38,7 +38,7 @@ is not free, and the conditions then fail there.
 import numpy as np
 
 from takegaki_control.errors import ConfigError
-from takegaki_control.servo_config import GRAVITY_BIAS
+from takegaki_control.law.servo_config import GRAVITY_BIAS
 from takegaki_control.task import JointCoordinate, LinearJointMap, TaskSpace
 from takegaki_control.validation import choice, float_vector, gain_matrix
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from takegaki_control.compiled import njit
+from takegaki_control.model.compiled import njit
 
 
 class AdaptiveCompensator:

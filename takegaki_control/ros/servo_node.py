@@ -1,4 +1,4 @@
-"""Servo node: a thin ROS 2 adapter over :class:`~takegaki_control.servo.Servo`.
+"""Servo node: a thin ROS 2 adapter over :class:`~takegaki_control.law.servo.Servo`.
 
 Each ``/joint_states`` message (event-driven) is mapped by joint name into
 the model's joint order, stepped through the core servo with its header
@@ -14,7 +14,7 @@ malformed, partial, non-finite, implausible (``plausibility``) or stale
 and not answered, so the bridge holds or its watchdog acts; a cycle whose
 law torque is not finite is answered with the safe g(x) and reported ERROR.
 
-Parameters are declared once from :data:`takegaki_control.servo_parameters.PARAMETERS`
+Parameters are declared once from :data:`takegaki_control.ros.servo_parameters.PARAMETERS`
 and every set is validated as a whole before it applies: a gain change acts at
 the next cycle, a change of servo system or reference rebuilds the servo with a
 new reference from the current y. A multi-parameter ``set_parameters`` request
@@ -44,17 +44,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from takegaki_control.diagnostic_names import PARAMETERS_TASK, SERVO_TASK, status_name
 from takegaki_control.errors import InputError, TakegakiError
-from takegaki_control.joint_state_input import JointStateReader
-from takegaki_control.node_runtime import (GuardedParameterService, LATEST_QOS,
-                                           LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
-                                           malformed_parameters, RELIABLE_QOS, run_node,
-                                           spin_node)
-from takegaki_control.servo import FAULT_TORQUE_NOT_FINITE, Servo
-from takegaki_control.servo_parameters import (check_parameter, coerce_parameter,
-                                               config_from_parameters, descriptor_fields,
-                                               model_from_parameters, PARAMETERS, SPECS)
+from takegaki_control.law.joint_state_input import JointStateReader
+from takegaki_control.law.servo import FAULT_TORQUE_NOT_FINITE, Servo
+from takegaki_control.ros.diagnostic_names import PARAMETERS_TASK, SERVO_TASK, status_name
+from takegaki_control.ros.node_runtime import (GuardedParameterService, LATEST_QOS,
+                                               LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
+                                               malformed_parameters, RELIABLE_QOS, run_node,
+                                               spin_node)
+from takegaki_control.ros.servo_parameters import (check_parameter, coerce_parameter,
+                                                   config_from_parameters, descriptor_fields,
+                                                   model_from_parameters, PARAMETERS, SPECS)
 
 #: Exit status for an invalid configuration (as the recorder's).
 EXIT_CONFIG_ERROR = 2

@@ -18,9 +18,9 @@ import numpy as np
 
 from takegaki_control.analysis.metrics import check_bounds, check_criterion_key
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
+from takegaki_control.law.servo_config import ServoConfig
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
-from takegaki_control.robot_model import RobotModel
-from takegaki_control.servo_config import ServoConfig
 from takegaki_control.task import TaskSpace
 from takegaki_control.validation import choice, finite_float, float_vector, mapping
 import yaml
@@ -217,7 +217,7 @@ class Scenario:
             base_dir: Directory that relative URDF paths are tried against first.
             source_path: Recorded as :attr:`source_path`.
         """
-        from sim_bridge.device_config import DeviceConfig
+        from sim_bridge.devices.device_config import DeviceConfig
         from sim_bridge.events import EventSchedule
 
         values = mapping('scenario', values, SCENARIO_KEYS)

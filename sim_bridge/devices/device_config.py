@@ -171,10 +171,10 @@ def as_list_or_scalar(array):
 
 def _device_classes():
     """Map each section to its device class (imported here: they import this module)."""
-    from sim_bridge.backlash import Backlash
-    from sim_bridge.dc_amplifier import DcAmplifier
-    from sim_bridge.friction import Friction
-    from sim_bridge.potentiometer import Potentiometer
+    from sim_bridge.devices.backlash import Backlash
+    from sim_bridge.devices.dc_amplifier import DcAmplifier
+    from sim_bridge.devices.friction import Friction
+    from sim_bridge.devices.potentiometer import Potentiometer
     return {'amplifier': DcAmplifier, 'friction': Friction, 'backlash': Backlash,
             'potentiometer': Potentiometer, 'crank_potentiometer': Potentiometer}
 
@@ -189,10 +189,10 @@ class DeviceConfig:
     itself holds no state, so one configuration serves any number of runs.
 
     Attributes:
-        amplifier: :class:`~sim_bridge.dc_amplifier.DcAmplifier` parameters.
-        friction: :class:`~sim_bridge.friction.Friction` parameters.
-        backlash: :class:`~sim_bridge.backlash.Backlash` parameters.
-        potentiometer: Joint :class:`~sim_bridge.potentiometer.Potentiometer`.
+        amplifier: :class:`~sim_bridge.devices.dc_amplifier.DcAmplifier` parameters.
+        friction: :class:`~sim_bridge.devices.friction.Friction` parameters.
+        backlash: :class:`~sim_bridge.devices.backlash.Backlash` parameters.
+        potentiometer: Joint :class:`~sim_bridge.devices.potentiometer.Potentiometer`.
         crank_potentiometer: The crank's potentiometer (one channel).
         field: Dotted prefix used in errors (``devices``).
     """

@@ -1,7 +1,7 @@
 """Common shape of the per-joint device models (amplifier, friction, backlash, sensor)."""
 
-from sim_bridge.device_config import (as_list_or_scalar, check_keys, check_mapping,
-                                      common_channel_count)
+from sim_bridge.devices.device_config import (as_list_or_scalar, check_keys, check_mapping,
+                                              common_channel_count)
 
 
 class ChannelDevice:

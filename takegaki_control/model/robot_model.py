@@ -8,10 +8,10 @@ quantity a servo cycle needs.
 
 import numpy as np
 
-from takegaki_control.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
 from takegaki_control.errors import ModelError
-from takegaki_control.kinematics import Kinematics
-from takegaki_control.urdf import parse_urdf
+from takegaki_control.model.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
+from takegaki_control.model.kinematics import Kinematics
+from takegaki_control.model.urdf import parse_urdf
 
 MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 DEFAULT_GRAVITY_WORLD = (0.0, 0.0, -9.8)

@@ -30,9 +30,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.node_runtime import (EXIT_OK, GuardedParameterService, make_executor,
-                                           read_only_after_start, run_node,
-                                           shut_down, spin_until_stopped)
+from takegaki_control.ros.node_runtime import (EXIT_OK, GuardedParameterService, make_executor,
+                                               read_only_after_start, run_node, shut_down,
+                                               spin_until_stopped)
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.

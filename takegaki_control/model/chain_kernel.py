@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from takegaki_control.compiled import njit
+from takegaki_control.model.compiled import njit
 
 
 # Columns of the packed chain constants, one row per joint.

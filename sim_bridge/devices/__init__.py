@@ -1,0 +1,1 @@
+"""Per-joint devices of the experimental arm: amplifier, friction, backlash, potentiometer."""
