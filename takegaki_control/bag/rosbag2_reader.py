@@ -308,8 +308,8 @@ def _rewrite(path):
         writer.start(profile='ros2', library=LIBRARY + ' (recovered)')
         schema_ids = {}
         channel_ids = {}
-        for message in scan.messages():
-            channel = scan.channels[message.channel_id]
+
+        def copied_channel(channel):
             new_channel = channel_ids.get(channel.id)
             if new_channel is None:
                 schema = scan.schemas.get(channel.schema_id)
@@ -321,22 +321,16 @@ def _rewrite(path):
                             schema.name, schema.encoding, schema.data)
                 new_channel = channel_ids[channel.id] = writer.register_channel(
                     channel.topic, channel.message_encoding, new_schema, dict(channel.metadata))
-            writer.add_message(new_channel, message.log_time, message.data,
-                               message.publish_time, message.sequence)
+            return new_channel
+
+        for message in scan.messages():
+            writer.add_message(copied_channel(scan.channels[message.channel_id]),
+                               message.log_time, message.data, message.publish_time,
+                               message.sequence)
             kept += 1
         # Declared topics that never got a message still belong in the bag.
         for channel in scan.channels.values():
-            if channel.id in channel_ids:
-                continue
-            schema = scan.schemas.get(channel.schema_id)
-            new_schema = 0
-            if schema is not None:
-                new_schema = schema_ids.get(schema.id)
-                if new_schema is None:
-                    new_schema = schema_ids[schema.id] = writer.register_schema(
-                        schema.name, schema.encoding, schema.data)
-            channel_ids[channel.id] = writer.register_channel(
-                channel.topic, channel.message_encoding, new_schema, dict(channel.metadata))
+            copied_channel(channel)
         writer.finish()
     os.replace(temporary, path)
     return kept

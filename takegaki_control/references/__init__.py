@@ -1,6 +1,7 @@
 """Task-space reference trajectories ȳ(t), ẏ̄(t), ÿ̄(t) (SPEC §2.4)."""
 
-from takegaki_control.references.base import Reference, ReferenceSample, TimedReference
+from takegaki_control.references.base import (Reference, ReferenceSample, RestToRestReference,
+                                              TimedReference)
 from takegaki_control.references.circle import CircleReference
 from takegaki_control.references.crank_carrot import CrankCarrotReference
 from takegaki_control.references.cubic import CubicReference
@@ -21,6 +22,7 @@ __all__ = [
     'REFERENCE_KINDS',
     'reference_parameters',
     'ReferenceSample',
+    'RestToRestReference',
     'StepReference',
     'TimedReference',
 ]

@@ -232,3 +232,26 @@ class TimedReference(Reference):
     @abstractmethod
     def _moving(self, elapsed_s):
         """Return the sample at 0 ≤ ``elapsed_s`` < duration_s after the start."""
+
+
+class RestToRestReference(TimedReference):
+    """A timed reference set by its duration T alone: from ``start`` to ``target`` in T.
+
+    Args:
+        start: ȳ at ``start_time_s``, shape (m,).
+        target: Final value, shape (m,).
+        duration_s: T, s.
+        start_time_s: Servo time at which the motion starts, s.
+    """
+
+    def __init__(self, start, target, duration_s, start_time_s=0.0):
+        super().__init__(start, target, start_time_s)
+        self._duration_s = as_positive_float('reference.duration_s', duration_s)
+
+    @property
+    def duration_s(self):
+        """float: T, s."""
+        return self._duration_s
+
+    def _with_start(self, start, target, start_time_s):
+        return type(self)(start, target, self._duration_s, start_time_s)

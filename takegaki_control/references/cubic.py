@@ -2,11 +2,10 @@
 
 import numpy as np
 
-from takegaki_control.references.base import (
-    as_positive_float, ReferenceSample, TimedReference)
+from takegaki_control.references.base import ReferenceSample, RestToRestReference
 
 
-class CubicReference(TimedReference):
+class CubicReference(RestToRestReference):
     """Cubic polynomial from rest at ``start`` to rest at ``target`` in T.
 
     With s = τ/T, τ = t − ``start_time_s``, for 0 ≤ τ < T:
@@ -21,15 +20,6 @@ class CubicReference(TimedReference):
         start_time_s: Servo time at which the motion starts, s.
     """
 
-    def __init__(self, start, target, duration_s, start_time_s=0.0):
-        super().__init__(start, target, start_time_s)
-        self._duration_s = as_positive_float('reference.duration_s', duration_s)
-
-    @property
-    def duration_s(self):
-        """float: T, s."""
-        return self._duration_s
-
     def _moving(self, elapsed_s):
         duration_s = self._duration_s
         s = elapsed_s / duration_s
@@ -38,6 +28,3 @@ class CubicReference(TimedReference):
         velocity = np.multiply(self._delta, 6.0 * s * (1.0 - s) / duration_s)
         acceleration = np.multiply(self._delta, 6.0 * (1.0 - 2.0 * s) / duration_s ** 2)
         return ReferenceSample(position, velocity, acceleration)
-
-    def _with_start(self, start, target, start_time_s):
-        return CubicReference(start, target, self._duration_s, start_time_s)

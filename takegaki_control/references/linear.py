@@ -2,11 +2,10 @@
 
 import numpy as np
 
-from takegaki_control.references.base import (
-    as_positive_float, ReferenceSample, TimedReference)
+from takegaki_control.references.base import ReferenceSample, RestToRestReference
 
 
-class LinearReference(TimedReference):
+class LinearReference(RestToRestReference):
     """ȳ = y₀ + Δy·τ/T, ẏ̄ = Δy/T for 0 ≤ τ < T; ȳ = target, ẏ̄ = 0 for τ ≥ T.
 
     τ = t − ``start_time_s``. The velocity jumps at τ = 0 and τ = T, as in
@@ -20,19 +19,10 @@ class LinearReference(TimedReference):
     """
 
     def __init__(self, start, target, duration_s, start_time_s=0.0):
-        super().__init__(start, target, start_time_s)
-        self._duration_s = as_positive_float('reference.duration_s', duration_s)
+        super().__init__(start, target, duration_s, start_time_s)
         self._velocity = self._delta / self._duration_s
-
-    @property
-    def duration_s(self):
-        """float: T, s."""
-        return self._duration_s
 
     def _moving(self, elapsed_s):
         position = np.multiply(self._velocity, elapsed_s)
         position += self._start
         return ReferenceSample(position, self._velocity.copy(), np.zeros(self.size))
-
-    def _with_start(self, start, target, start_time_s):
-        return LinearReference(start, target, self._duration_s, start_time_s)
