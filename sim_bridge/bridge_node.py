@@ -61,7 +61,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from sim_bridge.crank import Crank, THESIS_RADIUS_M
-from sim_bridge.devices.device_config import as_bool, as_int, as_real, DeviceConfig
+from sim_bridge.devices.device_config import DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
@@ -72,6 +72,7 @@ from takegaki_control.ros.node_runtime import (EXIT_OK, EXIT_RUNTIME_ERROR, flus
                                                GuardedParameterService, LOCKSTEP_QOS,
                                                make_executor, read_only_after_start, RELIABLE_QOS,
                                                run_node, shut_down, spin_until_stopped)
+from takegaki_control.validation import as_bool, as_int, as_real
 import yaml
 
 MISSING_COMMAND_POLICIES = ('hold', 'zero', 'gravity')

@@ -27,9 +27,9 @@ import math
 import numpy as np
 import pybullet
 
-from sim_bridge.devices.device_config import as_real
 from sim_bridge.plant import load_urdf_text
 from takegaki_control.errors import ConfigError, ModelError
+from takegaki_control.validation import as_real
 
 #: Radius of the thesis's crank, m.
 THESIS_RADIUS_M = 0.175

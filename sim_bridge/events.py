@@ -26,8 +26,8 @@ import math
 
 import pybullet
 
-from sim_bridge.devices.device_config import as_real, check_keys, check_mapping
 from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.validation import as_real, check_keys, check_mapping
 
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
 

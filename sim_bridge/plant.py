@@ -24,9 +24,9 @@ import tempfile
 import numpy as np
 import pybullet
 
-from sim_bridge.devices.device_config import as_bool, as_int, as_real
 from sim_bridge.urdf_check import check_urdf
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError, ModelError
+from takegaki_control.validation import as_bool, as_int, as_real
 
 _MOVABLE = (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC)
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)

@@ -1,11 +1,13 @@
 """Validation helpers shared by every configuration parser: errors name the field."""
 
+import array
 import math
 import numbers
 
 import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
+import yaml
 
 
 def finite_float(field, value, minimum=None, maximum=None):
@@ -125,3 +127,152 @@ def mapping(field, value, allowed):
         raise ConfigError(f'{field}.{unknown[0]}', value[unknown[0]],
                           f'unknown key; valid keys are {sorted(allowed)}')
     return dict(value)
+
+
+# -- from i9-bridge
+# The validators of the emulated devices (formerly sim_bridge.devices.device_config) and of
+# the bridge's parameters (formerly sim_bridge.bridge_node), with their messages unchanged.
+
+#: Nanoseconds per second (integer sim time, e.g. the bridge's stamps t_k = k·P).
+NANOSECONDS_PER_SECOND = 1_000_000_000
+
+
+def check_mapping(field, value):
+    """Return ``value`` as a dict, or raise ``ConfigTypeError`` naming ``field``."""
+    if not isinstance(value, dict):
+        raise ConfigTypeError(field, value, 'a mapping')
+    return value
+
+
+def check_keys(field, mapping, allowed):
+    """Raise ``ConfigError`` naming the first key of ``mapping`` not in ``allowed``."""
+    for key in mapping:
+        if key not in allowed:
+            raise ConfigError(f'{field}.{key}', mapping[key],
+                              f'unknown key; expected one of {sorted(allowed)}')
+
+
+def as_real(field, value, minimum=None, strict=False):
+    """Return ``value`` as a finite float, optionally bounded below.
+
+    Args:
+        field: Dotted field name reported in an error.
+        value: The value to check.
+        minimum: Lower bound, or None for none.
+        strict: True if ``value`` must exceed ``minimum`` (not equal it).
+
+    Raises:
+        ConfigTypeError: ``value`` is not a real number (bools are rejected).
+        ConfigError: ``value`` is not finite or violates the bound.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigTypeError(field, value, 'a real number')
+    result = float(value)
+    if not math.isfinite(result):
+        raise ConfigError(field, value, 'expected a finite number')
+    if minimum is not None:
+        if strict and not result > minimum:
+            raise ConfigError(field, value, f'expected a number > {minimum}')
+        if not strict and not result >= minimum:
+            raise ConfigError(field, value, f'expected a number >= {minimum}')
+    return result
+
+
+def as_int(field, value, minimum=0):
+    """Return ``value`` as an int >= ``minimum`` (bools are rejected)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ConfigTypeError(field, value, 'an integer')
+    if int(value) < minimum:
+        raise ConfigError(field, value, f'expected an integer >= {minimum}')
+    return int(value)
+
+
+def as_bool(field, value):
+    """Return ``value`` if it is a bool, else raise ``ConfigTypeError``."""
+    if not isinstance(value, bool):
+        raise ConfigTypeError(field, value, 'a bool')
+    return value
+
+
+def as_string(field, value):
+    """Return ``value`` if it is a str, else raise ``ConfigTypeError``."""
+    if not isinstance(value, str):
+        raise ConfigTypeError(field, value, 'a string')
+    return value
+
+
+def as_choice(field, value, choices):
+    """Return ``value`` if it is a string among ``choices``, else raise naming ``field``."""
+    if as_string(field, value) not in choices:
+        raise ConfigError(field, value, f'expected one of {list(choices)}')
+    return value
+
+
+def as_real_list(field, value):
+    """Return a numeric array parameter as a list of floats, or None when it is empty.
+
+    Raises:
+        ConfigTypeError: Not a list, tuple or ``array.array`` (strings are rejected),
+            or an entry is not a real number (``field[i]`` named).
+        ConfigError: An entry is not finite.
+    """
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple, array.array)):
+        raise ConfigTypeError(field, value, 'an array of numbers')
+    if len(value) == 0:
+        return None
+    return [as_real(f'{field}[{i}]', v) for i, v in enumerate(value)]
+
+
+def as_yaml(field, text):
+    """Parse a YAML-string parameter; an empty (or blank) string gives None.
+
+    Raises:
+        ConfigTypeError: Not a string.
+        ConfigError: Not YAML (the parser's reason on one line).
+    """
+    if not as_string(field, text).strip():
+        return None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        reason = ' '.join(str(error).split())
+        raise ConfigError(field, text, f'expected YAML text ({reason})') from None
+
+
+def as_whole_nanoseconds(field, seconds):
+    """Return ``seconds`` as integer nanoseconds; ConfigError unless it is a whole number."""
+    nanoseconds = round(seconds * NANOSECONDS_PER_SECOND)
+    if abs(seconds * NANOSECONDS_PER_SECOND - nanoseconds) > 1e-3:
+        raise ConfigError(field, seconds, 'expected a whole number of nanoseconds')
+    return nanoseconds
+
+
+def as_channel_array(field, value, channel_count=None, minimum=None, strict=False):
+    """Return a per-channel (per-joint) parameter as a fresh float64 array.
+
+    Args:
+        field: Dotted field name reported in an error.
+        value: A real number (the same for every channel) or a sequence with
+            one real number per channel.
+        channel_count: Required number of channels, or None if not known
+            yet (a scalar then gives shape (1,)).
+        minimum: Lower bound of every entry, or None.
+        strict: True if every entry must exceed ``minimum``.
+
+    Returns:
+        np.ndarray: Shape (channel_count,), or (1,) / (k,) when
+        ``channel_count`` is None.
+
+    Raises:
+        ConfigTypeError, ConfigError: As :func:`as_real`, or a wrong length.
+    """
+    if isinstance(value, (list, tuple, np.ndarray)):
+        entries = [as_real(f'{field}[{i}]', v, minimum, strict) for i, v in enumerate(value)]
+        if not entries:
+            raise ConfigError(field, value, 'expected a number or a non-empty list')
+        if channel_count is not None and len(entries) != channel_count:
+            raise ConfigError(field, value,
+                              f'expected {channel_count} entries, one per joint')
+        return np.array(entries, dtype=np.float64)
+    scalar = as_real(field, value, minimum, strict)
+    return np.full(1 if channel_count is None else channel_count, scalar, dtype=np.float64)

@@ -43,8 +43,8 @@ import math
 
 import numpy as np
 
-from sim_bridge.devices.channel_device import ChannelDevice
-from sim_bridge.devices.device_config import as_channel_array, broadcast
+from sim_bridge.devices.channel_device import broadcast, ChannelDevice
+from takegaki_control.validation import as_channel_array
 
 
 class Backlash(ChannelDevice):

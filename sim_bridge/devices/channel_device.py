@@ -1,7 +1,59 @@
-"""Common shape of the per-joint device models (amplifier, friction, backlash, sensor)."""
+"""Common shape of the per-joint device models (amplifier, friction, backlash, sensor).
 
-from sim_bridge.devices.device_config import (as_list_or_scalar, check_keys, check_mapping,
-                                              common_channel_count)
+Also the helpers for per-channel parameter arrays the device classes share.
+"""
+
+import numpy as np
+
+from takegaki_control.errors import ConfigError
+from takegaki_control.validation import check_keys, check_mapping
+
+
+def common_channel_count(fields_and_arrays, channel_count=None):
+    """Check that per-channel arrays agree in length and return that length.
+
+    Arrays of length 1 broadcast. Used by the device constructors, which may be
+    built before the joint count is known.
+
+    Args:
+        fields_and_arrays: Sequence of (field name, array) pairs.
+        channel_count: The known channel count, or None.
+
+    Returns:
+        int or None: The common length (>1), ``channel_count``, or None if all
+        arrays are scalars and the count is not known.
+
+    Raises:
+        ConfigError: Two arrays disagree in length, naming the later field.
+    """
+    count = channel_count
+    for field, array in fields_and_arrays:
+        if array.size == 1:
+            continue
+        if count is None:
+            count = array.size
+        elif array.size != count:
+            raise ConfigError(field, array.tolist(),
+                              f'expected {count} entries, one per joint')
+    return count
+
+
+def broadcast(array, channel_count):
+    """Return ``array`` (shape (1,) or (channel_count,)) as shape (channel_count,)."""
+    if array.size == channel_count:
+        return array.copy()
+    return np.full(channel_count, array[0], dtype=np.float64)
+
+
+def as_list_or_scalar(array):
+    """Return a per-channel array as a float (one entry) or a list of floats.
+
+    Equal entries stay a list, so a list of the wrong length is still caught
+    when the joint count becomes known.
+    """
+    if array.size == 1:
+        return float(array[0])
+    return array.tolist()
 
 
 class ChannelDevice:

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from sim_bridge.devices.channel_device import ChannelDevice
-from sim_bridge.devices.device_config import as_channel_array, as_int, as_list_or_scalar, broadcast
+from sim_bridge.devices.channel_device import as_list_or_scalar, broadcast, ChannelDevice
 from takegaki_control.errors import InputError
+from takegaki_control.validation import as_channel_array, as_int
 
 
 class Potentiometer(ChannelDevice):
