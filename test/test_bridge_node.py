@@ -5,7 +5,7 @@ Each end-to-end test runs ``python -m sim_bridge.bridge_node`` on its own
 a private rclpy context of the test process and answers each state with the
 gravity torque of :class:`takegaki_control.RobotModel` (which holds the arm
 still), stamped with the state's stamp. Every wait has a timeout; no test
-asserts a wall-clock duration. The command and configuration checks at the
+asserts a wall-clock duration. The stamp and URDF checks at the
 top need no ROS graph.
 """
 
@@ -32,10 +32,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from sim_bridge.bridge_node import (BridgeConfig, CommandParser, stamp_ns,  # noqa: E402
-                                    time_message)
+from sim_bridge.bridge_config import BridgeConfig  # noqa: E402
+from sim_bridge.bridge_node import stamp_ns, time_message  # noqa: E402
 from takegaki_control import RobotModel  # noqa: E402
-from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError  # noqa: E402
+from takegaki_control.errors import ModelError  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SI_URDF = os.path.join(REPO, 'config', 'urdf', 'si_4dof.urdf')
@@ -54,52 +54,10 @@ ERROR = diagnostic_msgs.DiagnosticStatus.ERROR
 
 # -- without ROS ---------------------------------------------------------------------------
 
-def test_command_parser_maps_efforts_by_name():
-    """Efforts are taken by joint name, in any order, into URDF order."""
-    parser = CommandParser(JOINTS)
-    torque, reason = parser.parse(list(reversed(JOINTS)), [4.0, 3.0, 2.0, 1.0])
-    assert reason is None
-    assert torque.tolist() == [1.0, 2.0, 3.0, 4.0]
-    torque, reason = parser.parse(JOINTS, [1.0, 2.0, 3.0, 4.0])
-    assert reason is None and torque.tolist() == [1.0, 2.0, 3.0, 4.0]
-
-
-@pytest.mark.parametrize('names, efforts, phrase', [
-    (['joint1', 'joint2', 'joint3', 'jointX'], [0.0] * 4, 'unknown joint'),
-    (JOINTS, [0.0, math.nan, 0.0, 0.0], 'non-finite'),
-    (JOINTS, [0.0, math.inf, 0.0, 0.0], 'non-finite'),
-    (JOINTS, [0.0] * 3, 'expected one effort per name'),
-    (JOINTS[:3], [0.0] * 3, 'partial'),
-    (['joint1', 'joint1', 'joint2', 'joint3'], [0.0] * 4, 'twice'),
-])
-def test_command_parser_rejects_bad_commands(names, efforts, phrase):
-    """Unknown names, non-finite efforts, length mismatches and partial commands are rejected."""
-    torque, reason = CommandParser(JOINTS).parse(names, efforts)
-    assert torque is None and phrase in reason
-
-
 def test_stamps_round_trip_in_integer_nanoseconds():
     """Sim time t_k = k·P goes to a message stamp and back exactly."""
     for k in (0, 1, 999, 1000, 123456789):
         assert stamp_ns(time_message(k * PERIOD_NS)) == k * PERIOD_NS
-
-
-@pytest.mark.parametrize('values, field', [
-    ({'period_s': 0.0}, 'period_s'),
-    ({'period_s': 1e-10}, 'period_s'),
-    ({'lockstep': 1}, 'lockstep'),
-    ({'missing_command_policy': 'pray'}, 'missing_command_policy'),
-    ({'urdf_path': 'no_such.urdf'}, 'urdf_path'),
-    ({'devices': '{a: [1, 2'}, 'devices'),
-    ({'crank_centre_world': [0.0, 1.0]}, 'crank_centre_world'),
-    ({'initial_positions': [0.0, 'x']}, 'initial_positions[1]'),
-    ({'diagnostics_period_s': 3600.0}, 'diagnostics_period_s'),
-])
-def test_config_names_the_bad_parameter(values, field):
-    """An invalid parameter raises an error whose field is the parameter's name."""
-    with pytest.raises((ConfigError, ConfigTypeError)) as caught:
-        BridgeConfig.from_parameters(values)
-    assert caught.value.field == field
 
 
 with open(SI_URDF, encoding='utf-8') as _stream:

@@ -37,7 +37,7 @@ def test_run_summary_prints_null_metrics_instead_of_failing(capsys, tmp_path):
 
 
 def _bridge_urdf(name):
-    from sim_bridge.bridge_node import BridgeConfig
+    from sim_bridge.bridge_config import BridgeConfig
     return BridgeConfig.from_parameters({'urdf_path': name}).urdf_path
 
 

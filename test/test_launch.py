@@ -116,7 +116,7 @@ def test_params_file_is_accepted_by_the_servo_and_the_bridge(path):
     ``delta`` without ``apply_delta`` is refused there), the bridge section
     through ``BridgeConfig.from_parameters``.
     """
-    from sim_bridge.bridge_node import BridgeConfig
+    from sim_bridge.bridge_config import BridgeConfig
     from takegaki_control.ros.servo_parameters import (coerce_parameter,
                                                        config_from_parameters,
                                                        model_from_parameters)
