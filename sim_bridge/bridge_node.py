@@ -77,6 +77,7 @@ _START_POLL_PERIOD_S = 0.02
 _WAITING_REPORT_PERIOD_S = 1.0
 _FLUSH_TIMEOUT_S = 10.0
 _STOP_SIGNALS = ('SIGINT', 'SIGTERM')
+_LOG_THROTTLE_S = 1.0
 _LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
            'ERROR': DiagnosticStatus.ERROR}
 
@@ -163,6 +164,7 @@ class BridgeNode(Node):
                                 self._publish_diagnostics, self._arm_timeout,
                                 on_finish=self._stop_timers, log=self._log)
         self._waiting_reported = -math.inf
+        self._logged_s = {}
         self._ready_since = None
         self._timeout_timer = None
         self._tick_timer = None
@@ -321,12 +323,20 @@ class BridgeNode(Node):
             if timer is not None:
                 timer.cancel()
 
-    def _log(self, level, text, throttle=False):
-        log = getattr(self.get_logger(), level)
-        if throttle:
-            log(text, throttle_duration_sec=1.0)
+    def _log(self, level, text, throttle=None):
+        """Log one line of the stepper; a ``throttle`` key logs at most once a second."""
+        if throttle is not None:
+            now_s = time.monotonic()
+            if now_s - self._logged_s.get(throttle, -math.inf) < _LOG_THROTTLE_S:
+                return
+            self._logged_s[throttle] = now_s
+        logger = self.get_logger()
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warning':
+            logger.warning(text)
         else:
-            log(text)
+            logger.info(text)
 
     # -- lifetime -------------------------------------------------------------------------
 

@@ -287,9 +287,3 @@ class Crank:
         """Distance between the hand point and the handle, m (the constraint error)."""
         return float(np.linalg.norm(self._plant.point_world(self._hand)
                                     - self.handle_position_world))
-
-    def release(self):
-        """Let go of the handle (the crank stays in the plant)."""
-        if self._constraint is not None:
-            pybullet.removeConstraint(self._constraint, physicsClientId=self._client)
-            self._constraint = None

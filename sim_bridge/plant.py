@@ -240,11 +240,6 @@ class Plant:
         return self._joint_names
 
     @property
-    def joint_indices(self):
-        """Joint indices in PyBullet of :attr:`joint_names` (a list copy)."""
-        return list(self._joint_indices)
-
-    @property
     def dof(self):
         """int: Number of movable joints n."""
         return self._dof
@@ -386,11 +381,6 @@ class Plant:
         crank's bearing damping); forces set in a hook last one step.
         """
         self._hooks.append(hook)
-
-    def remove_pre_step_hook(self, hook):
-        """Stop calling ``hook`` (no error if it is not registered)."""
-        if hook in self._hooks:
-            self._hooks.remove(hook)
 
     def step_once(self, joint_torques):
         """Apply joint torques for one physics step and take the step.

@@ -113,7 +113,7 @@ def _flags(step, flags):
     return f"{step}:{''.join('1' if flag else '0' for flag in flags)}"
 
 
-def _ignore_log(level, text, throttle=False):
+def _ignore_log(level, text, throttle=None):
     pass
 
 
@@ -136,8 +136,9 @@ class Stepper:
             timer afresh (then :meth:`on_timeout` is due ``lockstep_timeout_s``
             later), False stops it.
         on_finish: Called once stepping ends (before the last report).
-        log: ``log(level, text, throttle)`` with level ``'info'``, ``'warning'``
-            or ``'error'``; ``throttle`` asks for at most one such line a second.
+        log: ``log(level, text, throttle=None)`` with level ``'info'``,
+            ``'warning'`` or ``'error'``; lines with the same ``throttle`` key
+            (``'rejected'``, ``'missing'``) come at most once a second.
         clock: Monotonic wall clock, s (``time.monotonic``; a test's fake clock).
     """
 
@@ -209,7 +210,7 @@ class Stepper:
         if reason is not None:
             self.counts['rejected_commands'] += 1
             self.last_rejection = reason
-            self._log('warning', f'command rejected: {reason}', True)
+            self._log('warning', f'command rejected: {reason}', 'rejected')
         if not self.started or self.finished:
             if reason is None:
                 self.counts['stale_commands'] += 1
@@ -259,7 +260,7 @@ class Stepper:
         self.counts['policy_steps'] += 1
         self._log('warning',
                   f'no command stamped {self.awaiting_ns / NANOSECONDS_PER_SECOND!r} s within '
-                  f'{timeout_s} s: applying {self.config.missing_command_policy!r}', True)
+                  f'{timeout_s} s: applying {self.config.missing_command_policy!r}', 'missing')
         self._advance(self.policy_torque())
 
     def on_tick(self):

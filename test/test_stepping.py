@@ -43,7 +43,7 @@ class Harness:
         self.stepper = Stepper(self.config, LIMITS, self.apply, lambda: GRAVITY.copy(),
                                self.publish_state, self.publish_diagnostics, self.armed.append,
                                on_finish=self.on_finish,
-                               log=lambda level, text, throttle=False: self.logs.append(
+                               log=lambda level, text, throttle=None: self.logs.append(
                                    (level, text)),
                                clock=self.clock)
 

@@ -103,11 +103,6 @@ class Backlash(ChannelDevice):
         """np.ndarray: Per joint +1 / −1 (flank in contact) or 0 (in the gap)."""
         return np.array(self._side, dtype=np.int64)
 
-    @property
-    def motor_positions(self):
-        """np.ndarray: Motor-side angles θ_m in link units, rad (a copy)."""
-        return np.array(self._motor_position)
-
     def engage(self, motor_torque_nm, link_positions, link_velocities):
         """Start every joint engaged on the side its torque pushes (centred if zero)."""
         if self._count is None:

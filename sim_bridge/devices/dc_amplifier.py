@@ -96,11 +96,6 @@ class DcAmplifier(ChannelDevice):
         return self._current.copy()
 
     @property
-    def current_command_a(self):
-        """np.ndarray: Current commands after the limit, A (a copy)."""
-        return self._command.copy()
-
-    @property
     def saturated(self):
         """np.ndarray: Per joint, True if the last command exceeded the limit (a copy)."""
         return self._saturated.copy()

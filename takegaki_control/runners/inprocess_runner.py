@@ -27,12 +27,14 @@ import time
 
 import numpy as np
 from sim_bridge import Crank, DEVICE_SECTIONS, EmulatedArm, Plant, substep_plan
+from sim_bridge.stepping import DelayQueue
 
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
 from takegaki_control.errors import ConfigError
 from takegaki_control.law.servo import Servo
 from takegaki_control.law.servo_config import joint_space_map
+from takegaki_control.runners.joint_order import joint_permutation
 from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle)
@@ -92,16 +94,6 @@ def component_units(task):
     return dict(zip(task.names, units))
 
 
-def _joint_permutation(plant, model):
-    if tuple(plant.joint_names) == tuple(model.joint_names):
-        return None
-    if sorted(plant.joint_names) != sorted(model.joint_names):
-        raise ConfigError('arm.tip_link', model.tip_link,
-                          f'the chain {list(model.joint_names)} must hold every movable joint '
-                          f'of the URDF {list(plant.joint_names)}')
-    return np.array([plant.joint_names.index(name) for name in model.joint_names])
-
-
 def _metadata(scenario, servo):
     task = servo.task
     metadata = {
@@ -149,7 +141,7 @@ def run_inprocess(scenario, direct=None):
     plant = Plant(scenario.urdf_path, time_step_s=scenario.physics_step_s,
                   gravity_mps2=scenario.gravity_mps2)
     try:
-        permutation = _joint_permutation(plant, model)
+        permutation = joint_permutation(plant.joint_names, model)
         q0 = scenario.initial_positions
         plant.reset_state(q0 if permutation is None else q0[np.argsort(permutation)])
         if ideal if direct is None else direct:
@@ -244,14 +236,13 @@ def _loop(scenario, servo, io):
     model = scenario.model
     period_s = scenario.period_s
     cycles = scenario.cycles
-    delay = scenario.computation_delay_cycles
+    delay = DelayQueue(scenario.computation_delay_cycles)
     crank_names = servo.task.needs_measurements
     target_bias = scenario.servo.gravity_bias == 'target'
     joint_map = joint_space_map(servo.task) if target_bias else None
     bias = None
     crank = io.crank
     builder = TimeSeriesBuilder(servo.names, model.joint_names, _metadata(scenario, servo))
-    pending = []
     clock = time.perf_counter
     loop_start = clock()
     for k in range(cycles + 1):
@@ -272,8 +263,7 @@ def _loop(scenario, servo, io):
             lyapunov += model.potential(q_true) - bias[1] - float(bias[2] @ (q_true - bias[0]))
         saturated = record.saturated
         if k < cycles:
-            pending.append(torque)
-            device_saturated = io.apply(pending.pop(0) if len(pending) > delay else pending[0])
+            device_saturated = io.apply(delay.push(torque))
             if device_saturated is not None:
                 saturated = saturated | device_saturated
         row = {

@@ -63,6 +63,7 @@ from takegaki_control.model.robot_model import DEFAULT_GRAVITY_WORLD
 from takegaki_control.ros.servo_parameters import parameters_from_config
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
                                                  CUSTOM_DATA_SCENARIO_PATH, write_bag_outputs)
+from takegaki_control.runners.joint_order import joint_permutation
 from takegaki_control.runners.scenario import Scenario
 import yaml
 
@@ -233,15 +234,10 @@ def initial_positions_urdf_order(scenario):
     Raises:
         ConfigError: The servo's chain does not hold every movable joint of the URDF.
     """
-    model_names = tuple(scenario.model.joint_names)
     plant_names = _plant_joint_names(scenario)
-    if plant_names == model_names:
+    if joint_permutation(plant_names, scenario.model) is None:
         return [float(v) for v in scenario.initial_positions]
-    if sorted(plant_names) != sorted(model_names):
-        raise ConfigError('arm.tip_link', scenario.model.tip_link,
-                          f'the chain {list(model_names)} must hold every movable joint '
-                          f'of the URDF {list(plant_names)}')
-    by_name = dict(zip(model_names, scenario.initial_positions))
+    by_name = dict(zip(scenario.model.joint_names, scenario.initial_positions))
     return [float(by_name[name]) for name in plant_names]
 
 
