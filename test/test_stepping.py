@@ -24,6 +24,7 @@ class FakeClock:
         self.now_s = 100.0
 
     def __call__(self):
+        """The current fake wall time, s."""
         return self.now_s
 
 
@@ -48,19 +49,24 @@ class Harness:
                                clock=self.clock)
 
     def apply(self, torque):
+        """Record the torque held over one period; return the saturation flags."""
         self.applied.append(np.array(torque))
         return np.full(len(torque), self.saturate)
 
     def publish_state(self):
+        """Record the stamp of the published state, ns."""
         self.states.append(self.stepper.time_ns)
 
     def publish_diagnostics(self):
+        """Record the report the node would publish."""
         self.reports.append(self.stepper.diagnostics())
 
     def on_finish(self):
+        """Count the end of stepping."""
         self.finished_calls += 1
 
     def answer(self, torque, stamp_ns=None):
+        """Send a valid command stamped ``stamp_ns`` (default: the awaited stamp)."""
         stamp = self.stepper.awaiting_ns if stamp_ns is None else stamp_ns
         self.stepper.on_command(np.array(torque, dtype=float), None, stamp)
 
