@@ -27,9 +27,9 @@ import math
 import numpy as np
 import pybullet
 
-from sim_bridge.devices.device_config import as_real
 from sim_bridge.plant import load_urdf_text
 from takegaki_control.errors import ConfigError, ModelError
+from takegaki_control.validation import as_real
 
 #: Radius of the thesis's crank, m.
 THESIS_RADIUS_M = 0.175
@@ -287,9 +287,3 @@ class Crank:
         """Distance between the hand point and the handle, m (the constraint error)."""
         return float(np.linalg.norm(self._plant.point_world(self._hand)
                                     - self.handle_position_world))
-
-    def release(self):
-        """Let go of the handle (the crank stays in the plant)."""
-        if self._constraint is not None:
-            pybullet.removeConstraint(self._constraint, physicsClientId=self._client)
-            self._constraint = None

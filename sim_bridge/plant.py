@@ -24,9 +24,9 @@ import tempfile
 import numpy as np
 import pybullet
 
-from sim_bridge.devices.device_config import as_bool, as_int, as_real
 from sim_bridge.urdf_check import check_urdf
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError, ModelError
+from takegaki_control.validation import as_bool, as_int, as_real
 
 _MOVABLE = (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC)
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -240,11 +240,6 @@ class Plant:
         return self._joint_names
 
     @property
-    def joint_indices(self):
-        """Joint indices in PyBullet of :attr:`joint_names` (a list copy)."""
-        return list(self._joint_indices)
-
-    @property
     def dof(self):
         """int: Number of movable joints n."""
         return self._dof
@@ -386,11 +381,6 @@ class Plant:
         crank's bearing damping); forces set in a hook last one step.
         """
         self._hooks.append(hook)
-
-    def remove_pre_step_hook(self, hook):
-        """Stop calling ``hook`` (no error if it is not registered)."""
-        if hook in self._hooks:
-            self._hooks.remove(hook)
 
     def step_once(self, joint_torques):
         """Apply joint torques for one physics step and take the step.

@@ -43,8 +43,8 @@ import math
 
 import numpy as np
 
-from sim_bridge.devices.channel_device import ChannelDevice
-from sim_bridge.devices.device_config import as_channel_array, broadcast
+from sim_bridge.devices.channel_device import broadcast, ChannelDevice
+from takegaki_control.validation import as_channel_array
 
 
 class Backlash(ChannelDevice):
@@ -102,11 +102,6 @@ class Backlash(ChannelDevice):
     def engaged_side(self):
         """np.ndarray: Per joint +1 / −1 (flank in contact) or 0 (in the gap)."""
         return np.array(self._side, dtype=np.int64)
-
-    @property
-    def motor_positions(self):
-        """np.ndarray: Motor-side angles θ_m in link units, rad (a copy)."""
-        return np.array(self._motor_position)
 
     def engage(self, motor_torque_nm, link_positions, link_velocities):
         """Start every joint engaged on the side its torque pushes (centred if zero)."""

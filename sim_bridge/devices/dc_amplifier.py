@@ -24,9 +24,9 @@ import math
 
 import numpy as np
 
-from sim_bridge.devices.channel_device import ChannelDevice
-from sim_bridge.devices.device_config import as_channel_array, as_list_or_scalar, broadcast
+from sim_bridge.devices.channel_device import as_list_or_scalar, broadcast, ChannelDevice
 from takegaki_control.errors import InputError
+from takegaki_control.validation import as_channel_array
 
 
 class DcAmplifier(ChannelDevice):
@@ -94,11 +94,6 @@ class DcAmplifier(ChannelDevice):
     def current_a(self):
         """np.ndarray: Motor currents at the end of the last substep, A (a copy)."""
         return self._current.copy()
-
-    @property
-    def current_command_a(self):
-        """np.ndarray: Current commands after the limit, A (a copy)."""
-        return self._command.copy()
 
     @property
     def saturated(self):
