@@ -47,7 +47,7 @@ devices:
   amplifier:
     torque_constant_nm_per_a: 1.0
     current_limit_a: [60, 60, 20, 20, 5, 5]
-    time_constant_s: 0.005
+    time_constant_s: 0.001
   friction:
     coulomb_nm: [1.0, 1.0, 0.3, 0.3, 0.05, 0.05]
     viscous_nm_s_per_rad: [0.5, 0.5, 0.1, 0.1, 0.02, 0.02]

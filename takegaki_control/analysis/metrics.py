@@ -20,7 +20,8 @@ Per run: ``duration_s`` (last minus first time), ``effort_saturation_fraction``
 or else with a latency over the servo period), plus ``max_abs_torque_nm``,
 ``finite`` (every torque and task value finite) and ``adaptive_change``
 (per adaptive gain: ``absolute`` = max_t ||K(t) - K(0)||_F and ``relative``
-= that / ||K(0)||_F, None when K(0) = 0). A metric that the series cannot
+= that / ||K(0)||_F, None when K(0) = 0), ``experiment`` (the §7.4
+experiment metrics of ``experiment_metrics.py``). A metric that the series cannot
 give (no such column) is None.
 
 Pass criteria map a metric key to bounds ``{max: v}`` and/or ``{min: v}``.
@@ -35,6 +36,7 @@ import numbers
 
 import numpy as np
 
+from takegaki_control.analysis.experiment_metrics import EXPERIMENT_METRICS, experiment_metrics
 from takegaki_control.errors import ConfigError, ConfigTypeError
 
 COMPONENT_METRICS = ('rms_error', 'max_error', 'final_error', 'settling_time_s', 'overshoot')
@@ -43,7 +45,8 @@ RUN_METRICS = (
     'duration_s', 'effort_saturation_fraction', 'lyapunov_max_increase', 'cycle.p50_s',
     'cycle.p99_s', 'cycle.max_s', 'missed_cycles', 'max_abs_torque_nm', 'finite',
 ) + tuple(f'adaptive_change.{gain}.{kind}' for gain in ADAPTIVE_GAINS
-          for kind in ('absolute', 'relative'))
+          for kind in ('absolute', 'relative')) + tuple(
+    f'experiment.{name}' for name in EXPERIMENT_METRICS)  # §7.4 (experiment_metrics.py)
 SETTLING_BAND_FRACTION = 0.02
 DEFAULT_TOLERANCE = 1e-3
 
@@ -200,6 +203,7 @@ def compute_metrics(series, tolerance=DEFAULT_TOLERANCE, window_s=None, period_s
               if name in series]
     run['finite'] = bool(all(finite))
     run['adaptive_change'] = _adaptive_change(series, mask)
+    run['experiment'] = experiment_metrics(series, None if window_s is None else mask)
     return {'components': components, 'run': run}
 
 

@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 from sim_bridge import Crank, DEVICE_SECTIONS, EmulatedArm, Plant, substep_plan
+from sim_bridge.crank_probe import handle_force_n
 
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
@@ -219,6 +220,7 @@ class _EmulatedIo(_DirectIo):
         self._period_s = period_s
         self._amplifier = arm.amplifier is not None
         self.crank = arm.crank
+        self.client_id = arm.plant.client_id
 
     def read(self):
         """Return (measured q, crank reading, true q, true q_dot) in model order."""
@@ -257,6 +259,8 @@ def _loop(scenario, servo, io):
     for k in range(cycles + 1):
         t_s = k * period_s
         q, crank_angle, q_true, q_dot = io.read()
+        if crank is not None:  # true crank rate and grip force at t_k (issue 10 metrics)
+            crank_state = (crank.velocity, handle_force_n(crank, io.client_id))
         measured = None
         if crank_names:
             measured = dict.fromkeys(crank_names, crank_angle)
@@ -290,6 +294,7 @@ def _loop(scenario, servo, io):
             row.update(record.adaptive)
         if crank is not None:
             row['crank_angle'] = crank_angle
+            row['crank_rate_rad_s'], row['handle_force_n'] = crank_state
         builder.append(row)
     loop_wall_time_s = clock() - loop_start
     series = builder.build()
