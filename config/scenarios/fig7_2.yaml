@@ -29,9 +29,9 @@ arm:
 servo:
   system: joint
   gains:
-    W: [125, 86.7, 2.15, 23.7, 1.54, 2.97]        # max(R_e omega_n^2, 3 |dg_i/dq_i|)
-    Q2: [20.2, 13.1, 0.43, 1.82, 0.215, 0.06]     # 2 sqrt(W R_e) (zeta = 1 on R_e); Q6 P / R_e6 = 0.3
-    S: [238, 179, 4.0, 42.2, 5.57, 5.8]           # W Q2 / (4 R_max) (Routh margin 4); S3 margin 1.4
+    W: [326, 197, 8.6, 23.7, 3.0, 2.97]           # max(R_e omega_n^2, 3 |dg_i/dq_i|)
+    Q2: [22.8, 13.8, 0.602, 1.07, 0.21, 0.0588]   # min(2 zeta sqrt(W R_e), 0.3 R_e / P)
+    S: [699, 432, 7.63, 24.8, 10.6, 5.69]         # W Q2 / (4 R_max): Routh margin 4
   reference:
     kind: cubic
     target: [0.0, 0.0, 0.4363323129985824, 0.7853981633974483, 0.0, 0.8203047484373349]
