@@ -12,13 +12,35 @@
 #
 # The 1981 hardware, emulated (devices): current-controlled DC amplifiers
 # (K_t = 1 N m/A, current limits = the URDF effort limits, current-loop lag
-# 5 ms), Coulomb + viscous friction of the drives, chain backlash 0.3 deg,
+# 1 ms), Coulomb + viscous friction of the drives, chain backlash 0.005 rad,
 # potentiometers of pi/2048 rad resolution with 0.5 mrad noise, velocity by
 # finite differences of the readings (velocity.source: difference), the
 # one-cycle computation delay. Device values are our choice: the thesis
 # gives none. The compare run is the same law on ideal hardware.
 #
-# Ours: see pass_criteria and test/test_fig7.py.
+# Deviation: the thesis's gains are unstable on arm_6dof.urdf. Per joint, the
+# closed loop with the one-cycle delay and differenced velocity (decoupled,
+# inertia R_ii at the target) has spectral radius 1.62 (joint 4: Q P / R =
+# 75 x 0.0098 / 0.237 = 3.1) and 1.31 (joint 6) at 9.8 ms, > 1 even on ideal
+# hardware (2.13, 1.02): the 1981 arm's geared motors added reflected inertia
+# that this URDF has not (its I_z note), and the gains were tuned on that
+# arm. Our gains follow one rule, with R_e,i = 1 / (R^-1)_ii (the inertia a
+# joint sees with the others free, the smallest along the path: 0.814,
+# 0.493, 0.0215, 0.0349, 0.0075, 0.0019 kg m^2) and R_max,i the largest R_ii
+# on the path: W = max(R_e omega_n^2, 3 |dg_i/dq_i|max) with omega_n = 20
+# rad/s (omega_n P = 0.2; the gravity term keeps (3-36) with g(x_bar) stable),
+# Q = min(2 zeta sqrt(W R_e), 0.3 R_e / P) with zeta = 0.7, S = W Q / (4
+# R_max) (Routh-Hurwitz W Q > R S with margin 4). A first try with R_ii in
+# place of R_e was unstable in the coupled arm (eigenvalues of R^-1 Q up to
+# 214 1/s); one with omega_n = 10 rad/s and a 5 ms current lag as well.
+#
+# Ours (test/test_fig7.py), emulated / ideal, true joint error q - y_ref:
+# every joint within 2 potentiometer steps (3.07 mrad) for good from 4.45 s
+# / 4.20 s (T + 3 s = 4.6 s); RMS error norm 0.079 / 0.014 rad; max error at
+# T 0.037 / 0.023 rad; no torque
+# saturation. Past the run, on the emulated arm the integral and friction
+# hunt: to 8 s joints 3 and 6 leave the band once more (at 7.4 s, 6.5 s) and
+# return.
 name: fig7_2
 description: >-
   Fig. 7-2: J.C.S. on the 6-DOF arm, g(x_bar(t)) along a cubic reference
@@ -62,3 +84,7 @@ compare:
   devices: null
   computation_delay_cycles: 0
   servo: {velocity: {source: measured}}
+pass_criteria:
+  experiment.joint_time_within_2_steps_s: {max: 4.6}          # T + 3 s, emulated
+  compare.experiment.joint_time_within_2_steps_s: {max: 4.6}  # ideal hardware
+  experiment.torque_saturation_fraction: {max: 0.01}

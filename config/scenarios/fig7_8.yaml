@@ -3,6 +3,37 @@
 # off for t > T/2 (k3_cutoff). alpha = 0, gamma3 beta = 549,
 # gamma4 beta = 2745, k(0) = 0; cycle 19.8 ms; hardware emulated.
 # Thesis: tracks through the whole move, ~ no steady error at T.
+#
+# Deviations, with the numbers behind them:
+# - Gains: K1 = Q, K2 = W of fig7_2.yaml (ours: the thesis's 7-2 gains are
+#   unstable on arm_6dof.urdf, see there).
+# - No computation delay (computation_delay_cycles: 0): at 19.8 ms with the
+#   one-cycle delay and differenced velocity joint 6 (R_e6 = 0.0019 kg m^2
+#   at x = 0) has no stable gain pair with W6 >= 1 N m/rad, the gravity
+#   stiffness |dg6/dq6| = 0.99 N m/rad (decoupled loop: best spectral radius
+#   1.06 at W6 = 1, 1.21 at W6 = 2; without the delay 0.71, 0.86); the run
+#   with the delay diverges (joint 6 RMS error 1.6 rad, no adaptation).
+# - Adaptation rates: the thesis's x 0.1 (ratios kept). With the thesis's
+#   own rates K3 and k diverge on this arm on both hardware (joint 6 passes
+#   the 30 rad/s plausibility bound); 0.1 is the largest of 1, 0.1, 0.01 for
+#   which fig7_7 and fig7_8 stay bounded on both. K3 estimates an inertia
+#   (kg m^2): the rates scale with the arm's inertias, which are far smaller
+#   here than the 1981 arm's (reflected motor inertia).
+#
+# Ours (test/test_fig7.py; RMS error norm over joints, 0 .. 2.4 s, rad, true
+# joint error), emulated / ideal:
+#   no adaptation 0.132 / 0.0175; fig7_7 0.132 / 0.0094; fig7_8 0.248 / 0.0130;
+#   max |e(T)|: no adaptation 0.022 / 0.022, fig7_7 0.158 / 0.0088,
+#   fig7_8 0.043 / 0.0092.
+# So on ideal hardware K3 adaptation beats none (1.9x) and k brings |e(T)|
+# down 2.4x against none, but fig7_8 does not beat fig7_7 in RMS (0.0130 vs
+# 0.0094): with no drive losses on the ideal arm there is little for k to
+# compensate (the thesis blames 7-7's lag on the losses). On the emulated
+# arm the potentiometer noise, differenced at 19.8 ms, dominates: joint 6's
+# RMS error is 0.12 rad in every variant (0.017 without noise and no
+# adaptation), and the adaptation feeds on it (fig7_8 joint 6: 0.24 rad).
+# The thesis's ordering 7-8 < 7-7 < none is not reproduced; see test_fig7.py
+# (xfail, strict) for the checks that say so.
 name: fig7_8
 description: >-
   Fig. 7-8: adaptive J.C.S., K3 and k, K3 cut off after T/2, 19.8 ms, hardware emulated.
@@ -54,3 +85,9 @@ compare:
   devices: null
   computation_delay_cycles: 0
   servo: {velocity: {source: measured}}
+pass_criteria:
+  # ~ no steady error at T on ideal hardware (no adaptation: 0.022 rad)
+  compare.experiment.error_at_reference_end: {max: 0.012}
+  # and at T below fig7_7's (0.158 rad) on the emulated arm
+  experiment.error_at_reference_end: {max: 0.06}
+  experiment.torque_saturation_fraction: {max: 0.01}
