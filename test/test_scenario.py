@@ -43,7 +43,8 @@ def test_every_shipped_scenario_loads():
         scenario = Scenario.from_file(path)
         assert scenario.name == os.path.splitext(os.path.basename(path))[0]
         assert scenario.pass_criteria, path
-        assert scenario.model.dof == 4
+        # S.I (§6.2) rows on the 4-DOF arm, experiments (§7.4) on the 6-DOF one
+        assert scenario.model.dof == (6 if scenario.name.startswith('fig7_') else 4)
         if scenario.compare is not None:
             assert scenario.compared().name == f'{scenario.name}.{scenario.compare_label}'
 

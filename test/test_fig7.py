@@ -1,0 +1,194 @@
+"""The 6-DOF experiments of thesis §7.4 (issue 10): fig7_*.yaml, in-process, lock-step.
+
+Each test runs a shipped scenario (shortened where the property allows) with
+the 1981 hardware emulated and its "ideal hardware" comparison run, and
+checks the claim its YAML states, with the numbers measured there. Claims
+of the thesis that these runs do not reproduce are strict xfails whose
+reason gives the measured numbers (see the YAML comments for why).
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from sim_bridge import DEVICE_SECTIONS
+
+from takegaki_control.analysis.experiment_metrics import POTENTIOMETER_STEP_RAD
+from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.errors import InputError
+from takegaki_control.runners.inprocess_runner import run_inprocess
+from takegaki_control.runners.scenario import Scenario
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
+FIG7 = ('fig7_2', 'fig7_6', 'fig7_7', 'fig7_8')
+NO_ADAPTATION = {'servo': {'adaptive': {'gamma_alpha': 0, 'gamma_beta': 0}}}
+
+
+def _scenario(name, overrides=None):
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, f'{name}.yaml'))
+    return scenario if overrides is None else scenario.variant(overrides)
+
+
+def _experiment(scenario):
+    """(series, metrics) of an in-process run of ``scenario``."""
+    series = run_inprocess(scenario).series
+    return series, compute_metrics(series, scenario.analysis['tolerance'])
+
+
+def _with_compare(scenario):
+    """Metrics of the scenario's run and of its comparison run, as metrics.json holds them."""
+    _, metrics = _experiment(scenario)
+    _, compare = _experiment(scenario.compared())
+    metrics['compare'] = dict(label=scenario.compare_label, **compare)
+    return metrics
+
+
+@pytest.mark.parametrize('name', FIG7)
+def test_fig7_scenarios_emulate_the_1981_hardware_and_compare_with_ideal_hardware(name):
+    """Each fig7 scenario is on the 6-DOF arm with every device emulated and velocity by
+    differences; its comparison run is the same law with no device, the true velocity and
+    no computation delay."""
+    scenario = _scenario(name)
+    assert scenario.model.dof == 6
+    for section in ('amplifier', 'friction', 'backlash', 'potentiometer'):
+        assert scenario.devices.enabled(section), section
+    assert scenario.servo.velocity_source == 'difference'
+    ideal = scenario.compared()
+    assert scenario.compare_label == 'ideal'
+    assert not any(ideal.devices.enabled(section) for section in DEVICE_SECTIONS)
+    assert ideal.servo.velocity_source == 'measured'
+    assert ideal.computation_delay_cycles == 0
+    for key in ('system', 'gains', 'reference', 'adaptive', 'integral', 'gravity_bias'):
+        assert ideal.raw['servo'].get(key) == scenario.raw['servo'].get(key), key
+
+
+def test_fig7_2_integral_action_brings_every_joint_within_two_potentiometer_steps():
+    """7-2 (J.C.S., g(x_bar(t)), integral after T): with emulation on, every joint's true error
+    stays below 2 steps (pi/1024 rad) from 4.45 s on, within 3 s after T = 1.6 s (4.6 s); on
+    ideal hardware from 4.20 s. The YAML's criteria pass."""
+    scenario = _scenario('fig7_2')
+    assert scenario.period_s == pytest.approx(0.0098)
+    assert scenario.computation_delay_cycles == 1
+    assert scenario.servo.gravity_bias == 'reference'
+    metrics = _with_compare(scenario)
+    emulated = metrics['run']['experiment']
+    ideal = metrics['compare']['run']['experiment']
+    assert emulated['reference_end_s'] == pytest.approx(1.6, abs=scenario.period_s)
+    assert emulated['joint_time_within_2_steps_s'] <= 1.6 + 3.0
+    assert ideal['joint_time_within_2_steps_s'] <= 1.6 + 3.0
+    assert emulated['joint_final_error_steps'] < 2.0
+    # the 1981 hardware costs tracking: RMS error 0.079 rad against 0.014 rad ideal
+    assert emulated['rms_error_norm'] > 3.0 * ideal['rms_error_norm']
+    result = evaluate_criteria(metrics, scenario.pass_criteria, scenario.component_names)
+    assert result['passed'], result
+
+
+def test_fig7_2_without_integral_action_a_steady_error_remains():
+    """The same run without the integral term ends with errors of several potentiometer steps:
+    it is the integral that removes the steady error (the thesis's claim for Fig. 7-2)."""
+    series, metrics = _experiment(_scenario('fig7_2', {'servo': {'integral': {'start': 'never'}}}))
+    experiment = metrics['run']['experiment']
+    assert experiment['joint_time_within_2_steps_s'] is None
+    assert experiment['joint_final_error_steps'] > 4.0
+    final = np.abs(series['q'][-1] - series['y_ref'][-1]) / POTENTIOMETER_STEP_RAD
+    assert final.max() == pytest.approx(experiment['joint_final_error_steps'])
+
+
+def test_fig7_2_thesis_gains_are_unstable_on_this_arm_even_with_ideal_hardware():
+    """The thesis's W, Q, S of Fig. 7-2 on arm_6dof.urdf at 9.8 ms diverge on ideal hardware
+    (joint 4: Q P / R_44 = 3.1): why fig7_2.yaml uses gains of its own rule."""
+    thesis = {'servo': {'gains': {'W': [116, 52, 12, 311, 8, 50.5],
+                                  'Q2': [1.15, 1.66, 0.24, 75.0, 0.29, 0.21],
+                                  'S': [45.2, 65.0, 7.35, 134, 5, 12.8]}}}
+    ideal = _scenario('fig7_2', thesis).compared()
+    try:
+        series, _ = _experiment(ideal)
+    except InputError as error:  # the servo refuses an implausible joint velocity
+        assert error.field == 'velocity'
+    else:
+        assert np.max(np.abs(series['q'] - series['y_ref'])) > 0.5
+
+
+def test_fig7_6_crank_turns_once_fast_with_a_bounded_handle_force():
+    """7-6 (crank, r = 1 m in (B-7), carrot, 50 ms): one turn in 3.98 s emulated and 2.89 s
+    ideal (thesis: about 26 s); |handle force| at most 27.1 N / 15.8 N (bound 50 N); crank-rate
+    CV std/mean 1.01 / 0.63; the hand stays on the 0.175 m circle the controller never knew."""
+    scenario = _scenario('fig7_6', {'duration_s': 6.0})
+    assert scenario.crank['radius_m'] == pytest.approx(0.175)
+    assert scenario.raw['servo']['system'][0] == {'name': 'crank', 'type': 'measured_crank',
+                                                  'radius_m': 1.0}
+    assert scenario.servo.reference.kind == 'crank_carrot'
+    metrics = {}
+    for label, run in (('emulated', scenario), ('ideal', scenario.compared())):
+        series, run_metrics = _experiment(run)
+        metrics[label] = run_metrics['run']['experiment']
+        assert metrics[label]['crank_turn_time_s'] < 26.0
+        assert metrics[label]['handle_force_max_n'] < 50.0
+        assert metrics[label]['handle_force_rms_n'] < metrics[label]['handle_force_max_n']
+        assert metrics[label]['torque_saturation_fraction'] == 0.0
+        # the runner records the crank's true rate and the grip force at t_k
+        assert series['handle_force_n'].shape == (len(series), 3)
+        assert np.max(np.abs(series['handle_force_n'])) > 1.0
+        rate = np.gradient(series['crank_angle'], series.t_s)
+        assert np.corrcoef(rate, series['crank_rate_rad_s'])[0, 1] > 0.9
+        hand = series['hand_position'][:, :2]
+        centre = hand[0] - [0.175, 0.0]
+        np.testing.assert_allclose(np.hypot(*(hand - centre).T), 0.175, atol=2e-3)
+    assert metrics['emulated']['crank_rate_cv'] < 1.5
+    assert metrics['ideal']['crank_rate_cv'] < 1.0
+    assert metrics['ideal']['crank_turn_time_s'] < metrics['emulated']['crank_turn_time_s']
+
+
+def test_fig7_6_criteria_of_the_yaml_pass():
+    """fig7_6.yaml's own pass criteria (turn < 26 s, force < 50 N, CV, z) hold on a 6 s run."""
+    scenario = _scenario('fig7_6', {'duration_s': 6.0})
+    metrics = _with_compare(scenario)
+    result = evaluate_criteria(metrics, scenario.pass_criteria, scenario.component_names)
+    assert result['passed'], result
+
+
+def _adaptive_runs(ideal):
+    runs = {'fig7_8': _scenario('fig7_8'), 'fig7_7': _scenario('fig7_7'),
+            'none': _scenario('fig7_7', NO_ADAPTATION)}
+    result = {}
+    for name, scenario in runs.items():
+        _, metrics = _experiment(scenario.compared() if ideal else scenario)
+        result[name] = metrics['run']['experiment']
+    return result
+
+
+def test_fig7_7_8_on_ideal_hardware_adaptation_beats_none():
+    """Ideal hardware, RMS error norm over 2.4 s: K3 adaptation (7-7) 0.0094 rad beats none
+    0.0175 rad (1.9x); 7-8 (K3 + k, K3 cut at T/2) 0.0130 beats none and has ~ no error at T
+    (0.0092 rad, none 0.022 rad)."""
+    runs = _adaptive_runs(ideal=True)
+    assert runs['none']['rms_error_norm'] / runs['fig7_7']['rms_error_norm'] > 1.5
+    assert runs['fig7_8']['rms_error_norm'] < runs['none']['rms_error_norm']
+    assert runs['fig7_8']['error_at_reference_end'] < 0.5 * runs['none']['error_at_reference_end']
+    assert runs['fig7_8']['error_at_reference_end'] < 0.012
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'not reproduced: RMS error norm emulated 7-8 0.248, 7-7 0.132, none 0.132 rad; ideal 7-8 '
+    '0.0130 > 7-7 0.0094 rad. Potentiometer noise differenced at 19.8 ms drives the light '
+    'wrist (joint 6) and the adaptation feeds on it; see fig7_7.yaml'))
+def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
+    """The thesis's claim: in RMS tracking error 7-8 < 7-7 < no adaptation, emulated hardware,
+    and 7-8 < 7-7 on ideal hardware too."""
+    emulated = _adaptive_runs(ideal=False)
+    assert (emulated['fig7_8']['rms_error_norm'] < emulated['fig7_7']['rms_error_norm']
+            < emulated['none']['rms_error_norm'])
+    ideal = _adaptive_runs(ideal=True)
+    assert ideal['fig7_8']['rms_error_norm'] < ideal['fig7_7']['rms_error_norm']
+
+
+def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():
+    """Emulated hardware: at T = 1.6 s 7-8's largest joint error (0.043 rad) is well below
+    7-7's (0.158 rad, the lag and overshoot the thesis reports for 7-7)."""
+    emulated = {name: _experiment(_scenario(name))[1]['run']['experiment']
+                for name in ('fig7_7', 'fig7_8')}
+    assert (emulated['fig7_8']['error_at_reference_end']
+            < 0.5 * emulated['fig7_7']['error_at_reference_end'])
+    assert math.isfinite(emulated['fig7_8']['rms_error_norm'])
