@@ -23,8 +23,11 @@ def _joint_series(q, y_ref, t_s, **columns):
 
 
 def test_time_within_is_the_time_after_the_last_sample_outside():
-    """time_within: 0 if never outside, the next sample's time after the last one outside, None
-    if outside at the end; a NaN counts as outside."""
+    """time_within: the time after the last sample outside the bound.
+
+    time_within: 0 if never outside, the next sample's time after the last one outside, None
+    if outside at the end; a NaN counts as outside.
+    """
     t_s = np.arange(6) * 0.5
     assert time_within(t_s, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0) == 0.0
     assert time_within(t_s, [3.0, 2.0, 0.5, 2.0, 0.5, 0.1], 1.0) == 2.0
@@ -33,8 +36,11 @@ def test_time_within_is_the_time_after_the_last_sample_outside():
 
 
 def test_crank_turn_time_interpolates_the_full_turn():
-    """A crank turning at 0.5 rad/s (either way) turns once in 4 pi s, interpolated between
-    samples; one that never turns fully has no turn time."""
+    """The crank turn time is interpolated to the full turn, either way.
+
+    A crank turning at 0.5 rad/s (either way) turns once in 4 pi s, interpolated between
+    samples; one that never turns fully has no turn time.
+    """
     t_s = np.arange(0.0, 30.0, 0.7)
     assert crank_turn_time(t_s, 1.0 + 0.5 * t_s) == pytest.approx(4.0 * math.pi, rel=1e-12)
     assert crank_turn_time(t_s, -0.5 * t_s) == pytest.approx(4.0 * math.pi, rel=1e-12)
@@ -42,8 +48,11 @@ def test_crank_turn_time_interpolates_the_full_turn():
 
 
 def test_crank_rate_smoothness_is_the_coefficient_of_variation_over_the_turn():
-    """An even turn has CV 0 and min/mean 1; a rate w0 (1 + a sin(2 pi t / T)) over whole
-    periods has CV a / sqrt(2) and min/mean 1 - a; the true rate column is preferred."""
+    """Crank-rate smoothness is std/mean of the rate over the first turn.
+
+    An even turn has CV 0 and min/mean 1; a rate w0 (1 + a sin(2 pi t / T)) over whole
+    periods has CV a / sqrt(2) and min/mean 1 - a; the true rate column is preferred.
+    """
     t_s = np.linspace(0.0, 20.0, 20001)
     even = experiment_metrics(_joint_series(np.zeros((t_s.size, 2)), np.zeros((t_s.size, 2)),
                                             t_s, crank_angle=0.5 * t_s))
@@ -62,8 +71,11 @@ def test_crank_rate_smoothness_is_the_coefficient_of_variation_over_the_turn():
 
 
 def test_joint_metrics_use_the_true_error_in_potentiometer_steps():
-    """For a joint system the band is 2 pi/2048 rad on q - y_ref (not on the readings y); a
-    non-joint system has no joint metrics."""
+    """Joint metrics use the true joint error, in potentiometer steps.
+
+    For a joint system the band is 2 pi/2048 rad on q - y_ref (not on the readings y); a
+    non-joint system has no joint metrics.
+    """
     t_s = np.arange(5) * 1.0
     y_ref = np.zeros((5, 2))
     q = np.zeros((5, 2))
@@ -95,8 +107,11 @@ def test_hand_time_within_bands_use_the_norm_of_the_hand_errors():
 
 
 def test_handle_force_saturation_and_reference_end():
-    """Handle force max/RMS of |F|; saturation per (cycle, joint) and its worst joint; the
-    reference ends at the first sample from which y_ref stays constant."""
+    """Handle force, saturation fractions and the end of the reference.
+
+    Handle force max/RMS of |F|; saturation per (cycle, joint) and its worst joint; the
+    reference ends at the first sample from which y_ref stays constant.
+    """
     t_s = np.arange(4) * 0.1
     force = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     saturated = np.array([[False, False], [True, False], [True, True], [False, False]])
@@ -116,8 +131,11 @@ def test_handle_force_saturation_and_reference_end():
 
 
 def test_pass_criteria_name_experiment_metrics():
-    """compute_metrics puts them under run.experiment; pass criteria name them
-    experiment.<name> (also compare./ratio.) and an unknown name is refused."""
+    """Pass criteria name the experiment metrics; unknown names are refused.
+
+    compute_metrics puts them under run.experiment; pass criteria name them
+    experiment.<name> (also compare./ratio.) and an unknown name is refused.
+    """
     t_s = np.arange(0.0, 20.0, 0.05)
     q = np.zeros((t_s.size, 2))
     series = _joint_series(q, q, t_s, crank_angle=0.5 * t_s)

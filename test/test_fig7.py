@@ -47,9 +47,12 @@ def _with_compare(scenario):
 
 @pytest.mark.parametrize('name', FIG7)
 def test_fig7_scenarios_emulate_the_1981_hardware_and_compare_with_ideal_hardware(name):
-    """Each fig7 scenario is on the 6-DOF arm with every device emulated and velocity by
+    """Each fig7 scenario emulates the 1981 hardware; its compare run is ideal.
+
+    Each fig7 scenario is on the 6-DOF arm with every device emulated and velocity by
     differences; its comparison run is the same law with no device, the true velocity and
-    no computation delay."""
+    no computation delay.
+    """
     scenario = _scenario(name)
     assert scenario.model.dof == 6
     for section in ('amplifier', 'friction', 'backlash', 'potentiometer'):
@@ -65,9 +68,12 @@ def test_fig7_scenarios_emulate_the_1981_hardware_and_compare_with_ideal_hardwar
 
 
 def test_fig7_2_integral_action_brings_every_joint_within_two_potentiometer_steps():
-    """7-2 (J.C.S., g(x_bar(t)), integral after T): with emulation on, every joint's true error
+    """7-2: the integral brings every joint within 2 steps within 3 s after T.
+
+    7-2 (J.C.S., g(x_bar(t)), integral after T): with emulation on, every joint's true error
     stays below 2 steps (pi/1024 rad) from 4.45 s on, within 3 s after T = 1.6 s (4.6 s); on
-    ideal hardware from 4.20 s. The YAML's criteria pass."""
+    ideal hardware from 4.20 s. The YAML's criteria pass.
+    """
     scenario = _scenario('fig7_2')
     assert scenario.period_s == pytest.approx(0.0098)
     assert scenario.computation_delay_cycles == 1
@@ -86,8 +92,11 @@ def test_fig7_2_integral_action_brings_every_joint_within_two_potentiometer_step
 
 
 def test_fig7_2_without_integral_action_a_steady_error_remains():
-    """The same run without the integral term ends with errors of several potentiometer steps:
-    it is the integral that removes the steady error (the thesis's claim for Fig. 7-2)."""
+    """7-2 without the integral term: a steady error of several steps remains.
+
+    The same run without the integral term ends with errors of several potentiometer steps:
+    it is the integral that removes the steady error (the thesis's claim for Fig. 7-2).
+    """
     series, metrics = _experiment(_scenario('fig7_2', {'servo': {'integral': {'start': 'never'}}}))
     experiment = metrics['run']['experiment']
     assert experiment['joint_time_within_2_steps_s'] is None
@@ -97,8 +106,11 @@ def test_fig7_2_without_integral_action_a_steady_error_remains():
 
 
 def test_fig7_2_thesis_gains_are_unstable_on_this_arm_even_with_ideal_hardware():
-    """The thesis's W, Q, S of Fig. 7-2 on arm_6dof.urdf at 9.8 ms diverge on ideal hardware
-    (joint 4: Q P / R_44 = 3.1): why fig7_2.yaml uses gains of its own rule."""
+    """7-2 with the thesis's gains diverges on arm_6dof.urdf, even on ideal hardware.
+
+    The thesis's W, Q, S of Fig. 7-2 on arm_6dof.urdf at 9.8 ms diverge on ideal hardware
+    (joint 4: Q P / R_44 = 3.1): why fig7_2.yaml uses gains of its own rule.
+    """
     thesis = {'servo': {'gains': {'W': [116, 52, 12, 311, 8, 50.5],
                                   'Q2': [1.15, 1.66, 0.24, 75.0, 0.29, 0.21],
                                   'S': [45.2, 65.0, 7.35, 134, 5, 12.8]}}}
@@ -112,9 +124,12 @@ def test_fig7_2_thesis_gains_are_unstable_on_this_arm_even_with_ideal_hardware()
 
 
 def test_fig7_6_crank_turns_once_fast_with_a_bounded_handle_force():
-    """7-6 (crank, r = 1 m in (B-7), carrot, 50 ms): one turn in 3.98 s emulated and 2.89 s
+    """7-6: one crank turn well under 26 s with a bounded handle force.
+
+    7-6 (crank, r = 1 m in (B-7), carrot, 50 ms): one turn in 3.98 s emulated and 2.89 s
     ideal (thesis: about 26 s); |handle force| at most 27.1 N / 15.8 N (bound 50 N); crank-rate
-    CV std/mean 1.01 / 0.63; the hand stays on the 0.175 m circle the controller never knew."""
+    CV std/mean 1.01 / 0.63; the hand stays on the 0.175 m circle the controller never knew.
+    """
     scenario = _scenario('fig7_6', {'duration_s': 6.0})
     assert scenario.crank['radius_m'] == pytest.approx(0.175)
     assert scenario.raw['servo']['system'][0] == {'name': 'crank', 'type': 'measured_crank',
@@ -160,9 +175,12 @@ def _adaptive_runs(ideal):
 
 
 def test_fig7_7_8_on_ideal_hardware_adaptation_beats_none():
-    """Ideal hardware, RMS error norm over 2.4 s: K3 adaptation (7-7) 0.0094 rad beats none
+    """7-7/7-8 on ideal hardware: adaptation beats none.
+
+    Ideal hardware, RMS error norm over 2.4 s: K3 adaptation (7-7) 0.0094 rad beats none
     0.0175 rad (1.9x); 7-8 (K3 + k, K3 cut at T/2) 0.0130 beats none and has ~ no error at T
-    (0.0092 rad, none 0.022 rad)."""
+    (0.0092 rad, none 0.022 rad).
+    """
     runs = _adaptive_runs(ideal=True)
     assert runs['none']['rms_error_norm'] / runs['fig7_7']['rms_error_norm'] > 1.5
     assert runs['fig7_8']['rms_error_norm'] < runs['none']['rms_error_norm']
@@ -175,8 +193,11 @@ def test_fig7_7_8_on_ideal_hardware_adaptation_beats_none():
     '0.0130 > 7-7 0.0094 rad. Potentiometer noise differenced at 19.8 ms drives the light '
     'wrist (joint 6) and the adaptation feeds on it; see fig7_7.yaml'))
 def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
-    """The thesis's claim: in RMS tracking error 7-8 < 7-7 < no adaptation, emulated hardware,
-    and 7-8 < 7-7 on ideal hardware too."""
+    """The thesis's ordering 7-8 < 7-7 < none in RMS error (not reproduced).
+
+    The thesis's claim: in RMS tracking error 7-8 < 7-7 < no adaptation, emulated hardware,
+    and 7-8 < 7-7 on ideal hardware too.
+    """
     emulated = _adaptive_runs(ideal=False)
     assert (emulated['fig7_8']['rms_error_norm'] < emulated['fig7_7']['rms_error_norm']
             < emulated['none']['rms_error_norm'])
@@ -185,8 +206,11 @@ def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
 
 
 def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():
-    """Emulated hardware: at T = 1.6 s 7-8's largest joint error (0.043 rad) is well below
-    7-7's (0.158 rad, the lag and overshoot the thesis reports for 7-7)."""
+    """7-8 has less error at T than 7-7 with emulation on.
+
+    Emulated hardware: at T = 1.6 s 7-8's largest joint error (0.043 rad) is well below
+    7-7's (0.158 rad, the lag and overshoot the thesis reports for 7-7).
+    """
     emulated = {name: _experiment(_scenario(name))[1]['run']['experiment']
                 for name in ('fig7_7', 'fig7_8')}
     assert (emulated['fig7_8']['error_at_reference_end']
