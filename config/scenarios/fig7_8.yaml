@@ -1,0 +1,93 @@
+# Thesis Fig. 7-8 (§7.4(4)): as Fig. 7-7 (fig7_7.yaml) plus the disturbance
+# compensation k adapted ((5-11)(iv)), and the acceleration compensation cut
+# off for t > T/2 (k3_cutoff). alpha = 0, gamma3 beta = 549,
+# gamma4 beta = 2745, k(0) = 0; cycle 19.8 ms; hardware emulated.
+# Thesis: tracks through the whole move, ~ no steady error at T.
+#
+# Deviations, with the numbers behind them:
+# - Gains: K1 = Q, K2 = W of fig7_2.yaml (ours: the thesis's 7-2 gains are
+#   unstable on arm_6dof.urdf, see there).
+# - No computation delay (computation_delay_cycles: 0): at 19.8 ms with the
+#   one-cycle delay and differenced velocity joint 6 (R_e6 = 0.0019 kg m^2
+#   at x = 0) has no stable gain pair with W6 >= 1 N m/rad, the gravity
+#   stiffness |dg6/dq6| = 0.99 N m/rad (decoupled loop: best spectral radius
+#   1.06 at W6 = 1, 1.21 at W6 = 2; without the delay 0.71, 0.86); the run
+#   with the delay diverges (joint 6 RMS error 1.6 rad, no adaptation).
+# - Adaptation rates: the thesis's x 0.1 (ratios kept). With the thesis's
+#   own rates K3 and k diverge on this arm on both hardware (joint 6 passes
+#   the 30 rad/s plausibility bound); 0.1 is the largest of 1, 0.1, 0.01 for
+#   which fig7_7 and fig7_8 stay bounded on both. K3 estimates an inertia
+#   (kg m^2): the rates scale with the arm's inertias, which are far smaller
+#   here than the 1981 arm's (reflected motor inertia).
+#
+# Ours (test/test_fig7.py; RMS error norm over joints, 0 .. 2.4 s, rad, true
+# joint error), emulated / ideal:
+#   no adaptation 0.132 / 0.0175; fig7_7 0.132 / 0.0094; fig7_8 0.248 / 0.0130;
+#   max |e(T)|: no adaptation 0.022 / 0.022, fig7_7 0.158 / 0.0088,
+#   fig7_8 0.043 / 0.0092.
+# So on ideal hardware K3 adaptation beats none (1.9x) and k brings |e(T)|
+# down 2.4x against none, but fig7_8 does not beat fig7_7 in RMS (0.0130 vs
+# 0.0094): with no drive losses on the ideal arm there is little for k to
+# compensate (the thesis blames 7-7's lag on the losses). On the emulated
+# arm the potentiometer noise, differenced at 19.8 ms, dominates: joint 6's
+# RMS error is 0.12 rad in every variant (0.017 without noise and no
+# adaptation), and the adaptation feeds on it (fig7_8 joint 6: 0.24 rad).
+# The thesis's ordering 7-8 < 7-7 < none is not reproduced; see test_fig7.py
+# (xfail, strict) for the checks that say so.
+name: fig7_8
+description: >-
+  Fig. 7-8: adaptive J.C.S., K3 and k, K3 cut off after T/2, 19.8 ms, hardware emulated.
+arm:
+  urdf: arm_6dof.urdf
+  initial_positions: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+servo:
+  system: joint
+  reference:
+    kind: cubic
+    target: [0.0, 0.0, 0.3490658503988659, 0.7853981633974483, 0.0, 0.7853981633974483]
+    duration_s: 1.6
+  gravity_bias: reference
+  velocity: {source: difference}
+  adaptive:
+    # (5-4): K1 multiplies the error rate, K2 the error. The SPEC row copies
+    # the thesis's "K1 = W, K2 = Q"; in (5-4) K1 multiplies d(dy)/dt, so the
+    # 7-2 gains go in as K1 = Q, K2 = W (fig7_2.yaml's Q2 and W: our gains,
+    # the thesis's are unstable on arm_6dof.urdf, see fig7_2.yaml).
+    K1: [22.8, 13.8, 0.602, 1.07, 0.21, 0.0588]  # = Q2 of fig7_2.yaml
+    K2: [326, 197, 8.6, 23.7, 3.0, 2.97]          # = W of fig7_2.yaml
+    K3: 0.0
+    k: 0.0
+    gamma_alpha: [0, 0, 0, 0]    # alpha = 0
+    gamma_beta: [0, 0, 54.9, 274.5]  # thesis (549, 2745) x 0.1
+    k3_cutoff: true              # no acceleration compensation for t > T/2
+    lambda1: 20                  # Lambda1, Lambda2 of the §6.2(3) simulation
+    lambda2: 125
+period_s: 0.0198
+physics_step_s: 0.001
+duration_s: 2.4
+computation_delay_cycles: 0   # not the thesis's 1: see "Deviations" above
+devices:
+  amplifier:
+    torque_constant_nm_per_a: 1.0
+    current_limit_a: [60, 60, 20, 20, 5, 5]
+    time_constant_s: 0.001
+  friction:
+    coulomb_nm: [1.0, 1.0, 0.3, 0.3, 0.05, 0.05]
+    viscous_nm_s_per_rad: [0.5, 0.5, 0.1, 0.1, 0.02, 0.02]
+  backlash:
+    gap_rad: 0.005
+  potentiometer:
+    resolution_rad: 0.0015339807878856412   # pi / 2048
+    noise_std_rad: 0.0005
+compare:
+  label: ideal
+  description: The same law on ideal hardware (no devices, true velocity, no delay).
+  devices: null
+  computation_delay_cycles: 0
+  servo: {velocity: {source: measured}}
+pass_criteria:
+  # ~ no steady error at T on ideal hardware (no adaptation: 0.022 rad)
+  compare.experiment.error_at_reference_end: {max: 0.012}
+  # and at T below fig7_7's (0.158 rad) on the emulated arm
+  experiment.error_at_reference_end: {max: 0.06}
+  experiment.torque_saturation_fraction: {max: 0.01}
