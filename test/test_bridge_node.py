@@ -492,12 +492,20 @@ BAD_PARAMETERS = [
 
 @pytest.fixture(scope='module')
 def bad_parameter_runs(tmp_path_factory):
-    """Bridges started side by side, each with one invalid parameter (or URDF)."""
+    """Bridges started as many at once as there are CPUs, each with one invalid parameter.
+
+    Eight interpreters importing PyBullet and rclpy at once on two cores took
+    longer than EXIT_TIMEOUT_S on a loaded machine; in waves each has its own.
+    """
     tmp_path = tmp_path_factory.mktemp('bad')
     write_bad_urdfs(tmp_path)
-    processes = [start_bridge(tmp_path, domain_id, param.replace(BAD_URDF_DIR, str(tmp_path)))
-                 for domain_id, param, _ in BAD_PARAMETERS]
-    return [finish(process) for process in processes]
+    wave = max(1, os.cpu_count() or 1)
+    results = []
+    for first in range(0, len(BAD_PARAMETERS), wave):
+        processes = [start_bridge(tmp_path, domain_id, param.replace(BAD_URDF_DIR, str(tmp_path)))
+                     for domain_id, param, _ in BAD_PARAMETERS[first:first + wave]]
+        results += [finish(process) for process in processes]
+    return results
 
 
 @pytest.mark.parametrize('index', range(len(BAD_PARAMETERS)),
