@@ -8,9 +8,7 @@ tested without rclpy. Every error is a ``ConfigError`` whose ``field`` is
 the name of the offending parameter.
 """
 
-from dataclasses import dataclass
 import math
-import numbers
 
 import numpy as np
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
@@ -21,11 +19,10 @@ from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.references import REFERENCE_KINDS
 from takegaki_control.references.factory import reference_parameters
 from takegaki_control.resources import resolve_path
+from takegaki_control.ros.parameter_table import (descriptor_fields, ParameterSpec,  # noqa: F401
+                                                  ParameterTable, TYPES)
 from takegaki_control.task import PRESETS, TaskSpace
 import yaml
-
-#: Parameter types, named as rcl_interfaces/ParameterType names them (lower case).
-TYPES = ('bool', 'double', 'string', 'double_array')
 
 #: How a change of a parameter is applied at run time.
 #: ``startup``: read once (read-only); ``rebuild``: a new Servo whose reference starts
@@ -34,44 +31,13 @@ TYPES = ('bool', 'double', 'string', 'double_array')
 #: ``target``: ``Servo.set_target`` (the reference restarts from the current y_ref);
 #: ``node``: the node's own timers.
 APPLY_KINDS = ('startup', 'rebuild', 'gains', 'adaptive', 'target', 'node')
+#: Kinds of change that alter the law: the servo reports each on ``/diagnostics``
+#: (``applies_after_stamp_ns``) and bag replay pairs them with ``/parameter_events``.
+LAW_KINDS = frozenset(('gains', 'adaptive', 'target', 'rebuild'))
 
 _INF = math.inf
 _GAIN_BOUNDS = {'minimum': -GAIN_MAX, 'maximum': GAIN_MAX}
 _RATE_BOUNDS = {'minimum': 0.0, 'maximum': GAIN_MAX}
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One parameter of the servo node.
-
-    Attributes:
-        name: Parameter name.
-        value_type: One of :data:`TYPES`.
-        default: Default value (an empty list for "not given" arrays).
-        units: Units, or ``''`` for none.
-        description: What it does; the node's ParameterDescriptor.description.
-        minimum, maximum: Bounds of a ``double`` (FloatingPointRange) or of each
-            entry of a ``double_array``; None for none.
-        apply: How a run-time change applies, one of :data:`APPLY_KINDS`.
-        section: Where it lands in a ServoConfig section (key path), or None.
-        constraints: Extra constraint text (ParameterDescriptor.additional_constraints).
-    """
-
-    name: str
-    value_type: str
-    default: object
-    units: str
-    description: str
-    minimum: float = None
-    maximum: float = None
-    apply: str = 'rebuild'
-    section: tuple = None
-    constraints: str = ''
-
-    @property
-    def read_only(self):
-        """bool: Whether the parameter can only be set at start-up."""
-        return self.apply == 'startup'
 
 
 def _p(*args, **kwargs):
@@ -226,20 +192,19 @@ PARAMETERS = (
        'period of /diagnostics (steady clock)', minimum=0.1, maximum=10.0, apply='node'),
 )
 
+#: The servo node's parameter table.
+TABLE = ParameterTable(PARAMETERS, 'servo node')
 #: name -> ParameterSpec.
-SPECS = {spec.name: spec for spec in PARAMETERS}
+SPECS = TABLE.by_name
 
 
 def default_parameters():
     """Return a fresh dict of every parameter's default value."""
-    return {spec.name: (list(spec.default) if isinstance(spec.default, list) else spec.default)
-            for spec in PARAMETERS}
+    return TABLE.defaults()
 
 
 def check_parameter(name, value):
-    """Check one value against its table entry (type and bounds) and normalise it.
-
-    Integers are accepted for doubles (``30`` for ``30.0``).
+    """Check one value against its table entry (:meth:`ParameterTable.check`).
 
     Returns:
         The value as the declared type (a list of floats for arrays).
@@ -248,67 +213,17 @@ def check_parameter(name, value):
         ConfigError: Unknown parameter, non-finite or out of bounds.
         ConfigTypeError: Wrong type.
     """
-    spec = SPECS.get(name)
-    if spec is None:
-        raise ConfigError(name, value, 'unknown parameter of the servo node')
-    if spec.value_type == 'bool':
-        if not isinstance(value, bool):
-            raise ConfigTypeError(name, value, 'true or false')
-        return value
-    if spec.value_type == 'string':
-        if not isinstance(value, str):
-            raise ConfigTypeError(name, value, 'a string')
-        return value
-    if spec.value_type == 'double':
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise ConfigTypeError(name, value, 'a real number')
-        result = float(value)
-        if not math.isfinite(result):
-            raise ConfigError(name, value, 'must be finite')
-        _check_bounds(spec, result, value)
-        return result
-    if isinstance(value, (str, bytes, dict)) or not hasattr(value, '__len__'):
-        raise ConfigTypeError(name, value, 'a list of real numbers')
-    result = []
-    for entry in value:
-        if isinstance(entry, bool) or not isinstance(entry, numbers.Real):
-            raise ConfigTypeError(name, list(value), 'a list of real numbers')
-        entry = float(entry)
-        if not math.isfinite(entry):
-            raise ConfigError(name, list(value), 'entries must be finite')
-        _check_bounds(spec, entry, list(value))
-        result.append(entry)
-    return result
-
-
-def _check_bounds(spec, number, value):
-    entries = 'entries ' if spec.value_type == 'double_array' else ''
-    if spec.minimum is not None and number < spec.minimum:
-        raise ConfigError(spec.name, value, f'{entries}must be >= {spec.minimum}')
-    if spec.maximum is not None and number > spec.maximum:
-        raise ConfigError(spec.name, value, f'{entries}must be <= {spec.maximum}')
+    return TABLE.check(name, value)
 
 
 def coerce_parameter(name, value):
-    """Like :func:`check_parameter`, but also take a number for a string parameter.
-
-    For values that arrive with a type the caller could not choose, e.g.
-    ``integral_start: 1.6`` in a params file or ``[30, 30]`` (integers) from
-    ``ros2 param set``; an empty list of any type is an empty double array.
-    """
-    spec = SPECS.get(name)
-    if (spec is not None and spec.value_type == 'string' and isinstance(value, numbers.Real)
-            and not isinstance(value, bool)):
-        value = repr(value)
-    return check_parameter(name, value)
+    """:func:`check_parameter`, taking a number for a string (:meth:`ParameterTable.coerce`)."""
+    return TABLE.coerce(name, value)
 
 
 def checked_parameters(values):
     """Return the defaults overridden by ``values``, each checked by :func:`check_parameter`."""
-    result = default_parameters()
-    for name, value in values.items():
-        result[name] = check_parameter(name, value)
-    return result
+    return TABLE.checked(values)
 
 
 def _one_line(error):
@@ -595,55 +510,6 @@ def _signed_flat(matrix):
     return matrix.ravel().tolist()
 
 
-def descriptor_fields(spec):
-    """The ParameterDescriptor fields of ``spec`` as plain values (no rclpy).
-
-    Returns:
-        dict: ``description``, ``additional_constraints``, ``read_only`` and
-        ``range`` ((from, to) for a bounded double, else None).
-    """
-    units = f' [{spec.units}]' if spec.units else ''
-    constraints = spec.constraints
-    if spec.value_type == 'double_array' and spec.minimum is not None:
-        constraints = ', '.join(c for c in (constraints, f'entries >= {spec.minimum}') if c)
-    has_bound = spec.minimum is not None or spec.maximum is not None
-    bounded = spec.value_type == 'double' and has_bound
-    value_range = None
-    if bounded:
-        value_range = (-_INF if spec.minimum is None else spec.minimum,
-                       _INF if spec.maximum is None else spec.maximum)
-    return {'description': spec.description + units, 'additional_constraints': constraints,
-            'read_only': spec.read_only, 'range': value_range}
-
-
-def _format(value):
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, str):
-        return f"'{value}'" if value else "''"
-    if isinstance(value, list):
-        return '[' + ', '.join(_format(v) for v in value) + ']'
-    return repr(value)
-
-
-def _bounds(spec):
-    if spec.minimum is None and spec.maximum is None:
-        return ''
-    low = '-inf' if spec.minimum is None else _format(spec.minimum)
-    high = 'inf' if spec.maximum is None or spec.maximum == _INF else _format(spec.maximum)
-    prefix = 'each ' if spec.value_type == 'double_array' else ''
-    return f'{prefix}[{low}, {high}]'
-
-
 def markdown_table():
     """The parameter table as README-ready markdown (one row per parameter)."""
-    lines = ['| name | type | default | units | bounds | at run time | description |',
-             '|---|---|---|---|---|---|---|']
-    for spec in PARAMETERS:
-        description = spec.description
-        if spec.constraints:
-            description += f' ({spec.constraints})'
-        description = description.replace('|', '\\|')
-        lines.append(f'| `{spec.name}` | {spec.value_type} | `{_format(spec.default)}` | '
-                     f'{spec.units} | {_bounds(spec)} | {spec.apply} | {description} |')
-    return '\n'.join(lines) + '\n'
+    return TABLE.markdown()
