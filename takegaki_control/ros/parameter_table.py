@@ -1,4 +1,4 @@
-"""A node's parameters as data: one :class:`ParameterSpec` per parameter, in a :class:`ParameterTable`.
+"""A node's parameters as data: a :class:`ParameterTable` of :class:`ParameterSpec` entries.
 
 ROS-free: the servo and the recorder (and the bridge) declare their
 parameters from a table (:func:`takegaki_control.ros.node_runtime.declare_table`),

@@ -11,7 +11,7 @@ the name of the offending parameter.
 import math
 
 import numpy as np
-from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
+from takegaki_control.errors import ConfigError, TakegakiError
 from takegaki_control.law.plausibility import GAIN_MAX
 from takegaki_control.law.servo_config import (AdaptiveConfig, GRAVITY_BIAS, INTEGRAL_STARTS,
                                                ServoConfig, VELOCITY_SOURCES)

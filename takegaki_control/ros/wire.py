@@ -40,7 +40,7 @@ RUN_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, TRUE_JOINT_STATES, JOINT_COMMAND
 
 
 def relative(topic):
-    """The node-relative name of ``topic`` (``/joint_states`` -> ``joint_states``), for remapping."""
+    """The node-relative name of ``topic`` (``/joint_states`` -> ``joint_states``)."""
     return topic.lstrip('/')
 
 

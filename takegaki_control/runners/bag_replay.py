@@ -61,11 +61,11 @@ from takegaki_control.analysis.time_series import TimeSeriesBuilder
 from takegaki_control.bag import bag_info, read_bag
 from takegaki_control.errors import ConfigError, TakegakiError
 from takegaki_control.law.servo_config import joint_space_map
-from takegaki_control.ros.diagnostic_names import BRIDGE_TASK, PARAMETERS_TASK, SERVO_TASK
-from takegaki_control.ros.diagnostic_names import status_name
+from takegaki_control.ros import wire
 from takegaki_control.ros.servo_parameters import (check_parameter, checked_parameters,
-                                                   config_from_parameters, parameters_from_config,
-                                                   SPECS)
+                                                   config_from_parameters, LAW_KINDS,
+                                                   parameters_from_config, SPECS)
+from takegaki_control.ros.wire import diagnostic_values, NANOSECONDS_PER_SECOND, stamp_ns
 from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import TaskSpace
 import yaml
@@ -76,13 +76,9 @@ CUSTOM_DATA_SCENARIO_PATH = 'takegaki_control.scenario_path'
 CUSTOM_DATA_MODE = 'takegaki_control.mode'
 #: Name of the scenario file the runner leaves next to the bag.
 SCENARIO_FILE = 'scenario.yaml'
-TOPICS = ('/joint_states', '/bridge/true_joint_states', '/joint_commands',
-          '/servo/task_state', '/servo/reference', '/servo/adaptive_gains',
-          '/crank/joint_states', '/diagnostics', '/parameter_events')
-ADAPTIVE_GAINS = ('K1', 'K2', 'K3', 'k')
-#: Parameter kinds (servo_parameters ``apply``) whose change the servo reports.
-LAW_KINDS = frozenset(('gains', 'adaptive', 'target', 'rebuild'))
-NANOSECONDS_PER_SECOND = 1_000_000_000
+TOPICS = (wire.JOINT_STATES, wire.TRUE_JOINT_STATES, wire.JOINT_COMMANDS, wire.TASK_STATE,
+          wire.REFERENCE, wire.ADAPTIVE_GAINS_TOPIC, wire.CRANK_JOINT_STATES, wire.DIAGNOSTICS,
+          wire.PARAMETER_EVENTS)
 TWO_PI = 2.0 * math.pi
 
 # rcl_interfaces/ParameterType -> the ParameterValue field holding the value.
@@ -119,11 +115,6 @@ def scenario_from_bag(bag_dir):
     return Scenario.from_dict(values, base_dir=base_dir, source_path=source_path)
 
 
-def stamp_ns(stamp):
-    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return stamp.sec * NANOSECONDS_PER_SECOND + stamp.nanosec
-
-
 def wrap_periodic(error, periodic):
     """``error`` with its periodic components wrapped to [-pi, pi), as ``Servo.step`` does."""
     error = np.array(error, dtype=float)
@@ -139,11 +130,6 @@ def parameter_value(value):
         return None
     result = getattr(value, field)
     return list(result) if isinstance(result, (list, tuple, np.ndarray)) else result
-
-
-def diagnostic_values(status):
-    """The ``key -> value`` strings of a ``DiagnosticStatus``."""
-    return {kv.key: kv.value for kv in status.values}
 
 
 def _number(text):
@@ -198,97 +184,112 @@ class _Recording:
         self.state_joint_names = None
         self.counts = dict.fromkeys(('joint_states', 'joint_commands', 'task_states',
                                      'references', 'rejected_rows'), 0)
-        joints, components = _Indexed(joint_names), _Indexed(component_names)
-        # diagnostic_updater's '<node name>: <task>', and the names of bags recorded before.
-        bridge_status = (status_name('bridge', BRIDGE_TASK), 'bridge')
-        servo_status = (status_name(servo_node, SERVO_TASK), f'{servo_node}: servo')
-        parameters_status = (status_name(servo_node, PARAMETERS_TASK),
-                             f'{servo_node}: parameters')
+        self._joints, self._components_index = _Indexed(joint_names), _Indexed(component_names)
+        self._servo_node = servo_node
+        self._status_names = wire.former_status_names(servo_node)
         for topic, _, message in read_bag(bag_dir, topics=TOPICS):
-            if topic == '/diagnostics':
-                for status in message.status:
-                    if status.name in bridge_status:
-                        self._bridge_status(diagnostic_values(status))
-                    elif status.name in servo_status:
-                        self._servo_status(diagnostic_values(status))
-                    elif status.name in parameters_status:
-                        values = diagnostic_values(status)
-                        self.parameter_markers.append(
-                            (int(values.get('applies_after_stamp_ns', -1)),
-                             values.get('changed', '').split()))
-                continue
-            if topic == '/parameter_events':
-                if message.node == servo_node:
-                    changes = {p.name: parameter_value(p.value) for p in
-                               list(message.new_parameters) + list(message.changed_parameters)}
-                    self.parameter_events.append((stamp_ns(message.stamp), changes))
-                continue
-            t_ns = stamp_ns(message.header.stamp)
-            if topic == '/joint_states':
-                self.counts['joint_states'] += 1
-                q = joints.take(message.name, message.position)
-                if q is None or t_ns in self.states:
-                    continue
-                velocity = None
-                if len(message.velocity):
-                    velocity = joints.take(message.name, message.velocity)
-                self.states[t_ns] = (q, velocity)
-                if self.state_joint_names is None:
-                    self.state_joint_names = list(message.name)
-            elif topic == '/bridge/true_joint_states':
-                q = joints.take(message.name, message.position)
-                q_dot = joints.take(message.name, message.velocity)
-                if q is not None and q_dot is not None:
-                    self.true_states.setdefault(t_ns, (q, q_dot))
-            elif topic == '/joint_commands':
-                self.counts['joint_commands'] += 1
-                torque = joints.take(message.name, message.effort)
-                if torque is not None and t_ns not in self.commands:  # the answer comes first
-                    self.commands[t_ns] = torque
-            elif topic == '/servo/task_state':
-                self.counts['task_states'] += 1
-                y = components.take(message.name, message.position)
-                y_dot = components.take(message.name, message.velocity)
-                if y is None or y_dot is None:
-                    self.counts['rejected_rows'] += 1
-                    continue
-                self.task_states.setdefault(t_ns, (y, y_dot))
-            elif topic == '/servo/reference':
-                self.counts['references'] += 1
-                sample = tuple(components.take(message.name, values) for values in
-                               (message.position, message.velocity, message.effort))
-                if all(value is not None for value in sample):
-                    self.references.setdefault(t_ns, sample)
-            elif topic == '/servo/adaptive_gains':
-                gains = self._adaptive_gains(message.name, message.position)
-                if gains is not None:
-                    self.adaptive.setdefault(t_ns, gains)
-            elif topic == '/crank/joint_states':
-                if len(message.position):
-                    self.cranks.setdefault(t_ns, float(message.position[0]))
+            self._READERS[topic](self, message)
+
+    def _diagnostics(self, message):
+        names = self._status_names
+        for status in message.status:
+            if status.name in names['bridge']:
+                self._bridge_status(diagnostic_values(status))
+            elif status.name in names['servo']:
+                self._servo_status(diagnostic_values(status))
+            elif status.name in names['parameters']:
+                values = diagnostic_values(status)
+                self.parameter_markers.append(
+                    (int(values.get(wire.KEY_APPLIES_AFTER, -1)),
+                     values.get(wire.KEY_CHANGED, '').split()))
+
+    def _parameter_event(self, message):
+        if message.node == self._servo_node:
+            changes = {p.name: parameter_value(p.value) for p in
+                       list(message.new_parameters) + list(message.changed_parameters)}
+            self.parameter_events.append((stamp_ns(message.stamp), changes))
+
+    def _joint_state(self, message):
+        self.counts['joint_states'] += 1
+        t_ns = stamp_ns(message.header.stamp)
+        q = self._joints.take(message.name, message.position)
+        if q is None or t_ns in self.states:
+            return
+        velocity = None
+        if len(message.velocity):
+            velocity = self._joints.take(message.name, message.velocity)
+        self.states[t_ns] = (q, velocity)
+        if self.state_joint_names is None:
+            self.state_joint_names = list(message.name)
+
+    def _true_joint_state(self, message):
+        q = self._joints.take(message.name, message.position)
+        q_dot = self._joints.take(message.name, message.velocity)
+        if q is not None and q_dot is not None:
+            self.true_states.setdefault(stamp_ns(message.header.stamp), (q, q_dot))
+
+    def _joint_command(self, message):
+        self.counts['joint_commands'] += 1
+        t_ns = stamp_ns(message.header.stamp)
+        torque = self._joints.take(message.name, message.effort)
+        if torque is not None and t_ns not in self.commands:  # the answer comes first
+            self.commands[t_ns] = torque
+
+    def _task_state(self, message):
+        self.counts['task_states'] += 1
+        y = self._components_index.take(message.name, message.position)
+        y_dot = self._components_index.take(message.name, message.velocity)
+        if y is None or y_dot is None:
+            self.counts['rejected_rows'] += 1
+            return
+        self.task_states.setdefault(stamp_ns(message.header.stamp), (y, y_dot))
+
+    def _reference(self, message):
+        self.counts['references'] += 1
+        sample = tuple(self._components_index.take(message.name, values) for values in
+                       (message.position, message.velocity, message.effort))
+        if all(value is not None for value in sample):
+            self.references.setdefault(stamp_ns(message.header.stamp), sample)
+
+    def _adaptive_message(self, message):
+        gains = self._adaptive_gains(message.name, message.position)
+        if gains is not None:
+            self.adaptive.setdefault(stamp_ns(message.header.stamp), gains)
+
+    def _crank_state(self, message):
+        if len(message.position):
+            self.cranks.setdefault(stamp_ns(message.header.stamp), float(message.position[0]))
+
+    #: topic -> reader of its messages.
+    _READERS = {
+        wire.DIAGNOSTICS: _diagnostics,
+        wire.PARAMETER_EVENTS: _parameter_event,
+        wire.JOINT_STATES: _joint_state,
+        wire.TRUE_JOINT_STATES: _true_joint_state,
+        wire.JOINT_COMMANDS: _joint_command,
+        wire.TASK_STATE: _task_state,
+        wire.REFERENCE: _reference,
+        wire.ADAPTIVE_GAINS_TOPIC: _adaptive_message,
+        wire.CRANK_JOINT_STATES: _crank_state,
+    }
 
     def _adaptive_gains(self, names, values):
         """``{K1, K2, K3: (m, m), k: (m,)}`` from a ``/servo/adaptive_gains`` message."""
         key = tuple(names)
         layout = self._adaptive_layouts.get(key)
         if layout is None and key not in self._adaptive_layouts:
-            layout = self._adaptive_layouts[key] = _adaptive_layout(key, self._components)
+            layout = self._adaptive_layouts[key] = wire.adaptive_gain_layout(
+                key, self._components)
         if layout is None or len(values) != len(names):
             return None
-        m = len(self._components)
-        flat = np.asarray(values, dtype=np.float64)
-        gains = {name: np.zeros((m, m)) for name in ADAPTIVE_GAINS[:3]}
-        gains['k'] = np.zeros(m)
-        for (gain, index), value in zip(layout, flat):
-            gains[gain][index] = value
-        return gains
+        return wire.adaptive_gains_from(layout, values, len(self._components))
 
     def _servo_status(self, values):
         self.servo_values = values
         try:
-            cycles = int(values.get('cycles', 0))
-            mean_ms = float(values.get('cycle_compute_time_mean_ms', 'nan'))
-            max_ms = float(values.get('cycle_compute_time_max_ms', 'nan'))
+            cycles = int(values.get(wire.KEY_CYCLES, 0))
+            mean_ms = float(values.get(wire.KEY_COMPUTE_MEAN_MS, 'nan'))
+            max_ms = float(values.get(wire.KEY_COMPUTE_MAX_MS, 'nan'))
         except ValueError:
             return
         if cycles > 0 and math.isfinite(mean_ms) and math.isfinite(max_ms):
@@ -299,33 +300,12 @@ class _Recording:
 
     def _bridge_status(self, values):
         self.bridge_values = values
-        for entry in values.get('latency_samples_us', '').split():
+        for entry in values.get(wire.KEY_LATENCY_SAMPLES, '').split():
             step, _, latency = entry.partition(':')
             self.latency_us[int(step)] = float(latency)
-        for entry in values.get('amplifier_saturated_steps', '').split():
+        for entry in values.get(wire.KEY_AMPLIFIER_SATURATED, '').split():
             step, _, bits = entry.partition(':')
             self.amplifier_saturated[int(step)] = [bit == '1' for bit in bits]
-
-
-def _adaptive_layout(names, components):
-    """Per entry (gain, index) of ``K1.<row>.<column>`` / ``k.<component>`` names, or None."""
-    position = {name: i for i, name in enumerate(components)}
-    layout, seen = [], set()
-    for name in names:
-        parts = name.split('.')
-        try:
-            if parts[0] in ADAPTIVE_GAINS[:3] and len(parts) == 3:
-                entry = (parts[0], (position[parts[1]], position[parts[2]]))
-            elif parts[0] == 'k' and len(parts) == 2:
-                entry = ('k', position[parts[1]])
-            else:
-                return None
-        except KeyError:
-            return None
-        layout.append(entry)
-        seen.add(entry)
-    m = len(components)
-    return layout if len(seen) == 3 * m * m + m == len(layout) else None
 
 
 class _GainSchedule:
@@ -532,7 +512,7 @@ def _target_bias(scenario, task, y0):
 def _ros_section(recording, schedule, stamps, scenario, mode):
     """What the bag says about the run itself (counts, diagnostics, gain changes, speed)."""
     bridge = {key: _number(value) for key, value in (recording.bridge_values or {}).items()
-              if key not in ('latency_samples_us', 'amplifier_saturated_steps')}
+              if key not in (wire.KEY_LATENCY_SAMPLES, wire.KEY_AMPLIFIER_SATURATED)}
     servo = {key: _number(value) for key, value in (recording.servo_values or {}).items()}
     section = {
         'mode': mode,
