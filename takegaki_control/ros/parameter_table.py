@@ -164,7 +164,7 @@ class ParameterTable:
         return result
 
     def markdown(self):
-        """The table as README-ready markdown (one row per parameter)."""
+        """Return the table as README-ready markdown (one row per parameter)."""
         lines = ['| name | type | default | units | bounds | at run time | description |',
                  '|---|---|---|---|---|---|---|']
         for spec in self.specs:
