@@ -149,8 +149,16 @@ class Servo:
         Raises:
             ConfigError: A change is invalid; the old gains stay in force.
         """
-        self.gains = self.gains.updated(changes)
-        self.config = replace(self.config, gains=self.gains)
+        self.use_gains(self.gains.updated(changes))
+
+    def use_gains(self, gains):
+        """Take already validated gains (of this servo's sizes) from the next cycle.
+
+        Args:
+            gains: ``Gains``, e.g. of a ServoConfig validated for this task space.
+        """
+        self.gains = gains
+        self.config = replace(self.config, gains=gains)
 
     def update_adaptive(self, adaptive, reset_gains=()):
         """Take new adaptation settings (rates, Lambda, cut-off) from the next cycle.

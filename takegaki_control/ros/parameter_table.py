@@ -156,6 +156,28 @@ class ParameterTable:
             value = repr(value)
         return self.check(name, value)
 
+    def convert(self, name, value):
+        """``value`` in ``name``'s declared type where ROS typed it otherwise; not checked.
+
+        A number for a string (``integral_start: 1.6``), an integer for a double,
+        integers or an empty list of any type for a double array; anything else
+        (and an unknown name) is returned as it is, for the check to refuse.
+        """
+        spec = self.by_name.get(name)
+        if spec is None or isinstance(value, bool):
+            return value
+        kind = spec.value_type
+        if kind == 'string' and isinstance(value, numbers.Real):
+            return repr(value)
+        if kind == 'double' and isinstance(value, numbers.Integral):
+            return float(value)
+        if (kind == 'double_array' and hasattr(value, '__len__')
+                and not isinstance(value, (str, bytes, dict))
+                and all(isinstance(entry, numbers.Real) and not isinstance(entry, bool)
+                        for entry in value)):
+            return [float(entry) for entry in value]
+        return value
+
     def checked(self, values):
         """Return the defaults overridden by ``values``, each checked by :meth:`check`."""
         result = self.defaults()

@@ -294,7 +294,11 @@ def section_from_parameters(values, task_size=None, joint_size=None):
     Raises:
         ConfigError, ConfigTypeError: A value is invalid; ``field`` names the parameter.
     """
-    p = checked_parameters(values)
+    return _section(checked_parameters(values), task_size, joint_size)
+
+
+def _section(p, task_size, joint_size):
+    """:func:`section_from_parameters` of checked values ``p`` (every parameter)."""
     reference = {'kind': p['reference_kind']}
     reference.update(parse_reference_params(p['reference_params']))
     if p['target'] and p['delta']:
@@ -370,12 +374,17 @@ def parameter_for_field(field):
     return best or 'servo_system'
 
 
-def _task_names(model, section):
+def task_names(model, values):
+    """The task component names of the servo system the checked ``values`` give on ``model``.
+
+    Raises:
+        ConfigError: ``servo_system`` or ``cylinder_centre`` is invalid.
+    """
+    system = parse_servo_system(values['servo_system'])
     try:
-        return TaskSpace.from_spec(model, section['system'], section['cylinder_centre']).names
+        return TaskSpace.from_spec(model, system, values['cylinder_centre']).names
     except TakegakiError as error:
-        raise ConfigError(parameter_for_field(error.field), section['system'],
-                          error.reason) from None
+        raise ConfigError(parameter_for_field(error.field), system, error.reason) from None
 
 
 def model_from_parameters(values):
@@ -414,15 +423,32 @@ def config_from_parameters(values, model):
         ConfigError: Any invalid value or combination; ``field`` is the parameter name,
             ``reason`` what is expected.
     """
-    p = checked_parameters(values)
+    return config_from_checked(checked_parameters(values), model)
+
+
+def config_from_checked(p, model, names=None):
+    """:func:`config_from_parameters` of values already checked: no value is checked twice.
+
+    Args:
+        p: Every parameter name -> its value as :func:`check_parameter` returned it.
+        model: The ``RobotModel``.
+        names: The task component names of ``p``'s servo system on ``model``, if known
+            (:func:`task_names`); None builds the task space to find them.
+
+    Returns:
+        ServoConfig.
+
+    Raises:
+        ConfigError: Any invalid combination; ``field`` is the parameter name.
+    """
     if p['delta'] and any(p['delta']) and not p['apply_delta']:
         raise ConfigError('delta', p['delta'],
                           'a delta moves the arm relative to wherever the servo (re)starts, '
                           'so a restart would repeat the move: give an absolute target, or '
                           'set apply_delta to true (as scenario runs do)')
-    system = parse_servo_system(p['servo_system'])
-    names = _task_names(model, {'system': system, 'cylinder_centre': p['cylinder_centre']})
-    section = section_from_parameters(p, len(names), model.dof)
+    if names is None:
+        names = task_names(model, p)
+    section = _section(p, len(names), model.dof)
     reference = section['reference']
     index = reference.get('angle_index')
     if isinstance(index, str):
