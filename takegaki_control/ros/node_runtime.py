@@ -11,17 +11,22 @@ import signal
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ListParametersResult,
+                                ParameterDescriptor, SetParametersResult)
+from rcl_interfaces.srv import (DescribeParameters, GetParameters, GetParameterTypes,
+                                ListParameters, SetParameters, SetParametersAtomically)
 import rclpy
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import (InvalidParameterTypeException, ParameterException,
+                              ParameterNotDeclaredException, ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
-from rclpy.parameter_service import ParameterService
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_parameters, QoSProfile,
+                       ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
 from takegaki_control.errors import TakegakiError
+from takegaki_control.ros.parameter_table import descriptor_fields
 
 #: Exit status of a node: a clean stop (a signal, or the end of its run).
 EXIT_OK = 0
@@ -179,36 +184,217 @@ def malformed_parameters(messages):
     return reasons
 
 
-class GuardedParameterService(ParameterService):
-    """rclpy's parameter services, rejecting a malformed parameter instead of raising.
+class GuardedParameterService:
+    """A node's six parameter services, on rclpy's public node API only.
 
-    rclpy converts every requested parameter with ``Parameter.from_parameter_msg``,
-    which raises ``ValueError`` for a value of unknown type; raised inside the
-    service callback, that ends the executor's spin and the node, leaving the
-    arm without commands. Here such a parameter gets ``successful: false`` with
-    the reason; the others of the request are handled as rclpy does.
+    As rclpy's ``ParameterService`` (start the node with
+    ``start_parameter_services=False``), except that a parameter rclpy cannot
+    convert (``Parameter.from_parameter_msg`` raises ``ValueError`` for a value
+    of unknown type, which inside rclpy's service callback ends the executor's
+    spin and the node, leaving the arm without commands) gets
+    ``successful: false`` with the reason; the others of the request are
+    handled as rclpy does.
+
+    With ``combine``, the writable parameters of a ``set_parameters`` request
+    with several are first tried atomically; if that combination is valid they
+    all succeed together (so a new servo system and gains of its new size can
+    be set in one call, or loaded from one file by ``ros2 param load``).
+    Otherwise, and for read-only or undeclared ones, each parameter is tried
+    alone, which is rclpy's behaviour.
+
+    Args:
+        node: The node.
+        combine: Try a multi-parameter ``set_parameters`` atomically first.
     """
 
-    def _set_parameters_callback(self, request, response):
-        malformed = malformed_parameters(request.parameters)
-        if not malformed:
-            return super()._set_parameters_callback(request, response)
-        for index, message in enumerate(request.parameters):
-            if index in malformed:
-                response.results.append(SetParametersResult(successful=False,
-                                                            reason=malformed[index]))
-            else:
-                response.results.extend(super()._set_parameters_callback(
-                    type(request)(parameters=[message]), type(response)()).results)
+    def __init__(self, node, combine=False):
+        self._node = node
+        self._combine = combine
+        name = node.get_name()
+        for service_type, service, callback in (
+                (DescribeParameters, 'describe_parameters', self._describe),
+                (GetParameters, 'get_parameters', self._get),
+                (GetParameterTypes, 'get_parameter_types', self._get_types),
+                (ListParameters, 'list_parameters', self._list),
+                (SetParameters, 'set_parameters', self._set),
+                (SetParametersAtomically, 'set_parameters_atomically', self._set_atomically)):
+            node.create_service(service_type, f'{name}/{service}', callback,
+                                qos_profile=qos_profile_parameters)
+
+    def _describe(self, request, response):
+        try:
+            response.descriptors = self._node.describe_parameters(list(request.names))
+        except ParameterNotDeclaredException:
+            response.descriptors = []
         return response
 
-    def _set_parameters_atomically_callback(self, request, response):
+    def _get(self, request, response):
+        try:
+            response.values = [parameter.get_parameter_value() for parameter in
+                               self._node.get_parameters(list(request.names))]
+        except (ParameterNotDeclaredException, ParameterUninitializedException):
+            response.values = []
+        return response
+
+    def _get_types(self, request, response):
+        try:
+            response.types = self._node.get_parameter_types(list(request.names))
+        except ParameterNotDeclaredException:
+            response.types = []
+        return response
+
+    def _list(self, request, response):
+        try:
+            response.result = self._node.list_parameters(request.prefixes, request.depth)
+        except (TypeError, ValueError):
+            response.result = ListParametersResult()
+        return response
+
+    def _set_one(self, parameter):
+        try:
+            return self._node.set_parameters_atomically([parameter])
+        except ParameterNotDeclaredException as error:
+            return SetParametersResult(successful=False, reason=str(error))
+
+    def _set(self, request, response):
+        malformed = malformed_parameters(request.parameters)
+        parameters = {index: Parameter.from_parameter_msg(message)
+                      for index, message in enumerate(request.parameters)
+                      if index not in malformed}
+        together = set()
+        if self._combine and not malformed:
+            node = self._node
+            writable = [index for index, parameter in parameters.items()
+                        if node.has_parameter(parameter.name)
+                        and not node.describe_parameter(parameter.name).read_only]
+            if len(writable) > 1 and node.set_parameters_atomically(
+                    [parameters[index] for index in writable]).successful:
+                together = set(writable)
+        for index in range(len(request.parameters)):
+            if index in malformed:
+                result = SetParametersResult(successful=False, reason=malformed[index])
+            elif index in together:
+                result = SetParametersResult(successful=True)
+            else:
+                result = self._set_one(parameters[index])
+            response.results.append(result)
+        return response
+
+    def _set_atomically(self, request, response):
         malformed = malformed_parameters(request.parameters)
         if malformed:
             response.result = SetParametersResult(
                 successful=False, reason='; '.join(malformed[i] for i in sorted(malformed)))
             return response
-        return super()._set_parameters_atomically_callback(request, response)
+        try:
+            response.result = self._node.set_parameters_atomically(
+                [Parameter.from_parameter_msg(message) for message in request.parameters])
+        except ParameterNotDeclaredException as error:
+            response.result = SetParametersResult(successful=False, reason=str(error))
+        return response
+
+
+#: ParameterSpec.value_type -> rclpy's parameter type.
+PARAMETER_TYPES = {
+    'bool': Parameter.Type.BOOL,
+    'integer': Parameter.Type.INTEGER,
+    'double': Parameter.Type.DOUBLE,
+    'string': Parameter.Type.STRING,
+    'double_array': Parameter.Type.DOUBLE_ARRAY,
+    'string_array': Parameter.Type.STRING_ARRAY,
+}
+
+
+def parameter_descriptor(spec):
+    """The rclpy ``ParameterDescriptor`` of a :class:`~.parameter_table.ParameterSpec`."""
+    fields = descriptor_fields(spec)
+    descriptor = ParameterDescriptor(
+        name=spec.name, type=PARAMETER_TYPES[spec.value_type].value,
+        description=fields['description'],
+        additional_constraints=fields['additional_constraints'],
+        read_only=fields['read_only'])
+    if fields['range'] is not None:
+        low, high = fields['range']
+        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high,
+                                                              step=0.0)]
+    elif spec.value_type == 'integer' and spec.minimum is not None and spec.maximum is not None:
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                                 to_value=int(spec.maximum), step=0)]
+    return descriptor
+
+
+def declare_table(node, table):
+    """Declare every parameter of ``table`` on ``node``; return the checked values.
+
+    A value typed otherwise by ROS (``W: [30, 30, 30, 5]``, integers, in a
+    params file; ``flush_period_s:=1``) is taken in the declared type
+    (:meth:`~.parameter_table.ParameterTable.convert`).
+
+    Args:
+        node: The rclpy node (its parameter overrides give the values).
+        table: A :class:`~.parameter_table.ParameterTable`.
+
+    Returns:
+        dict: Parameter name -> value, each checked by the table.
+
+    Raises:
+        TakegakiError: A value is invalid (``field`` names the parameter).
+    """
+    return {spec.name: _declare(node, table, spec) for spec in table}
+
+
+def _declare(node, table, spec):
+    descriptor = parameter_descriptor(spec)
+    parameter_type = PARAMETER_TYPES[spec.value_type]
+    try:
+        if spec.value_type.endswith('_array') and not spec.default:
+            # An empty list has no inferable type: declare the type, then the value.
+            parameter = node.declare_parameter(spec.name, parameter_type, descriptor)
+        else:
+            parameter = node.declare_parameter(spec.name, spec.default, descriptor)
+    except InvalidParameterTypeException:
+        # Read the override as it is (dynamically typed), then declare it converted.
+        probe = node.declare_parameter(spec.name, None,
+                                       ParameterDescriptor(dynamic_typing=True))
+        value = table.check(spec.name, table.convert(spec.name, probe.value))
+        node.undeclare_parameter(spec.name)
+        if spec.value_type.endswith('_array') and not value:
+            node.declare_parameter(spec.name, parameter_type, parameter_descriptor(spec),
+                                   ignore_override=True)
+            node.set_parameters([Parameter(spec.name, parameter_type, [])])
+        else:
+            node.declare_parameter(spec.name, value, parameter_descriptor(spec),
+                                   ignore_override=True)
+        parameter = node.get_parameter(spec.name)
+    if parameter.type_ == Parameter.Type.NOT_SET:
+        node.set_parameters([Parameter(spec.name, parameter_type, list(spec.default))])
+        parameter = node.get_parameter(spec.name)
+    return table.check(spec.name, parameter.value)
+
+
+def converting_callback(table):
+    """A pre-set parameters callback taking values typed otherwise in the declared type.
+
+    Integers for doubles, integer or empty lists for double arrays, numbers for
+    strings (:meth:`~.parameter_table.ParameterTable.convert`); nothing is
+    checked here (the on-set callback does that once).
+    """
+    def convert(parameters):
+        result = []
+        for parameter in parameters:
+            spec = table.get(parameter.name)
+            if (spec is not None and parameter.type_ != Parameter.Type.NOT_SET
+                    and parameter.type_ != PARAMETER_TYPES[spec.value_type]):
+                value = table.convert(spec.name, parameter.value)
+                try:
+                    parameter = Parameter(parameter.name, PARAMETER_TYPES[spec.value_type],
+                                          value)
+                except (TypeError, ValueError):
+                    pass  # rclpy rejects the wrong type with its own reason
+            result.append(parameter)
+        return result
+
+    return convert
 
 
 def read_only_after_start(node, name, description):

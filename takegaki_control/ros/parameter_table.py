@@ -186,7 +186,7 @@ class ParameterTable:
         return result
 
     def markdown(self):
-        """Return the table as README-ready markdown (one row per parameter)."""
+        """Return the table as README-ready Markdown, one row per parameter."""
         lines = ['| name | type | default | units | bounds | at run time | description |',
                  '|---|---|---|---|---|---|---|']
         for spec in self.specs:

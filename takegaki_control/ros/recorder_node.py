@@ -15,12 +15,10 @@ Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
 """
 
 import importlib
-import math
 import os
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -30,30 +28,41 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.ros.node_runtime import (EXIT_OK, GuardedParameterService, make_executor,
-                                               read_only_after_start, run_node, shut_down,
-                                               spin_until_stopped)
+from takegaki_control.ros.node_runtime import (declare_table, EXIT_OK, GuardedParameterService,
+                                               make_executor, read_only_after_start, run_node,
+                                               shut_down, spin_until_stopped)
+from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable
+from takegaki_control.ros.wire import RUN_TOPICS
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
-DEFAULT_TOPICS = (
-    '/joint_states',
-    '/crank/joint_states',
-    '/bridge/true_joint_states',
-    '/joint_commands',
-    '/effort_controller/commands',
-    '/servo/task_state',
-    '/servo/reference',
-    '/servo/adaptive_gains',
-    '/servo/target',
-    '/diagnostics',
-    '/clock',
-    '/parameter_events',
-)
+DEFAULT_TOPICS = RUN_TOPICS
 DEFAULT_FLUSH_PERIOD_S = 0.5
 DEFAULT_DISCOVERY_PERIOD_S = 0.1
 #: Reader history (messages) per topic: ~1 s of slack for a 1 kHz stream.
 DEFAULT_SUBSCRIPTION_DEPTH = 1000
+
+#: The recorder's parameters, all read-only after start.
+PARAMETERS = ParameterTable((
+    ParameterSpec('output_dir', 'string', '', '',
+                  'bag directory to create (must not exist or be empty)', apply='startup'),
+    ParameterSpec('topics', 'string_array', list(DEFAULT_TOPICS), '',
+                  'topics to record (names are expanded and remapped)', apply='startup'),
+    ParameterSpec('chunk_size_bytes', 'integer', DEFAULT_CHUNK_SIZE_BYTES, 'bytes',
+                  'MCAP chunk size; a chunk reaches disk when full', apply='startup'),
+    ParameterSpec('flush_period_s', 'double', DEFAULT_FLUSH_PERIOD_S, 's',
+                  'wall-clock period of writer flushes; a kill loses at most this',
+                  minimum=0.0, above_minimum=True, apply='startup'),
+    ParameterSpec('discovery_period_s', 'double', DEFAULT_DISCOVERY_PERIOD_S, 's',
+                  'wall-clock period of polling the graph for listed topics',
+                  minimum=0.0, above_minimum=True, apply='startup'),
+    ParameterSpec('subscription_depth', 'integer', DEFAULT_SUBSCRIPTION_DEPTH, 'messages',
+                  'keep-last reader history per topic; 0: keep all', minimum=0,
+                  apply='startup'),
+    ParameterSpec('custom_data', 'string_array', [''], '',
+                  'KEY=VALUE entries for custom_data of metadata.yaml '
+                  '(as ros2 bag record --custom-data)', apply='startup'),
+), 'recorder')
 
 # How long a stop request keeps taking messages already queued in the readers.
 _DRAIN_LIMIT_S = 1.0
@@ -132,14 +141,6 @@ def parse_custom_data(entries):
     return custom_data
 
 
-def _positive_finite(field, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigTypeError(field, value, 'a number of seconds')
-    if not math.isfinite(value) or value <= 0.0:
-        raise ConfigError(field, value, 'expected a finite period > 0 s')
-    return float(value)
-
-
 class RecorderNode(Node):
     """Records listed topics into a rosbag2 MCAP bag, subscribing as publishers appear.
 
@@ -163,44 +164,15 @@ class RecorderNode(Node):
         read_only_after_start(self, 'use_sim_time',
                               'log times on /clock (true) or system time (false); fixed at '
                               'start, or the bag would mix the two time bases')
-        read_only = {'read_only': True}
-        output_dir = self.declare_parameter(
-            'output_dir', '', ParameterDescriptor(
-                description='bag directory to create (must not exist or be empty)',
-                **read_only)).value
-        topics = self.declare_parameter(
-            'topics', list(DEFAULT_TOPICS), ParameterDescriptor(
-                description='topics to record (names are expanded and remapped)',
-                **read_only)).value
-        chunk_size_bytes = self.declare_parameter(
-            'chunk_size_bytes', DEFAULT_CHUNK_SIZE_BYTES, ParameterDescriptor(
-                description='MCAP chunk size (bytes); a chunk reaches disk when full',
-                **read_only)).value
-        self.flush_period_s = _positive_finite('flush_period_s', self.declare_parameter(
-            'flush_period_s', DEFAULT_FLUSH_PERIOD_S, ParameterDescriptor(
-                description='wall-clock period (s) of writer flushes; a kill loses at most this',
-                dynamic_typing=True, **read_only)).value)
-        self.discovery_period_s = _positive_finite('discovery_period_s', self.declare_parameter(
-            'discovery_period_s', DEFAULT_DISCOVERY_PERIOD_S, ParameterDescriptor(
-                description='wall-clock period (s) of polling the graph for listed topics',
-                dynamic_typing=True, **read_only)).value)
-        self.subscription_depth = self.declare_parameter(
-            'subscription_depth', DEFAULT_SUBSCRIPTION_DEPTH, ParameterDescriptor(
-                description='keep-last reader history per topic (messages); 0: keep all',
-                **read_only)).value
-        custom_data = parse_custom_data(self.declare_parameter(
-            'custom_data', [''], ParameterDescriptor(
-                description='KEY=VALUE entries for custom_data of metadata.yaml '
-                            '(as ros2 bag record --custom-data)', **read_only)).value)
-        if isinstance(self.subscription_depth, bool) or not isinstance(
-                self.subscription_depth, int):
-            raise ConfigTypeError('subscription_depth', self.subscription_depth, 'int')
-        if self.subscription_depth < 0:
-            raise ConfigError('subscription_depth', self.subscription_depth,
-                              'expected >= 1 message, or 0 for keep-all')
+        values = declare_table(self, PARAMETERS)
+        output_dir = values['output_dir']
+        self.flush_period_s = values['flush_period_s']
+        self.discovery_period_s = values['discovery_period_s']
+        self.subscription_depth = values['subscription_depth']
+        custom_data = parse_custom_data(values['custom_data'])
 
         self.topics = []
-        for topic in topics:
+        for topic in values['topics']:
             try:
                 resolved = self.resolve_topic_name(topic)
             except NameValidationException as exc:
@@ -210,7 +182,7 @@ class RecorderNode(Node):
 
         check_output_dir(output_dir)
         self.output_dir = os.path.abspath(output_dir)
-        self.writer = Rosbag2Writer(self.output_dir, chunk_size_bytes=chunk_size_bytes,
+        self.writer = Rosbag2Writer(self.output_dir, chunk_size_bytes=values['chunk_size_bytes'],
                                     chunk_interval_s=self.flush_period_s,
                                     custom_data=custom_data)
         self._pending = list(self.topics)
