@@ -259,3 +259,39 @@ def test_states_dropped_under_a_lockstep_flood_are_counted():
         servo.destroy_node()
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_a_w_set_through_the_node_is_validated_once(direct, monkeypatch):
+    """``ros2 param set W`` with integers: W checked once, one ServoConfig, nothing re-checked.
+
+    Before, the same set went through check_parameter 4 times (pre-set coercion,
+    on-set, then checked_parameters over all 38 parameters twice), built the task
+    space twice and validated W again in Gains.updated.
+    """
+    import takegaki_control.law.servo_config as servo_config
+    from takegaki_control.ros.parameter_table import ParameterTable
+
+    h = direct()
+    h.state(1.0)
+    counts = {}
+
+    def count(label, original):
+        def wrapper(*args, **kwargs):
+            counts[label(*args)] = counts.get(label(*args), 0) + 1
+            return original(*args, **kwargs)
+        return wrapper
+
+    monkeypatch.setattr(ParameterTable, 'check', count(
+        lambda table, name, value: f'check({name})', ParameterTable.check))
+    monkeypatch.setattr(ParameterTable, 'checked', count(
+        lambda *args: 'checked', ParameterTable.checked))
+    monkeypatch.setattr(servo_config.Gains, 'updated', count(
+        lambda *args: 'Gains.updated', servo_config.Gains.updated))
+    from_dict = servo_config.ServoConfig.from_dict
+    monkeypatch.setattr(servo_config.ServoConfig, 'from_dict', classmethod(
+        lambda cls, *args, **kwargs: count(lambda *a: 'ServoConfig.from_dict', from_dict)(
+            *args, **kwargs)))
+    [result] = h.node.set_parameters([Parameter('W', value=[40, 40, 40, 40])])
+    assert result.successful, result.reason
+    assert counts == {'check(W)': 1, 'ServoConfig.from_dict': 1}
+    np.testing.assert_array_equal(h.node.servo.gains.W, np.diag([40.0] * 4))
