@@ -185,7 +185,7 @@ class RecorderNode(Node):
         self.writer = Rosbag2Writer(self.output_dir, chunk_size_bytes=values['chunk_size_bytes'],
                                     chunk_interval_s=self.flush_period_s,
                                     custom_data=custom_data)
-        self._pending = list(self.topics)
+        self._awaited_topics = list(self.topics)
         self._given_up = set()
         self._subscriptions_by_topic = {}
         self._unflushed = False
@@ -203,15 +203,15 @@ class RecorderNode(Node):
 
     def discover(self):
         """Subscribe to every listed topic that now has a publisher (timer callback)."""
-        if not self._pending or self.writer.closed:
+        if not self._awaited_topics or self.writer.closed:
             return
         known = dict(self.get_topic_names_and_types())
-        for topic in list(self._pending):
+        for topic in list(self._awaited_topics):
             if topic in known:
                 publishers = self.get_publishers_info_by_topic(topic)
                 if publishers:  # a topic seen only through subscribers waits for its type
                     self._subscribe(topic, publishers)
-        if not self._pending:
+        if not self._awaited_topics:
             self._discovery_timer.cancel()
 
     def _subscribe(self, topic, publishers):
@@ -244,7 +244,7 @@ class RecorderNode(Node):
             event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self._make_incompatible_callback(topic),
                 use_default_callbacks=False))
-        self._pending.remove(topic)
+        self._awaited_topics.remove(topic)
         self._given_up.discard(topic)
         self.get_logger().info(
             f'Recording {topic} [{type_name}] {qos.reliability.name.lower()}/'
