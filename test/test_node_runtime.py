@@ -205,3 +205,23 @@ def test_every_node_refuses_a_bad_start_up_with_exit_2_and_a_reason(start_up_run
     assert code == EXIT_CONFIG_ERROR, stderr
     assert 'not starting: ' in stderr and START_UP_CASES[case][2] in stderr, stderr
     assert 'Traceback' not in stderr
+
+
+def test_the_nodes_use_no_private_rclpy_hook():
+    """Parameter services, declarations and callbacks go through rclpy's public API only.
+
+    Before, the servo's and the guarded parameter services overrode rclpy's
+    private ``ParameterService._set_parameters_callback`` and the servo read
+    ``Node._parameter_overrides``.
+    """
+    import inspect
+
+    from rclpy.parameter_service import ParameterService
+    from takegaki_control.ros import node_runtime, recorder_node, servo_node
+
+    assert not issubclass(GuardedParameterService, ParameterService)
+    for module in (node_runtime, servo_node, recorder_node):
+        source = inspect.getsource(module)
+        for private in ('_set_parameters_callback', '_parameter_overrides',
+                        '_set_parameters_atomically_callback'):
+            assert private not in source, (module.__name__, private)
