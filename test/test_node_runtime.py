@@ -215,6 +215,7 @@ def test_the_nodes_use_no_private_rclpy_hook():
     ``Node._parameter_overrides``.
     """
     import inspect
+    import re
 
     from rclpy.parameter_service import ParameterService
     from takegaki_control.ros import node_runtime, recorder_node, servo_node
@@ -224,4 +225,5 @@ def test_the_nodes_use_no_private_rclpy_hook():
         source = inspect.getsource(module)
         for private in ('_set_parameters_callback', '_parameter_overrides',
                         '_set_parameters_atomically_callback'):
-            assert private not in source, (module.__name__, private)
+            # (the public add_on_set_parameters_callback ... end the same way)
+            assert not re.search(rf'(?<![A-Za-z]){private}', source), (module.__name__, private)
