@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from takegaki_control import RobotModel
 from takegaki_control.errors import ConfigError
-import takegaki_control.law.servo_config as servo_config
 from takegaki_control.law.servo import Servo
+import takegaki_control.law.servo_config as servo_config
 from takegaki_control.ros.parameter_table import ParameterTable
 from takegaki_control.ros.servo_tuning import ServoTuning
 from takegaki_control.task import TaskSpace
