@@ -227,3 +227,38 @@ def test_the_nodes_use_no_private_rclpy_hook():
                         '_set_parameters_atomically_callback'):
             # (the public add_on_set_parameters_callback ... end the same way)
             assert not re.search(rf'(?<![A-Za-z]){private}', source), (module.__name__, private)
+
+
+def test_declare_table_takes_values_typed_otherwise_in_the_declared_type():
+    """Integer overrides of a double and a double array are declared as doubles; a string fails.
+
+    As ``W: [30, 30, 30, 5]`` in a params file or ``flush_period_s:=1`` on the
+    command line; a value of no usable type stops the start naming the parameter.
+    """
+    from rclpy.parameter import Parameter
+    from takegaki_control.errors import ConfigTypeError
+    from takegaki_control.ros.node_runtime import declare_table
+    from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable
+
+    table = ParameterTable((
+        ParameterSpec('period_s', 'double', 0.5, 's', 'a period', minimum=0.0),
+        ParameterSpec('gains', 'double_array', [], '', 'gains'),
+        ParameterSpec('name', 'string', 'a', '', 'a name', apply='startup')), 'test node')
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID,
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node('declared', context=context, parameter_overrides=[
+            Parameter('period_s', value=2), Parameter('gains', value=[1, 2])])
+        values = declare_table(node, table)
+        assert values == {'period_s': 2.0, 'gains': [1.0, 2.0], 'name': 'a'}
+        assert node.get_parameter('period_s').type_ == Parameter.Type.DOUBLE
+        assert node.get_parameter('gains').type_ == Parameter.Type.DOUBLE_ARRAY
+        assert node.describe_parameter('name').read_only
+        bad = rclpy.create_node('refused', context=context, parameter_overrides=[
+            Parameter('period_s', value='soon')])
+        with pytest.raises(ConfigTypeError) as error:
+            declare_table(bad, table)
+        assert error.value.field == 'period_s'
+    finally:
+        rclpy.shutdown(context=context)
