@@ -205,3 +205,60 @@ def test_every_node_refuses_a_bad_start_up_with_exit_2_and_a_reason(start_up_run
     assert code == EXIT_CONFIG_ERROR, stderr
     assert 'not starting: ' in stderr and START_UP_CASES[case][2] in stderr, stderr
     assert 'Traceback' not in stderr
+
+
+def test_the_nodes_use_no_private_rclpy_hook():
+    """Parameter services, declarations and callbacks go through rclpy's public API only.
+
+    Before, the servo's and the guarded parameter services overrode rclpy's
+    private ``ParameterService._set_parameters_callback`` and the servo read
+    ``Node._parameter_overrides``.
+    """
+    import inspect
+    import re
+
+    from rclpy.parameter_service import ParameterService
+    from takegaki_control.ros import node_runtime, recorder_node, servo_node
+
+    assert not issubclass(GuardedParameterService, ParameterService)
+    for module in (node_runtime, servo_node, recorder_node):
+        source = inspect.getsource(module)
+        for private in ('_set_parameters_callback', '_parameter_overrides',
+                        '_set_parameters_atomically_callback'):
+            # (the public add_on_set_parameters_callback ... end the same way)
+            assert not re.search(rf'(?<![A-Za-z]){private}', source), (module.__name__, private)
+
+
+def test_declare_table_takes_values_typed_otherwise_in_the_declared_type():
+    """Integer overrides of a double and a double array are declared as doubles; a string fails.
+
+    As ``W: [30, 30, 30, 5]`` in a params file or ``flush_period_s:=1`` on the
+    command line; a value of no usable type stops the start naming the parameter.
+    """
+    from rclpy.parameter import Parameter
+    from takegaki_control.errors import ConfigTypeError
+    from takegaki_control.ros.node_runtime import declare_table
+    from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable
+
+    table = ParameterTable((
+        ParameterSpec('period_s', 'double', 0.5, 's', 'a period', minimum=0.0),
+        ParameterSpec('gains', 'double_array', [], '', 'gains'),
+        ParameterSpec('name', 'string', 'a', '', 'a name', apply='startup')), 'test node')
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID,
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node('declared', context=context, parameter_overrides=[
+            Parameter('period_s', value=2), Parameter('gains', value=[1, 2])])
+        values = declare_table(node, table)
+        assert values == {'period_s': 2.0, 'gains': [1.0, 2.0], 'name': 'a'}
+        assert node.get_parameter('period_s').type_ == Parameter.Type.DOUBLE
+        assert node.get_parameter('gains').type_ == Parameter.Type.DOUBLE_ARRAY
+        assert node.describe_parameter('name').read_only
+        bad = rclpy.create_node('refused', context=context, parameter_overrides=[
+            Parameter('period_s', value='soon')])
+        with pytest.raises(ConfigTypeError) as error:
+            declare_table(bad, table)
+        assert error.value.field == 'period_s'
+    finally:
+        rclpy.shutdown(context=context)
