@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from takegaki_control.certificates.gain_certificates import add_check_gains_subcommand
-from takegaki_control.errors import TakegakiError
+from takegaki_control.errors import EXIT_CONFIG_ERROR, TakegakiError
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
 
@@ -133,7 +133,7 @@ def main(args=None):
         return arguments.handler(arguments)
     except TakegakiError as error:
         print(f'takegaki {arguments.command}: {error}', file=sys.stderr)
-        return 2
+        return EXIT_CONFIG_ERROR
 
 
 if __name__ == '__main__':

@@ -1,4 +1,12 @@
-"""Validation helpers shared by every configuration parser: errors name the field."""
+"""The validation vocabulary shared by every configuration parser: errors name the field.
+
+Scalars (:func:`real`, :func:`positive`, :func:`integer`, :func:`boolean`,
+:func:`string`, :func:`choice`), mappings (:func:`mapping`, :func:`keys`),
+arrays (:func:`float_vector`, :func:`channel_array`, :func:`real_list`),
+matrices (:func:`gain_matrix`, :func:`signed_matrix`) and :func:`wrap_angle`.
+Every check raises ``ConfigTypeError`` for a wrong type and ``ConfigError``
+for a wrong value, both naming the dotted field.
+"""
 
 import math
 import numbers
@@ -7,9 +15,34 @@ import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
 
+TWO_PI = 2.0 * math.pi
 
-def finite_float(field, value, minimum=None, maximum=None):
-    """A finite real number within optional bounds.
+
+def wrap_angle(angle_rad):
+    """Wrap an angle (or an array of angles) into [-pi, pi), rad.
+
+    Args:
+        angle_rad: Angle(s), rad; a float or a numpy array.
+
+    Returns:
+        The same angle(s) modulo 2 pi in [-pi, pi), as numpy values.
+    """
+    return np.remainder(angle_rad + math.pi, TWO_PI) - math.pi
+
+
+def real(field, value, minimum=None, maximum=None, strict=False):
+    """A finite real number within optional bounds (bools are rejected).
+
+    Args:
+        field: Dotted field name reported in an error.
+        value: The value to check.
+        minimum: Lower bound, or None for none.
+        maximum: Upper bound, or None for none.
+        strict: True if ``value`` must exceed ``minimum`` and stay below
+            ``maximum`` (not equal them).
+
+    Returns:
+        float: ``value``.
 
     Raises:
         ConfigTypeError: Not a real number.
@@ -20,11 +53,61 @@ def finite_float(field, value, minimum=None, maximum=None):
     result = float(value)
     if not math.isfinite(result):
         raise ConfigError(field, value, 'must be finite')
-    if minimum is not None and result < minimum:
-        raise ConfigError(field, value, f'must be >= {minimum}')
+    if minimum is not None:
+        if strict and not result > minimum:
+            raise ConfigError(field, value, f'must be > {minimum}')
+        if not strict and result < minimum:
+            raise ConfigError(field, value, f'must be >= {minimum}')
+    if maximum is not None:
+        if strict and not result < maximum:
+            raise ConfigError(field, value, f'must be < {maximum}')
+        if not strict and result > maximum:
+            raise ConfigError(field, value, f'must be <= {maximum}')
+    return result
+
+
+def finite_float(field, value, minimum=None, maximum=None):
+    """A finite real number within optional inclusive bounds (:func:`real`)."""
+    return real(field, value, minimum, maximum)
+
+
+def positive(field, value, maximum=None):
+    """A finite real number > 0 (and <= ``maximum`` if given)."""
+    result = real(field, value, 0.0, strict=True)
     if maximum is not None and result > maximum:
         raise ConfigError(field, value, f'must be <= {maximum}')
     return result
+
+
+def integer(field, value, minimum=None, maximum=None):
+    """An integer within optional inclusive bounds (bools are rejected).
+
+    Raises:
+        ConfigTypeError: Not an integer.
+        ConfigError: Out of bounds.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ConfigTypeError(field, value, 'an integer')
+    result = int(value)
+    if minimum is not None and result < minimum:
+        raise ConfigError(field, value, f'expected an integer >= {minimum}')
+    if maximum is not None and result > maximum:
+        raise ConfigError(field, value, f'expected an integer <= {maximum}')
+    return result
+
+
+def boolean(field, value):
+    """A bool (``true`` or ``false``; 0 and 1 are rejected)."""
+    if not isinstance(value, bool):
+        raise ConfigTypeError(field, value, 'true or false')
+    return value
+
+
+def string(field, value, non_empty=False):
+    """A string (non-empty if ``non_empty``)."""
+    if not isinstance(value, str) or (non_empty and not value):
+        raise ConfigTypeError(field, value, 'a non-empty string' if non_empty else 'a string')
+    return value
 
 
 def _check_magnitude(field, value, array, maximum):
@@ -114,14 +197,71 @@ def choice(field, value, choices):
     return value
 
 
-def mapping(field, value, allowed):
-    """A dict whose keys are all in ``allowed``; returns a shallow copy."""
-    if value is None:
+def keys(field, value, allowed):
+    """Raise ``ConfigError`` naming the first key of the mapping ``value`` not in ``allowed``.
+
+    Returns:
+        ``value``, unchanged.
+    """
+    for key in value:
+        if key not in allowed:
+            raise ConfigError(f'{field}.{key}', value[key],
+                              f'unknown key; valid keys are {sorted(allowed)}')
+    return value
+
+
+def mapping(field, value, allowed=None, required=False):
+    """A dict, with keys all in ``allowed`` if given; returns a shallow copy.
+
+    Args:
+        field: Dotted field name reported in an error.
+        value: The value to check; None gives ``{}`` unless ``required``.
+        allowed: Valid keys, or None for any.
+        required: True if None is rejected as not a mapping.
+    """
+    if value is None and not required:
         return {}
     if not isinstance(value, dict):
         raise ConfigTypeError(field, value, 'a mapping')
-    unknown = sorted(set(value) - set(allowed))
-    if unknown:
-        raise ConfigError(f'{field}.{unknown[0]}', value[unknown[0]],
-                          f'unknown key; valid keys are {sorted(allowed)}')
+    if allowed is not None:
+        keys(field, value, allowed)
     return dict(value)
+
+
+def real_list(field, value):
+    """A sequence of finite reals as a list of floats, entries named ``field[i]``."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, '__len__'):
+        raise ConfigTypeError(field, value, 'an array of numbers')
+    return [real(f'{field}[{i}]', v) for i, v in enumerate(value)]
+
+
+def channel_array(field, value, channel_count=None, minimum=None, strict=False):
+    """A per-channel parameter as a fresh float64 array.
+
+    Args:
+        field: Dotted field name reported in an error.
+        value: A real number (the same for every channel) or a sequence with
+            one real number per channel.
+        channel_count: Required number of channels, or None if not known
+            yet (a scalar then gives shape (1,)).
+        minimum: Lower bound of every entry, or None.
+        strict: True if every entry must exceed ``minimum``.
+
+    Returns:
+        np.ndarray: Shape (channel_count,), or (1,) / (k,) when
+        ``channel_count`` is None.
+
+    Raises:
+        ConfigTypeError, ConfigError: As :func:`real`, or a wrong length.
+    """
+    if isinstance(value, (list, tuple, np.ndarray)):
+        entries = [real(f'{field}[{i}]', v, minimum, strict=strict)
+                   for i, v in enumerate(value)]
+        if not entries:
+            raise ConfigError(field, value, 'expected a number or a non-empty list')
+        if channel_count is not None and len(entries) != channel_count:
+            raise ConfigError(field, value,
+                              f'expected {channel_count} entries, one per joint')
+        return np.array(entries, dtype=np.float64)
+    scalar = real(field, value, minimum, strict=strict)
+    return np.full(1 if channel_count is None else channel_count, scalar, dtype=np.float64)
