@@ -4,7 +4,6 @@ Every error names the offending field and the value that was rejected, so a
 user reading a log or a rejected parameter set knows what to fix.
 """
 
-
 #: Exit status of a command or node: a clean stop (a signal, or the end of its run).
 EXIT_OK = 0
 #: Exit status of a command or node that failed while running.
@@ -12,6 +11,7 @@ EXIT_RUNTIME_ERROR = 1
 #: Exit status of a command or node that did not start: invalid arguments, environment,
 #: parameters or configuration.
 EXIT_CONFIG_ERROR = 2
+
 
 class TakegakiError(Exception):
     """Base class of every error raised by this package."""

@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from takegaki_control.errors import InputError
+from takegaki_control.validation import wrap_angle
 
 # column -> (shape kind, dtype); kinds: scalar, joint, task, task_matrix, point.
 COLUMNS = {
@@ -186,7 +187,7 @@ class TimeSeries:
         error = self['y'] - self['y_ref']
         for name in self.metadata.get('periodic_components', ()):
             i = self.component_index(name)
-            error[:, i] = np.remainder(error[:, i] + math.pi, 2.0 * math.pi) - math.pi
+            error[:, i] = wrap_angle(error[:, i])
         return error
 
     def window(self, start_s=-math.inf, end_s=math.inf):

@@ -34,6 +34,7 @@ from takegaki_control.law.time_base import TimeBase
 from takegaki_control.law.velocity_estimator import VelocityEstimator
 from takegaki_control.references import make_reference
 from takegaki_control.task import TaskSpace
+from takegaki_control.validation import wrap_angle
 
 #: ``ServoRecord.fault`` of a cycle whose law torque was not finite.
 FAULT_TORQUE_NOT_FINITE = 'torque_not_finite'
@@ -248,8 +249,7 @@ class Servo:
         continuous = y.copy()
         index = self._periodic
         previous = self._continuous_y[index]
-        continuous[index] = previous + np.remainder(y[index] - previous + math.pi,
-                                                    2.0 * math.pi) - math.pi
+        continuous[index] = previous + wrap_angle(y[index] - previous)
         return continuous
 
     def _reference_sample(self, t_s, y):
@@ -311,8 +311,7 @@ class Servo:
         gains = self.gains
         error = y - sample.position
         if self._periodic is not None:
-            error[self._periodic] = np.remainder(error[self._periodic] + math.pi,
-                                                 2.0 * math.pi) - math.pi
+            error[self._periodic] = wrap_angle(error[self._periodic])
         error_rate = y_dot - sample.velocity if self.config.velocity_feedforward else y_dot
         reference = self.reference
         switch_on_s = self.integral.switch_on_s(reference.start_time_s, reference.duration_s)
@@ -381,9 +380,3 @@ class Servo:
         if not np.isfinite(gravity).all():
             return np.zeros(self.model.dof)
         return np.minimum(np.maximum(gravity, self._negative_limits), self.effort_limits)
-
-
-def is_finite_record(record):
-    """Whether every number of a record is finite (for checks at singularities)."""
-    arrays = [record.y, record.y_dot, record.torque, record.torque_unclamped, record.error]
-    return all(np.all(np.isfinite(a)) for a in arrays) and math.isfinite(record.potential_energy)

@@ -68,6 +68,7 @@ from takegaki_control.ros.servo_parameters import (check_parameter, checked_para
                                                    SPECS)
 from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import TaskSpace
+from takegaki_control.validation import wrap_angle
 import yaml
 
 #: custom_data keys the ROS runner writes into the bag's metadata.yaml.
@@ -128,7 +129,7 @@ def wrap_periodic(error, periodic):
     """``error`` with its periodic components wrapped to [-pi, pi), as ``Servo.step`` does."""
     error = np.array(error, dtype=float)
     if periodic is not None and np.any(periodic):
-        error[..., periodic] = np.remainder(error[..., periodic] + math.pi, TWO_PI) - math.pi
+        error[..., periodic] = wrap_angle(error[..., periodic])
     return error
 
 

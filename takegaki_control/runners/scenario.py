@@ -11,7 +11,6 @@ by ``DeviceConfig``, the events by ``EventSchedule``); every error is a
 import copy
 from dataclasses import dataclass, field
 import math
-import numbers
 import os
 
 import numpy as np
@@ -22,7 +21,8 @@ from takegaki_control.law.servo_config import ServoConfig
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
 from takegaki_control.task import TaskSpace
-from takegaki_control.validation import choice, finite_float, float_vector, mapping
+from takegaki_control.validation import (boolean, choice, finite_float, float_vector, integer,
+                                         mapping, positive, string)
 import yaml
 
 SCENARIO_KEYS = ('name', 'description', 'arm', 'servo', 'period_s', 'physics_step_s',
@@ -45,25 +45,6 @@ TRACE_REFERENCES = ('circle', 'crank_carrot')
 DEFAULT_PERIOD_S = 1e-3
 DEFAULT_PHYSICS_STEP_S = 1e-3
 PARALLEL_TOLERANCE = 1e-9
-
-
-def _string(field_name, value):
-    if not isinstance(value, str) or not value:
-        raise ConfigTypeError(field_name, value, 'a non-empty string')
-    return value
-
-
-def _boolean(field_name, value):
-    if not isinstance(value, bool):
-        raise ConfigTypeError(field_name, value, 'true or false')
-    return value
-
-
-def _positive(field_name, value):
-    result = finite_float(field_name, value)
-    if result <= 0.0:
-        raise ConfigError(field_name, value, 'must be > 0')
-    return result
 
 
 def _in_servo_section(error):
@@ -223,16 +204,14 @@ class Scenario:
         values = mapping('scenario', values, SCENARIO_KEYS)
         if not values:
             raise ConfigTypeError('scenario', values, 'a non-empty mapping')
-        name = _string('name', values.get('name'))
-        description = values.get('description', '')
-        if not isinstance(description, str):
-            raise ConfigTypeError('description', description, 'a string')
+        name = string('name', values.get('name'), non_empty=True)
+        description = string('description', values.get('description', ''))
         arm = mapping('arm', values.get('arm'), ARM_KEYS)
         urdf_path = cls._urdf_path(arm.get('urdf'), base_dir)
         gravity = finite_float('arm.gravity_mps2', arm.get('gravity_mps2', 9.8), minimum=0.0)
         for key in ('base_link', 'tip_link'):
             if arm.get(key) is not None:
-                _string(f'arm.{key}', arm[key])
+                string(f'arm.{key}', arm[key], non_empty=True)
         try:
             model = RobotModel.from_urdf(urdf_path, base_link=arm.get('base_link'),
                                          tip_link=arm.get('tip_link'),
@@ -253,20 +232,17 @@ class Scenario:
             raise _in_servo_section(error) from None
         task = TaskSpace.from_spec(model, servo.system, servo.cylinder_centre)
         names = task.names
-        period_s = _positive('period_s', values.get('period_s', DEFAULT_PERIOD_S))
-        physics_step_s = _positive('physics_step_s', values.get(
+        period_s = positive('period_s', values.get('period_s', DEFAULT_PERIOD_S))
+        physics_step_s = positive('physics_step_s', values.get(
             'physics_step_s', min(period_s, DEFAULT_PHYSICS_STEP_S)))
         if physics_step_s > period_s * (1.0 + 1e-9):
             raise ConfigError('physics_step_s', physics_step_s,
                               f'must not exceed the servo period ({period_s} s)')
         if 'duration_s' not in values:
             raise ConfigError('duration_s', None, 'every scenario needs a duration_s')
-        duration_s = _positive('duration_s', values['duration_s'])
-        delay = values.get('computation_delay_cycles', 0)
-        if isinstance(delay, bool) or not isinstance(delay, numbers.Integral):
-            raise ConfigTypeError('computation_delay_cycles', delay, 'an integer')
-        if delay < 0:
-            raise ConfigError('computation_delay_cycles', delay, 'must be >= 0')
+        duration_s = positive('duration_s', values['duration_s'])
+        delay = integer('computation_delay_cycles', values.get('computation_delay_cycles', 0),
+                        minimum=0)
         devices = DeviceConfig.from_dict(values.get('devices'), joint_count=model.dof,
                                          field='devices')
         crank = cls._crank(values.get('crank'))
@@ -293,7 +269,7 @@ class Scenario:
 
     @staticmethod
     def _urdf_path(urdf, base_dir):
-        urdf = _string('arm.urdf', urdf)
+        urdf = string('arm.urdf', urdf, non_empty=True)
         if base_dir is not None and not os.path.isabs(urdf):
             candidate = os.path.join(base_dir, urdf)
             if os.path.isfile(candidate):
@@ -305,15 +281,14 @@ class Scenario:
         if values is None:
             return None
         values = mapping('crank', values, CRANK_KEYS)
-        if not _boolean('crank.enabled', values.pop('enabled', True)):
+        if not boolean('crank.enabled', values.pop('enabled', True)):
             return None
-        for key in ('radius_m', 'max_grip_offset_m', 'max_force_n', 'arm_mass_kg',
-                    'handle_mass_kg', 'damping_nm_s_per_rad'):
+        for key in ('radius_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg'):
+            if key in values:
+                values[key] = positive(f'crank.{key}', values[key])
+        for key in ('max_grip_offset_m', 'damping_nm_s_per_rad'):
             if key in values:
                 values[key] = finite_float(f'crank.{key}', values[key], minimum=0.0)
-        for key in ('radius_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg'):
-            if key in values and values[key] <= 0.0:
-                raise ConfigError(f'crank.{key}', values[key], 'must be > 0')
         if values.get('centre_world') is not None:
             values['centre_world'] = float_vector('crank.centre_world', values['centre_world'],
                                                   3).tolist()
@@ -323,7 +298,7 @@ class Scenario:
         if 'grip' in values:
             choice('crank.grip', values['grip'], CRANK_GRIPS)
         if 'hand_link' in values:
-            _string('crank.hand_link', values['hand_link'])
+            string('crank.hand_link', values['hand_link'], non_empty=True)
         return values
 
     @staticmethod
@@ -351,8 +326,8 @@ class Scenario:
         else:
             tolerance = finite_float('analysis.tolerance', tolerance, minimum=0.0)
         return {'tolerance': tolerance,
-                'figures': _boolean('analysis.figures', values.get('figures', True)),
-                'save_series': _boolean('analysis.save_series', values.get('save_series', True))}
+                'figures': boolean('analysis.figures', values.get('figures', True)),
+                'save_series': boolean('analysis.save_series', values.get('save_series', True))}
 
     @staticmethod
     def _compare(values):
@@ -360,10 +335,9 @@ class Scenario:
             return None
         values = mapping('compare', values, COMPARE_KEYS)
         if 'label' in values:
-            _string('compare.label', values['label'])
+            string('compare.label', values['label'], non_empty=True)
         for key in ('arm', 'servo', 'devices', 'crank'):
-            if values.get(key) is not None and not isinstance(values[key], dict):
-                raise ConfigTypeError(f'compare.{key}', values[key], 'a mapping')
+            mapping(f'compare.{key}', values.get(key))
         return values
 
     # --- derived scenarios ----------------------------------------------------------------
