@@ -38,10 +38,14 @@ class FieldError(TakegakiError):
         For a value read from inside a larger document, e.g. a scenario's
         ``servo`` section or a parameter file's ``ros__parameters``.
         """
+        return self.renamed(f'{prefix}.{self.field if field is None else field}')
+
+    def renamed(self, field):
+        """Return the same error naming ``field`` instead (e.g. a flat name of a nested key)."""
         error = type(self).__new__(type(self))
         error.__dict__.update(self.__dict__)
-        error.field = f'{prefix}.{self.field if field is None else field}'
-        error.args = (f'{error.field}: {self.reason} (got {self.value!r})',)
+        error.field = field
+        error.args = (f'{field}: {self.reason} (got {self.value!r})',)
         return error
 
 

@@ -14,6 +14,7 @@ import numbers
 import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
+import yaml
 
 TWO_PI = 2.0 * math.pi
 
@@ -198,15 +199,22 @@ def choice(field, value, choices):
 
 
 def keys(field, value, allowed):
-    """Raise ``ConfigError`` naming the first key of the mapping ``value`` not in ``allowed``.
+    """Raise ``ConfigError`` naming the first (sorted) key of mapping ``value`` not in ``allowed``.
+
+    Args:
+        field: Dotted name of the mapping; the error names ``field.key``
+            (just ``key`` when ``field`` is empty: a top-level document).
+        value: The mapping.
+        allowed: Valid keys.
 
     Returns:
         ``value``, unchanged.
     """
-    for key in value:
-        if key not in allowed:
-            raise ConfigError(f'{field}.{key}', value[key],
-                              f'unknown key; valid keys are {sorted(allowed)}')
+    unknown = sorted(set(value) - set(allowed), key=str)
+    if unknown:
+        key = unknown[0]
+        raise ConfigError(f'{field}.{key}' if field else str(key), value[key],
+                          f'unknown key; valid keys are {sorted(allowed, key=str)}')
     return value
 
 
@@ -265,3 +273,18 @@ def channel_array(field, value, channel_count=None, minimum=None, strict=False):
         return np.array(entries, dtype=np.float64)
     scalar = real(field, value, minimum, strict=strict)
     return np.full(1 if channel_count is None else channel_count, scalar, dtype=np.float64)
+
+
+def yaml_file(field, path):
+    """The document of a YAML (or JSON) file.
+
+    Raises:
+        ConfigError: The file cannot be read or parsed; ``field`` names it.
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            return yaml.safe_load(stream)
+    except OSError as error:
+        raise ConfigError(field, str(path), f'cannot read it ({error})') from None
+    except yaml.YAMLError as error:
+        raise ConfigError(field, str(path), f'not valid YAML ({error})') from None

@@ -80,14 +80,14 @@ from takegaki_control.certificates.region_of_attraction import (region_of_attrac
                                                                 torus_box_reason)
 from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError
-from takegaki_control.law.servo_config import joint_space_map, ServoConfig
+from takegaki_control.law.servo_config import ServoConfig
 from takegaki_control.resources import resolve_path
 from takegaki_control.ros.servo_parameters import (coerce_parameter, config_from_parameters,
                                                    model_from_parameters)
 from takegaki_control.runners.scenario import ARM_KEYS, Scenario
-from takegaki_control.task import TaskSpace
-from takegaki_control.validation import finite_float, float_vector, mapping
-import yaml
+from takegaki_control.task import joint_positions, joint_space_map, TaskSpace
+from takegaki_control.validation import (finite_float, float_vector, integer, keys, mapping,
+                                         yaml_file)
 
 __all__ = ['PdCertificate', 'RegionOfAttraction', 'add_check_gains_subcommand', 'check_gains',
            'format_report', 'integral_gain_condition', 'joint_pd_certificate',
@@ -105,8 +105,6 @@ PARAMETERS_KEY = 'ros__parameters'
 ROS_NODE_PARAMETERS = ('use_sim_time',)
 #: Stand-ins for the scenario fields check-gains has no use for (flat shape only).
 FLAT_SCENARIO = {'name': 'check-gains', 'duration_s': 1.0}
-IK_ITERATIONS = 200
-IK_TOLERANCE = 1e-10
 CURRENT_BIAS_REASON = (
     "gravity_bias 'current': g(x) is compensated at the current state, law (3-19), whose "
     'H = 1/2 x_dot^T R x_dot + 1/2 e^T W e never increases for any W, Q >= 0 (SPEC 2.2); '
@@ -149,15 +147,8 @@ def _read(config):
     if isinstance(config, (str, os.PathLike)):
         source = resolve_path(config, 'scenarios', 'params', field='config')
         base_dir = os.path.dirname(source)
-        try:
-            with open(source, encoding='utf-8') as stream:
-                config = yaml.safe_load(stream)
-        except OSError as error:
-            raise ConfigError('config', source, f'cannot read it ({error})') from None
-        except yaml.YAMLError as error:
-            raise ConfigError('config', source, f'not valid YAML ({error})') from None
-    if not isinstance(config, dict):
-        raise ConfigTypeError('config', config, 'a mapping')
+        config = yaml_file('config', source)
+    mapping('config', config, required=True)
     options = {key: config[key] for key in OPTION_KEYS if key in config}
     values = {key: value for key, value in config.items() if key not in OPTION_KEYS}
     if _parameters(values)[0] is not None:
@@ -175,13 +166,6 @@ def _parameters(config):
     if isinstance(servo, dict) and isinstance(servo.get(PARAMETERS_KEY), dict):
         return servo[PARAMETERS_KEY], f'servo.{PARAMETERS_KEY}'
     return None, None
-
-
-def _unknown_keys(config, valid):
-    unknown = sorted(set(config) - set(valid), key=str)
-    if unknown:
-        raise ConfigError(str(unknown[0]), config[unknown[0]],
-                          f'unknown key; valid keys are {sorted(valid, key=str)}')
 
 
 def _from_scenario(values, base_dir, source):
@@ -210,7 +194,7 @@ def _from_parameters(values):
     parameters, prefix = _parameters(values)
     nodes = [key for key, value in values.items()
              if isinstance(value, dict) and isinstance(value.get(PARAMETERS_KEY), dict)]
-    _unknown_keys(values, (PARAMETERS_KEY,) + tuple(nodes) + OPTION_KEYS)
+    keys('', values, (PARAMETERS_KEY,) + tuple(nodes) + OPTION_KEYS)
     parameters = {key: value for key, value in parameters.items()
                   if key not in ROS_NODE_PARAMETERS}
     try:
@@ -235,7 +219,7 @@ def _from_parameters(values):
 def _from_flat(values, base_dir):
     """check-gains's own shape, read as the ``arm`` and ``servo`` sections of a scenario."""
     values = {key: value for key, value in values.items() if value is not None}
-    _unknown_keys(values, FLAT_KEYS + GAIN_KEYS + OPTION_KEYS)
+    keys('', values, FLAT_KEYS + GAIN_KEYS + OPTION_KEYS)
     if 'urdf' not in values:
         raise ConfigError('urdf', None, 'name the arm: urdf (or arm.urdf)')
     gains = values.get('gains', {})
@@ -281,27 +265,7 @@ def _flat_error(error, gain_fields):
         field = 'servo_system' + field[len('servo.system'):]
     elif field.startswith(('arm.', 'servo.')):
         field = field.split('.', 1)[1]
-    renamed = type(error).__new__(type(error))
-    renamed.__dict__.update(error.__dict__)
-    renamed.field = field
-    renamed.args = (f'{field}: {error.reason} (got {error.value!r})',)
-    return renamed
-
-
-def _inverse_kinematics(space, target, start, field):
-    """Joint positions with f(q) = target by damped Newton steps from ``start``."""
-    q = np.array(start, dtype=float)
-    revolute = np.asarray(space.model.is_revolute, dtype=bool)
-    for _ in range(IK_ITERATIONS):
-        value, jacobian = space.evaluate(q)
-        error = target - value
-        if np.linalg.norm(error) < IK_TOLERANCE:
-            # The same pose with revolute joints in [-pi, pi) (C and G are 2 pi-periodic).
-            return np.where(revolute, np.remainder(q + np.pi, 2.0 * np.pi) - np.pi, q)
-        damping = 1e-6 * np.eye(len(target))
-        q = q + jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damping, error)
-    raise ConfigError(field, target.tolist(),
-                      'inverse kinematics did not reach it; give configuration (joint positions)')
+    return error.renamed(field)
 
 
 def _targets(setup, space, joint_map, configuration):
@@ -318,21 +282,13 @@ def _targets(setup, space, joint_map, configuration):
     target = float_vector(field, value, m)
     if kind == 'delta':
         target = space.value(setup.initial) + target
-    if joint_map is not None:
-        return target, np.linalg.solve(joint_map, target)
     start = setup.initial if configuration is None else configuration
-    return target, _inverse_kinematics(space, target, start, field)
+    return target, joint_positions(space, target, start, field, joint_map)
 
 
 def _gains(servo):
     gains = servo.gains
     return {'W': gains.W, 'Q1': gains.Q1, 'Q2': gains.Q2, 'S': gains.S}
-
-
-def _budget(field, value):
-    if isinstance(value, bool) or not (isinstance(value, int) and value >= 1):
-        raise ConfigError(field, value, 'must be a positive integer')
-    return value
 
 
 def _options(values, model, space, max_boxes, resolution_rad):
@@ -344,17 +300,14 @@ def _options(values, model, space, max_boxes, resolution_rad):
                'lower': None, 'upper': None, 'half_width': None, 'configuration': None}
     max_boxes = max_boxes if max_boxes is not None else values.get('max_boxes')
     if max_boxes is not None:
-        options['max_boxes'] = _budget('max_boxes', max_boxes)
+        options['max_boxes'] = integer('max_boxes', max_boxes, minimum=1)
     resolution_rad = resolution_rad if resolution_rad is not None else values.get(
         'resolution_rad')
     if resolution_rad is not None:
         options['resolution_rad'] = finite_float('resolution_rad', resolution_rad,
                                                  minimum=1e-9)
     if values.get('box') is not None:
-        box = values['box']
-        if not isinstance(box, dict):
-            raise ConfigTypeError('box', box, 'a mapping {lower, upper} of joint positions')
-        box = mapping('box', box, BOX_KEYS)
+        box = mapping('box', values['box'], BOX_KEYS, required=True)
         if box:
             options['lower'], options['upper'] = joint_box(
                 model, box.get('lower'), box.get('upper'), field_prefix='box.')

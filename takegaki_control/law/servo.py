@@ -29,11 +29,11 @@ from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.adaptation import AdaptiveCompensator
 from takegaki_control.law.integral_action import IntegralAction
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
-from takegaki_control.law.servo_config import joint_space_map
 from takegaki_control.law.time_base import TimeBase
 from takegaki_control.law.velocity_estimator import VelocityEstimator
 from takegaki_control.references import make_reference
 from takegaki_control.task import TaskSpace
+from takegaki_control.task.joint_positions import joint_space_map
 from takegaki_control.validation import wrap_angle
 
 #: ``ServoRecord.fault`` of a cycle whose law torque was not finite.

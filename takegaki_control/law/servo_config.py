@@ -13,7 +13,8 @@ import numpy as np
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.law.plausibility import GAIN_MAX, TargetBounds
 from takegaki_control.references import make_reference, REFERENCE_KINDS
-from takegaki_control.task import JointCoordinate, LinearJointMap, TaskSpace
+from takegaki_control.task import TaskSpace
+from takegaki_control.task.joint_positions import joint_space_map
 from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix, mapping,
                                          signed_matrix)
 
@@ -314,19 +315,3 @@ class ServoConfig:
                               "'target' and 'reference' need a joint servo system "
                               '(components that are an invertible linear map of the joints)')
         return config
-
-
-def joint_space_map(task):
-    """The constant invertible M of a joint servo system y = M x, or None.
-
-    Only then is the joint position of a task target defined without inverse
-    kinematics, which the 'target' and 'reference' gravity biases need.
-    """
-    if task.dimension != task.model.dof:
-        return None
-    if not all(isinstance(c, (JointCoordinate, LinearJointMap)) for c in task.coordinates):
-        return None
-    matrix = task.jacobian(np.zeros(task.model.dof))
-    if abs(np.linalg.det(matrix)) < 1e-12:
-        return None
-    return matrix

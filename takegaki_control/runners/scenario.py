@@ -22,8 +22,7 @@ from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
 from takegaki_control.task import TaskSpace
 from takegaki_control.validation import (boolean, choice, finite_float, float_vector, integer,
-                                         mapping, positive, string)
-import yaml
+                                         mapping, positive, string, yaml_file)
 
 SCENARIO_KEYS = ('name', 'description', 'arm', 'servo', 'period_s', 'physics_step_s',
                  'duration_s', 'computation_delay_cycles', 'devices', 'crank', 'events',
@@ -179,14 +178,8 @@ class Scenario:
             ConfigError: The file cannot be read or parsed (field ``scenario``),
                 or any field is invalid.
         """
-        try:
-            with open(path, encoding='utf-8') as stream:
-                values = yaml.safe_load(stream)
-        except OSError as error:
-            raise ConfigError('scenario', str(path), f'cannot read it ({error})') from None
-        except yaml.YAMLError as error:
-            raise ConfigError('scenario', str(path), f'not valid YAML ({error})') from None
-        return cls.from_dict(values, base_dir=os.path.dirname(os.path.abspath(path)),
+        return cls.from_dict(yaml_file('scenario', path),
+                             base_dir=os.path.dirname(os.path.abspath(path)),
                              source_path=os.path.abspath(path))
 
     @classmethod
