@@ -69,7 +69,8 @@ def _run_command(arguments):
         from takegaki_control.runners.inprocess_runner import run_scenario_inprocess
         metrics = run_scenario_inprocess(path, arguments.out)
     else:
-        from takegaki_control.runners.ros_runner import check_domain_id, run_scenario_ros
+        from takegaki_control.runners.domains import check_domain_id
+        from takegaki_control.runners.ros_runner import run_scenario_ros
         if arguments.domain_id is not None:
             check_domain_id(arguments.domain_id, field='--domain-id')
         try:

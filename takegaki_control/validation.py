@@ -105,7 +105,7 @@ def boolean(field, value):
 
 
 def string(field, value, non_empty=False):
-    """A string (non-empty if ``non_empty``)."""
+    """A str value, non-empty if ``non_empty``."""
     if not isinstance(value, str) or (non_empty and not value):
         raise ConfigTypeError(field, value, 'a non-empty string' if non_empty else 'a string')
     return value

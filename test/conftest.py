@@ -15,7 +15,7 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 #: The ``ROS_DOMAIN_ID`` range of each DDS test file, disjoint and within 0-101 (above
 #: ~101 the middleware's ports fall into Linux's ephemeral port range). A file takes its
 #: domains as ``domain_range(__file__)[i]``, so it cannot leave its range without an
-#: IndexError. ``takegaki run`` picks from ``ros_runner.DOMAIN_ID_POOL`` (79-101);
+#: IndexError. ``takegaki run`` picks from ``runners.domains.DOMAIN_ID_POOL`` (79-101);
 #: CONTRIBUTING.md shows this table and test_ros_domains.py checks both.
 TEST_DOMAINS = {
     'test_install.py': range(1, 5),

@@ -130,7 +130,7 @@ def test_params_file_is_accepted_by_the_servo_and_the_bridge(path):
 @pytest.mark.parametrize('name', sorted(SCENARIOS))
 def test_params_file_starts_as_its_scenario(name):
     """The bridge section starts where `takegaki run` of the scenario starts, for as long."""
-    from takegaki_control.runners.ros_runner import bridge_parameters
+    from takegaki_control.runners.ros_parameters import bridge_parameters
     from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', SCENARIOS[name]))
     expected = bridge_parameters(scenario)

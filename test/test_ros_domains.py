@@ -17,7 +17,7 @@ import re
 
 from conftest import ROOT, TEST_DOMAINS
 import pytest
-from takegaki_control.runners import ros_runner
+from takegaki_control.runners.domains import DOMAIN_ID_POOL, DOMAIN_ID_RANGE
 
 MAX_DOMAIN_ID = 101
 TEST_DIR = os.path.join(ROOT, 'test')
@@ -187,14 +187,14 @@ servo = start_node('takegaki_control.ros.servo_node', tmp_path, 22)
 def test_the_domain_table_is_disjoint_and_within_0_101():
     """conftest.TEST_DOMAINS: ranges within 0-101, disjoint, apart from the runner's pool."""
     owners = {}
-    ranges = dict(TEST_DOMAINS, **{'takegaki run': ros_runner.DOMAIN_ID_POOL})
+    ranges = dict(TEST_DOMAINS, **{'takegaki run': DOMAIN_ID_POOL})
     for name, domains in ranges.items():
         assert len(domains) > 0 and domains.step == 1, name
         assert 0 <= domains.start and domains.stop - 1 <= MAX_DOMAIN_ID, name
         for domain_id in domains:
             assert domain_id not in owners, (domain_id, owners.get(domain_id), name)
             owners[domain_id] = name
-    assert ros_runner.DOMAIN_ID_RANGE == range(0, MAX_DOMAIN_ID + 1)
+    assert DOMAIN_ID_RANGE == range(0, MAX_DOMAIN_ID + 1)
 
 
 def test_contributing_shows_the_domain_table():
@@ -205,7 +205,7 @@ def test_contributing_shows_the_domain_table():
     for first, last, owner in re.findall(
             r'^\| (\d+)(?:–(\d+))? \| `([^`]+)`', text, flags=re.MULTILINE):
         table[owner] = range(int(first), int(last or first) + 1)
-    assert table == dict(TEST_DOMAINS, **{'takegaki run': ros_runner.DOMAIN_ID_POOL})
+    assert table == dict(TEST_DOMAINS, **{'takegaki run': DOMAIN_ID_POOL})
 
 
 @pytest.mark.parametrize('path', _test_sources(), ids=os.path.basename)

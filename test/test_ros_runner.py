@@ -49,7 +49,8 @@ from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.errors import ConfigError  # noqa: E402
 from takegaki_control.ros.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
-from takegaki_control.runners import ros_runner  # noqa: E402
+from takegaki_control.runners import domains, processes  # noqa: E402
+from takegaki_control.runners import ros_parameters, ros_runner  # noqa: E402
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_SCENARIO,  # noqa: E402
                                                  series_from_bag, stamp_ns)
 from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
@@ -318,7 +319,7 @@ def tuned_run(tmp_path_factory):
     tuner = Tuner(TUNED_DOMAIN, target, scenario.period_s)
     tuner.start()
     out = str(tmp_path_factory.mktemp('tuned'))
-    bridge_parameters, node_command = ros_runner.bridge_parameters, ros_runner.node_command
+    bridge_parameters, node_command = ros_parameters.bridge_parameters, ros_runner.node_command
 
     def waiting_for_the_tuner(*args, **kwargs):
         parameters = bridge_parameters(*args, **kwargs)
@@ -333,10 +334,10 @@ def tuned_run(tmp_path_factory):
 
     try:
         with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(ros_runner, 'bridge_parameters', waiting_for_the_tuner)
+            patch.setattr(ros_parameters, 'bridge_parameters', waiting_for_the_tuner)
             patch.setattr(ros_runner, 'node_command', commanding_the_tuner)
             result = run_ros(scenario, out, domain_id=TUNED_DOMAIN)
-    except ros_runner.RosRunError as error:
+    except processes.RosRunError as error:
         raise AssertionError(f'tuner: {tuner.error!r}') from error
     finally:
         tuner.stop.set()
@@ -640,7 +641,7 @@ def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
     def pause():
         if not _wait_for_stepping(out, time.monotonic() + WAIT_S):
             return
-        pid = _node_pid(PAUSED_DOMAIN, ros_runner.NODE_MODULES['recorder'])
+        pid = _node_pid(PAUSED_DOMAIN, processes.NODE_MODULES['recorder'])
         if pid is None:
             return
         os.kill(pid, signal.SIGSTOP)
@@ -681,27 +682,27 @@ def test_a_run_skips_a_domain_held_elsewhere_and_refuses_to_share_it():
     """With a pool domain held by another process: a run takes another; naming it is refused."""
     holders = []
     try:
-        for domain_id in ros_runner.DOMAIN_ID_POOL:
+        for domain_id in domains.DOMAIN_ID_POOL:
             holder = _bound_port(domain_id)
             if holder is not None:
                 held = domain_id
                 holders.append(holder)
                 break
         assert holders, 'no domain of the pool is free here'
-        with ros_runner.reserved_domain() as picked:
-            assert picked != held and picked in ros_runner.DOMAIN_ID_POOL
-            with ros_runner.reserved_domain(picked) as again:  # a comparison run: the same
+        with domains.reserved_domain() as picked:
+            assert picked != held and picked in domains.DOMAIN_ID_POOL
+            with domains.reserved_domain(picked) as again:  # a comparison run: the same
                 assert again == picked
         with pytest.raises(ConfigError) as refused:
-            with ros_runner.reserved_domain(held):
+            with domains.reserved_domain(held):
                 pass
         assert refused.value.field == 'domain_id' and 'held by another run' in str(refused.value)
-        for domain_id in ros_runner.DOMAIN_ID_POOL:
+        for domain_id in domains.DOMAIN_ID_POOL:
             holder = _bound_port(domain_id)
             if holder is not None:
                 holders.append(holder)
         with pytest.raises(ConfigError) as exhausted:
-            with ros_runner.reserved_domain():
+            with domains.reserved_domain():
                 pass
         assert exhausted.value.field == 'domain_id' and 'every domain' in str(exhausted.value)
     finally:
@@ -753,7 +754,7 @@ def test_two_runs_started_at_once_both_finish_with_their_own_bags(tmp_path_facto
     for out in outs:
         with open(out / 'metrics.json', encoding='utf-8') as stream:
             domains.append(json.load(stream)['runner']['domain_id'])
-    assert len(set(domains)) == 2 and set(domains) <= set(ros_runner.DOMAIN_ID_POOL)
+    assert len(set(domains)) == 2 and set(domains) <= set(domains.DOMAIN_ID_POOL)
     local = run_inprocess(Scenario.from_file(path)).series
     for out in outs:
         ros = TimeSeries.load(os.path.join(out, 'series.npz'))

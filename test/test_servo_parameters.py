@@ -292,7 +292,7 @@ def test_delta_needs_apply_delta_so_a_restart_never_repeats_the_move(model):
 
 def test_scenario_parameters_keep_delta_and_reproduce_the_scenario_servo():
     """The ROS runner's servo parameters for fig6_5 opt into delta and give the same config."""
-    from takegaki_control.runners.ros_runner import servo_node_parameters
+    from takegaki_control.runners.ros_parameters import servo_node_parameters
     from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
     parameters = servo_node_parameters(scenario)

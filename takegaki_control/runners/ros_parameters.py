@@ -1,0 +1,187 @@
+"""A scenario as the parameters of the three nodes of a ROS run (bridge, servo, recorder).
+
+:func:`node_parameters` gives the sections of ``OUT/params.yaml``
+(:func:`write_params_file`), so a run can be repeated by hand. The bridge gets
+the initial positions in the URDF's joint order, read from the URDF with the
+model's reader (no physics engine is started for it).
+"""
+
+import os
+
+from sim_bridge.devices.device_config import SECTIONS as DEVICE_SECTIONS
+from takegaki_control.errors import ConfigError
+from takegaki_control.model.joint_order import chain_permutation, urdf_joint_names
+from takegaki_control.model.robot_model import DEFAULT_GRAVITY_WORLD
+from takegaki_control.ros.servo_parameters import parameters_from_config
+from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
+                                                 CUSTOM_DATA_SCENARIO_PATH)
+import yaml
+
+#: Wall time the bridge waits, once servo and recorder are subscribed, before stepping, s.
+START_DELAY_S = 0.5
+#: Lock-step: wall time the bridge waits for one command before its policy acts, s.
+LOCKSTEP_TIMEOUT_S = 5.0
+
+
+def _flow(value):
+    """A YAML flow string for a mapping/list parameter (one line)."""
+    return yaml.safe_dump(value, default_flow_style=True, sort_keys=False,
+                          width=1 << 16).strip()
+
+
+def initial_positions_urdf_order(scenario):
+    """The scenario's initial joint positions in the bridge's (URDF) joint order, rad.
+
+    Raises:
+        ConfigError: The servo's chain does not hold every movable joint of the URDF.
+    """
+    model = scenario.model
+    urdf_names = urdf_joint_names(scenario.urdf_path)
+    if chain_permutation(model.joint_names, urdf_names, model.tip_link) is None:
+        return [float(v) for v in scenario.initial_positions]
+    by_name = dict(zip(model.joint_names, scenario.initial_positions))
+    return [float(by_name[name]) for name in urdf_names]
+
+
+def bridge_parameters(scenario, realtime=False):
+    """The bridge node's parameters for a scenario (see ``docs/bridge_node.md``).
+
+    Args:
+        scenario: A :class:`~takegaki_control.runners.scenario.Scenario`.
+        realtime: Wall-clock stepping instead of lock-step.
+
+    Returns:
+        dict: Parameter name -> value (empty arrays and defaults left out).
+    """
+    raw = scenario.raw
+    parameters = {
+        'urdf_path': scenario.urdf_path,
+        'initial_positions': initial_positions_urdf_order(scenario),
+        'period_s': float(scenario.period_s),
+        'physics_step_s': float(scenario.physics_step_s),
+        'lockstep': not realtime,
+        'lockstep_timeout_s': LOCKSTEP_TIMEOUT_S,
+        # Exactly the in-process runner's cycles: states at t = kP, k = 0 .. cycles.
+        'duration_s': scenario.cycles * float(scenario.period_s),
+        'computation_delay_cycles': int(scenario.computation_delay_cycles),
+        'publish_velocity': scenario.servo.velocity_source == 'measured',
+        # Ground truth for the analysis when the readings are not the true state.
+        'publish_true_state': (scenario.servo.velocity_source != 'measured'
+                               or any(scenario.devices.enabled(name) for name in DEVICE_SECTIONS)),
+        'gravity_mps2': float(scenario.gravity_mps2),
+        'wait_for_servo': True,
+        'wait_for_subscribers': 2,
+        'start_delay_s': START_DELAY_S,
+    }
+    if raw.get('devices'):
+        parameters['devices'] = _flow(raw['devices'])
+    if raw.get('events'):
+        parameters['events'] = _flow(raw['events'])
+    crank = scenario.crank
+    if crank is not None:
+        crank = dict(crank)
+        parameters['crank_enabled'] = True
+        for key in ('radius_m', 'grip', 'hand_link'):
+            if key in crank:
+                parameters[f'crank_{key}'] = crank.pop(key)
+        centre = crank.pop('centre_world', None)
+        angle = crank.pop('initial_angle_rad', None)
+        if centre is not None:
+            parameters['crank_centre_world'] = [float(v) for v in centre]
+            if angle is not None:
+                crank['initial_angle_rad'] = angle
+        elif angle is not None:
+            parameters['crank_initial_angle_rad'] = float(angle)
+        if crank:
+            parameters['crank_options'] = _flow({k: float(v) for k, v in crank.items()})
+    return parameters
+
+
+def servo_node_parameters(scenario, realtime=False):
+    """The servo node's parameters for a scenario (``parameters_from_config`` + the node's).
+
+    Raises:
+        ConfigError: The scenario needs what the servo node cannot be told
+            (another base link or gravity than the URDF root and 9.8 m/s²).
+    """
+    arm = scenario.raw.get('arm', {})
+    if arm.get('base_link') not in (None, scenario.model.base_link):
+        raise ConfigError('arm.base_link', arm['base_link'],
+                          'the servo node takes the URDF root as its base')
+    default_gravity = -float(DEFAULT_GRAVITY_WORLD[2])
+    if abs(scenario.gravity_mps2 - default_gravity) > 1e-12:
+        raise ConfigError('arm.gravity_mps2', scenario.gravity_mps2,
+                          f'the servo node models g = {default_gravity} m/s^2')
+    parameters = {name: value for name, value in parameters_from_config(scenario.servo).items()
+                  if not (isinstance(value, list) and not value)}
+    parameters['urdf_path'] = scenario.urdf_path
+    if arm.get('tip_link'):
+        parameters['tip_link'] = arm['tip_link']
+    parameters['lockstep'] = not realtime
+    parameters['use_sim_time'] = True
+    return parameters
+
+
+def recorder_parameters(bag_dir, custom_data=None, realtime=False):
+    """The recorder node's parameters: the bag directory, sim time, ``custom_data``.
+
+    In lock-step the readers keep all (``subscription_depth: 0``): with the
+    bridge's and the servo's keep-all writers no cycle is lost however far the
+    recorder falls behind; in real time they keep the last 1000 per topic.
+    """
+    parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True}
+    if not realtime:
+        parameters['subscription_depth'] = 0
+    if custom_data:
+        parameters['custom_data'] = [f'{key}={value}' for key, value in custom_data.items()]
+    return parameters
+
+
+def scenario_text(scenario):
+    """The scenario as YAML text: its file if it has one and it is unchanged, else a dump."""
+    path = scenario.source_path
+    if path and os.path.isfile(path):
+        with open(path, encoding='utf-8') as stream:
+            text = stream.read()
+        if yaml.safe_load(text) == scenario.raw:
+            return text
+    return yaml.safe_dump(scenario.raw, sort_keys=False, allow_unicode=True)
+
+
+def node_parameters(scenario, bag_dir, realtime=False, text=None):
+    """The parameters of the three nodes: ``{'bridge': {...}, 'servo': {...}, 'recorder': {...}}``.
+
+    Args:
+        scenario: The scenario.
+        bag_dir: The recorder's bag directory.
+        realtime: Wall-clock stepping instead of lock-step.
+        text: The scenario's YAML for the bag's ``custom_data`` (default
+            :func:`scenario_text`).
+    """
+    custom_data = {
+        CUSTOM_DATA_SCENARIO: scenario_text(scenario) if text is None else text,
+        CUSTOM_DATA_SCENARIO_PATH: scenario.source_path or '',
+        CUSTOM_DATA_MODE: 'realtime' if realtime else 'lockstep',
+    }
+    return {'bridge': bridge_parameters(scenario, realtime),
+            'servo': servo_node_parameters(scenario, realtime),
+            'recorder': recorder_parameters(bag_dir, custom_data, realtime)}
+
+
+def write_params_file(path, parameters):
+    """Write a ROS 2 parameter file: one ``<node>: {ros__parameters: ...}`` section each."""
+    document = {node: {'ros__parameters': values} for node, values in parameters.items()}
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write('# Written by takegaki_control.runners.ros_runner; run a node by hand with\n'
+                     '#   <node> --ros-args --params-file THIS_FILE\n')
+        yaml.safe_dump(document, stream, sort_keys=False, width=1 << 16, allow_unicode=True)
+    return path
+
+
+def servo_topics(scenario):
+    """The topics the servo publishes every cycle for ``scenario`` (the recorder records them)."""
+    topics = ['/joint_commands', '/effort_controller/commands', '/servo/task_state',
+              '/servo/reference']
+    if scenario.servo.adaptive is not None:
+        topics.append('/servo/adaptive_gains')
+    return topics

@@ -1,0 +1,38 @@
+"""A scenario as node parameters (takegaki_control.runners.ros_parameters), without ROS or DDS."""
+
+import os
+
+from conftest import ROOT
+import pybullet
+import pytest
+from takegaki_control.runners.ros_parameters import bridge_parameters, node_parameters
+from takegaki_control.runners.scenario import Scenario
+
+FIG6_2 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_2.yaml')
+
+
+def test_parameters_start_no_physics_engine(monkeypatch, tmp_path):
+    """The joint order comes from the URDF reader: no PyBullet client is started for it."""
+    def refuse(*args, **kwargs):
+        raise AssertionError('a PyBullet client was started')
+    monkeypatch.setattr(pybullet, 'connect', refuse)
+    scenario = Scenario.from_file(FIG6_2)
+    parameters = node_parameters(scenario, str(tmp_path / 'bag'))
+    assert parameters['bridge']['initial_positions'] == [
+        float(v) for v in scenario.initial_positions]
+    assert set(parameters) == {'bridge', 'servo', 'recorder'}
+
+
+def test_initial_positions_follow_the_urdf_order(tmp_path):
+    """A chain listed in another order than the URDF's gets its positions reordered by name."""
+    scenario = Scenario.from_file(FIG6_2).variant(
+        {'arm': {'initial_positions': [0.1, 0.2, 0.3, 0.4]}})
+    names = scenario.model.joint_names
+    reversed_model = type('Model', (), {'joint_names': tuple(reversed(names)),
+                                        'tip_link': scenario.model.tip_link})()
+    reordered = type('Scenario', (), {'model': reversed_model, 'urdf_path': scenario.urdf_path,
+                                      'initial_positions': [0.4, 0.3, 0.2, 0.1]})()
+    from takegaki_control.runners.ros_parameters import initial_positions_urdf_order
+    assert initial_positions_urdf_order(reordered) == pytest.approx([0.1, 0.2, 0.3, 0.4])
+    assert bridge_parameters(scenario)['initial_positions'] == pytest.approx(
+        [0.1, 0.2, 0.3, 0.4])
