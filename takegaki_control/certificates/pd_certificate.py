@@ -58,10 +58,10 @@ import itertools
 
 import numpy as np
 
-from takegaki_control.certificates.box_bisection import bisect_boxes
+from takegaki_control.certificates.box_bisection import branch_and_bound
 from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.errors import ConfigError, ModelError
-from takegaki_control.validation import finite_float, float_vector, gain_matrix
+from takegaki_control.validation import finite_float, float_vector, gain_matrix, integer
 
 DEFAULT_RESOLUTION_RAD = 0.02
 DEFAULT_MAX_BOXES = 20000
@@ -451,22 +451,10 @@ class _Search:
     def run(self):
         """Search the whole box; returns leaves by status, boxes evaluated, completeness."""
         d = len(self.active)
-        pending_low = self.lower_full[self.active][None, :]
-        pending_high = self.upper_full[self.active][None, :]
         leaves = {1: [], -1: [], 0: []}
-        evaluated = 0
-        while len(pending_low):
-            room = self.max_boxes - evaluated
-            if room <= 0 or (self.stop_on_violation and self.violation_found):
-                leaves[0].append(np.stack([pending_low, pending_high], axis=1))
-                break
-            take = min(BATCH, room, len(pending_low))
-            if take < len(pending_low):
-                order = np.argsort(self._priority(pending_low, pending_high), kind='stable')
-                pending_low, pending_high = pending_low[order], pending_high[order]
-            batch_low, batch_high = pending_low[:take], pending_high[:take]
-            rest_low, rest_high = pending_low[take:], pending_high[take:]
-            evaluated += take
+
+        def examine(batch_low, batch_high):
+            take = len(batch_low)
             status, score = self.evaluate(batch_low, batch_high)
             width = batch_high - batch_low
             axis = np.argmax(score, axis=1)
@@ -477,12 +465,13 @@ class _Search:
             stuck = (status == 0) & ~splittable
             leaves[0].append(np.stack([batch_low[stuck], batch_high[stuck]], axis=1))
             index = np.flatnonzero((status == 0) & splittable)
-            if len(index):
-                halves_low, halves_high = bisect_boxes(batch_low[index], batch_high[index],
-                                                       axis[index])
-                rest_low = np.concatenate([rest_low, halves_low])
-                rest_high = np.concatenate([rest_high, halves_high])
-            pending_low, pending_high = rest_low, rest_high
+            return index, axis[index], None
+
+        pending_low, pending_high, evaluated = branch_and_bound(
+            self.lower_full[self.active][None, :], self.upper_full[self.active][None, :],
+            examine, BATCH, self.max_boxes, priority=self._priority,
+            stop=lambda: self.stop_on_violation and self.violation_found)
+        leaves[0].append(np.stack([pending_low, pending_high], axis=1))  # budget or stop
         result = {}
         for value, parts in leaves.items():
             parts = [p for p in parts if len(p)]
@@ -693,8 +682,7 @@ def joint_pd_certificate(model, W, joint_map=None, lower=None, upper=None, centr
         potential = TrigPotential(model)
     if max_boxes is None:
         max_boxes = DEFAULT_MAX_BOXES if len(potential.active) <= 4 else LARGE_MAX_BOXES
-    if isinstance(max_boxes, bool) or not (isinstance(max_boxes, int) and max_boxes >= 1):
-        raise ConfigError('max_boxes', max_boxes, 'must be a positive integer')
+    max_boxes = integer('max_boxes', max_boxes, minimum=1)
     resolution_rad = finite_float('resolution_rad', resolution_rad, minimum=1e-9)
     reduction = _Reduction(potential, stiffness)
     active = reduction.active

@@ -40,11 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from takegaki_control.certificates.box_bisection import bisect_boxes
+from takegaki_control.certificates.box_bisection import branch_and_bound
 from takegaki_control.certificates.pd_certificate import joint_pd_certificate, joint_stiffness
 from takegaki_control.certificates.trig_potential import TrigPotential
 from takegaki_control.errors import ConfigError
-from takegaki_control.validation import finite_float, float_vector, gain_matrix
+from takegaki_control.validation import finite_float, float_vector, gain_matrix, integer
 
 DEFAULT_TOLERANCE = 1e-4
 DEFAULT_MAX_BOXES = 20000
@@ -296,12 +296,6 @@ def _face_boxes(target, half_width, controlled):
     return np.array(lows), np.array(highs)
 
 
-def _budget(field, value):
-    if isinstance(value, bool) or not (isinstance(value, int) and value >= 1):
-        raise ConfigError(field, value, 'must be a positive integer')
-    return value
-
-
 def torus_box_reason(model, W, joint_map=None, potential=None):
     """Why the torus box |y - y_ref| <= pi of §3.5 does not apply, or None if it does.
 
@@ -357,8 +351,8 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
     if np.any(half <= 0.0):
         raise ConfigError('half_width', half_width, 'entries must be > 0')
     tolerance = finite_float('tolerance', tolerance, minimum=0.0)
-    max_boxes = _budget('max_boxes', max_boxes)
-    convexity_boxes = _budget('convexity_boxes', convexity_boxes)
+    max_boxes = integer('max_boxes', max_boxes, minimum=1)
+    convexity_boxes = integer('convexity_boxes', convexity_boxes, minimum=1)
     damping = None if Q is None else gain_matrix('Q', Q, n)
     if potential is None:
         potential = TrigPotential(model)
@@ -401,23 +395,11 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
         return RegionOfAttraction(mu=np.inf, mu_sampled=np.inf, mu_at=face.target_joint,
                                   boxes_evaluated=0, complete=True, **base)
     low, high = _face_boxes(target, half, controlled)
-    priority = np.zeros(len(low))
     best_value, best_at = np.inf, None
     mu_lower = np.inf
-    evaluated = 0
-    complete = True
-    while len(low):
-        take = min(BATCH, len(low), max_boxes - evaluated)
-        if take <= 0:
-            complete = False
-            bounds, _ = _lower_bounds(face, 0.5 * (low + high), 0.5 * (high - low))
-            mu_lower = min(mu_lower, float(bounds.min()))
-            break
-        order = np.argsort(priority, kind='stable')  # lowest parent bound first
-        low, high, priority = low[order], high[order], priority[order]
-        batch_low, batch_high = low[:take], high[:take]
-        low, high, priority = low[take:], high[take:], priority[take:]
-        evaluated += take
+
+    def examine(batch_low, batch_high):
+        nonlocal best_value, best_at, mu_lower
         centres, halves = 0.5 * (batch_low + batch_high), 0.5 * (batch_high - batch_low)
         bounds, values = _lower_bounds(face, centres, halves)
         best = int(np.argmin(values))
@@ -429,16 +411,21 @@ def region_of_attraction(model, W, target, joint_map=None, half_width=np.pi,
         if np.any(prune):
             mu_lower = min(mu_lower, float(bounds[prune].min()))
         index = np.flatnonzero(~prune)
-        if len(index):
-            widths = (batch_high - batch_low)[index]
-            gradient = np.abs(face.gradient(centres[index]))
-            curvature = np.abs(np.einsum('nii->ni', face.hessian(centres[index])))
-            score = widths * gradient + 0.5 * widths ** 2 * curvature + 1e-12 * widths
-            axis = np.argmax(score, axis=1)
-            halves_low, halves_high = bisect_boxes(batch_low[index], batch_high[index], axis)
-            low = np.concatenate([low, halves_low])
-            high = np.concatenate([high, halves_high])
-            priority = np.concatenate([priority, bounds[index], bounds[index]])
+        if not len(index):
+            return index, None, None
+        widths = (batch_high - batch_low)[index]
+        gradient = np.abs(face.gradient(centres[index]))
+        curvature = np.abs(np.einsum('nii->ni', face.hessian(centres[index])))
+        score = widths * gradient + 0.5 * widths ** 2 * curvature + 1e-12 * widths
+        # The halves wait behind the lowest parent bound first.
+        return index, np.argmax(score, axis=1), np.concatenate([bounds[index], bounds[index]])
+
+    low, high, evaluated = branch_and_bound(low, high, examine, BATCH, max_boxes,
+                                            keys=np.zeros(len(low)), sort_every_batch=True)
+    complete = not len(low)
+    if not complete:
+        bounds, _ = _lower_bounds(face, 0.5 * (low + high), 0.5 * (high - low))
+        mu_lower = min(mu_lower, float(bounds.min()))
     mu = min(mu_lower, best_value)
     return RegionOfAttraction(mu=mu, mu_sampled=best_value, mu_at=inverse @ best_at,
                               boxes_evaluated=evaluated, complete=complete, **base)
