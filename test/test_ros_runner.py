@@ -49,10 +49,10 @@ from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.errors import ConfigError  # noqa: E402
 from takegaki_control.ros.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
-from takegaki_control.runners import domains, processes  # noqa: E402
-from takegaki_control.runners import ros_parameters, ros_runner  # noqa: E402
+from takegaki_control.runners import processes, ros_parameters, ros_runner  # noqa: E402
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_SCENARIO,  # noqa: E402
                                                  series_from_bag, stamp_ns)
+from takegaki_control.runners.domains import DOMAIN_ID_POOL, reserved_domain  # noqa: E402
 from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
 from takegaki_control.runners.ros_runner import run_ros, run_scenario_ros  # noqa: E402
 from takegaki_control.runners.scenario import Scenario  # noqa: E402
@@ -682,27 +682,27 @@ def test_a_run_skips_a_domain_held_elsewhere_and_refuses_to_share_it():
     """With a pool domain held by another process: a run takes another; naming it is refused."""
     holders = []
     try:
-        for domain_id in domains.DOMAIN_ID_POOL:
+        for domain_id in DOMAIN_ID_POOL:
             holder = _bound_port(domain_id)
             if holder is not None:
                 held = domain_id
                 holders.append(holder)
                 break
         assert holders, 'no domain of the pool is free here'
-        with domains.reserved_domain() as picked:
-            assert picked != held and picked in domains.DOMAIN_ID_POOL
-            with domains.reserved_domain(picked) as again:  # a comparison run: the same
+        with reserved_domain() as picked:
+            assert picked != held and picked in DOMAIN_ID_POOL
+            with reserved_domain(picked) as again:  # a comparison run: the same
                 assert again == picked
         with pytest.raises(ConfigError) as refused:
-            with domains.reserved_domain(held):
+            with reserved_domain(held):
                 pass
         assert refused.value.field == 'domain_id' and 'held by another run' in str(refused.value)
-        for domain_id in domains.DOMAIN_ID_POOL:
+        for domain_id in DOMAIN_ID_POOL:
             holder = _bound_port(domain_id)
             if holder is not None:
                 holders.append(holder)
         with pytest.raises(ConfigError) as exhausted:
-            with domains.reserved_domain():
+            with reserved_domain():
                 pass
         assert exhausted.value.field == 'domain_id' and 'every domain' in str(exhausted.value)
     finally:
@@ -754,7 +754,7 @@ def test_two_runs_started_at_once_both_finish_with_their_own_bags(tmp_path_facto
     for out in outs:
         with open(out / 'metrics.json', encoding='utf-8') as stream:
             domains.append(json.load(stream)['runner']['domain_id'])
-    assert len(set(domains)) == 2 and set(domains) <= set(domains.DOMAIN_ID_POOL)
+    assert len(set(domains)) == 2 and set(domains) <= set(DOMAIN_ID_POOL)
     local = run_inprocess(Scenario.from_file(path)).series
     for out in outs:
         ros = TimeSeries.load(os.path.join(out, 'series.npz'))
