@@ -22,6 +22,7 @@ within the effort limits.
 
 from dataclasses import dataclass, replace
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -84,8 +85,8 @@ class ServoRecord:
     torque_unclamped: np.ndarray
     torque: np.ndarray
     saturated: np.ndarray
-    adaptive: dict = None
-    fault: str = None
+    adaptive: Optional[dict] = None
+    fault: Optional[str] = None
     time_event: str = 'next'
     states_missed: int = 0
 

@@ -7,6 +7,7 @@ same mistake gets the same message everywhere. Every error names the field.
 from dataclasses import dataclass, field, replace
 import math
 import numbers
+from typing import Optional
 
 import numpy as np
 
@@ -72,8 +73,8 @@ class ReferenceConfig:
     """
 
     kind: str = 'step'
-    target: np.ndarray = None
-    delta: np.ndarray = None
+    target: Optional[np.ndarray] = None
+    delta: Optional[np.ndarray] = None
     parameters: dict = field(default_factory=dict)
 
     @classmethod
@@ -117,7 +118,7 @@ class IntegralConfig:
     """
 
     start: object = 'after_reference'
-    limit: np.ndarray = None
+    limit: Optional[np.ndarray] = None
 
     @classmethod
     def from_dict(cls, values, task_size, prefix='integral'):
@@ -238,11 +239,11 @@ class ServoConfig:
     cylinder_centre: tuple = (0.0, 0.0, 0.0)
     gravity_bias: str = 'current'
     velocity_source: str = 'measured'
-    velocity_cutoff_hz: float = None
+    velocity_cutoff_hz: Optional[float] = None
     velocity_feedforward: bool = True
     integral: IntegralConfig = IntegralConfig(start='never')
-    adaptive: AdaptiveConfig = None
-    effort_limits: np.ndarray = None
+    adaptive: Optional[AdaptiveConfig] = None
+    effort_limits: Optional[np.ndarray] = None
 
     KEYS = ('system', 'cylinder_centre', 'gains', 'reference', 'gravity_bias', 'velocity',
             'integral', 'adaptive', 'effort_limits')

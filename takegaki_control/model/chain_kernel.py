@@ -11,6 +11,7 @@ cached on disk, without it the same code runs as plain Python.
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.model.compiled import njit
 
@@ -21,10 +22,11 @@ FIXED_ROTATION, FIXED_POSITION, AXIS, REVOLUTE, MASS, COM, SUBTREE_MASS = (
 CHAIN_COLUMNS = 21
 
 
-def pack_chain(fixed_rotation, fixed_position, axis, revolute, body_mass, body_com,
-               subtree_mass):
+def pack_chain(fixed_rotation: ArrayLike, fixed_position: ArrayLike, axis: ArrayLike,
+               revolute: ArrayLike, body_mass: ArrayLike, body_com: ArrayLike,
+               subtree_mass: ArrayLike) -> np.ndarray:
     """Pack the per-joint constants into the (n, 21) array ``forward_pass`` reads."""
-    n = len(axis)
+    n = len(np.asarray(axis))
     chain = np.empty((n, CHAIN_COLUMNS))
     chain[:, FIXED_ROTATION] = np.reshape(fixed_rotation, (n, 9))
     chain[:, FIXED_POSITION] = fixed_position
@@ -36,7 +38,7 @@ def pack_chain(fixed_rotation, fixed_position, axis, revolute, body_mass, body_c
     return chain
 
 
-def pack_extra(tip, gravity):
+def pack_extra(tip: ArrayLike, gravity: ArrayLike) -> np.ndarray:
     """Pack the hand frame (4, 4) and gravity (3,) into the (19,) array ``forward_pass`` reads."""
     return np.concatenate([np.reshape(tip, 16), gravity])
 
@@ -54,7 +56,7 @@ OUTPUTS = (('rotations', (3, 3), 'n'), ('origins', (3,), 'n'), ('axes', (3,), 'n
            ('axis_rates', (3, 3), 'n'))
 
 
-def output_layout(n):
+def output_layout(n: int) -> tuple[dict, int]:
     """Where each output of ``forward_pass`` sits in its buffer: name -> (slice, shape)."""
     offsets = _offsets(n)
     layout = {}
@@ -72,7 +74,8 @@ HAND_POSITION, HAND_AXIS, LINEAR, PYTHON = 0, 1, 2, 3
 
 
 @njit(cache=True, nogil=True)
-def gather_task(buffer, q, plan, linear):  # pragma: no cover - compiled
+def gather_task(buffer: np.ndarray, q: np.ndarray, plan: np.ndarray,
+                linear: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Stack task values and Jacobian rows read from a forward-pass buffer.
 
     Args:
@@ -112,7 +115,7 @@ def gather_task(buffer, q, plan, linear):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def forward_pass(q, chain, extra):  # pragma: no cover - compiled
+def forward_pass(q: np.ndarray, chain: np.ndarray, extra: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """One pass base to tip, into one buffer (one array crosses the boundary).
 
     Args:

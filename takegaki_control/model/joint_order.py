@@ -7,6 +7,8 @@ physics engine to learn it. :func:`chain_permutation` is the one check that
 the servo's chain holds every movable joint of the URDF.
 """
 
+from typing import Optional, Sequence
+
 import numpy as np
 
 from takegaki_control.errors import ConfigError
@@ -14,7 +16,7 @@ from takegaki_control.model.robot_model import MOVABLE_TYPES
 from takegaki_control.model.urdf import parse_urdf
 
 
-def urdf_joint_names(path_or_xml):
+def urdf_joint_names(path_or_xml: str) -> tuple[str, ...]:
     """The movable joints of a URDF in the simulator's order (depth first from the root).
 
     Args:
@@ -27,9 +29,9 @@ def urdf_joint_names(path_or_xml):
         ModelError: The description cannot be read, or has no single root link.
     """
     robot = parse_urdf(path_or_xml)
-    names = []
+    names: list[str] = []
 
-    def visit(link):
+    def visit(link: str) -> None:
         for joint in robot.child_joints(link):
             if joint.kind in MOVABLE_TYPES:
                 names.append(joint.name)
@@ -38,7 +40,8 @@ def urdf_joint_names(path_or_xml):
     return tuple(names)
 
 
-def chain_permutation(chain_names, urdf_names, tip_link):
+def chain_permutation(chain_names: Sequence[str], urdf_names: Sequence[str],
+                      tip_link: str) -> Optional[np.ndarray]:
     """Where each chain joint sits in the URDF order, or None if the orders agree.
 
     Args:

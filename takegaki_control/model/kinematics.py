@@ -1,9 +1,15 @@
 """One forward pass of a serial chain at a joint position, and what derives from it."""
 
+from typing import Optional, TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from takegaki_control.model.robot_model import RobotModel
 
 
-def cross_rows(a, b):
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (n, 3) ``a`` with (n, 3) or (3,) ``b``.
 
     numpy's ``np.cross`` costs several microseconds of set-up per call; this
@@ -35,12 +41,12 @@ class Kinematics:
 
     __slots__ = ('model', 'q', '_buffer', '_views')
 
-    def __init__(self, model, q, buffer):
+    def __init__(self, model: 'RobotModel', q: np.ndarray, buffer: np.ndarray) -> None:
         """Wrap the buffer of ``chain_kernel.forward_pass``; use ``RobotModel.kinematics``."""
         self.model = model
         self.q = q
         self._buffer = buffer
-        self._views = {}
+        self._views: dict[str, np.ndarray] = {}
 
     def _view(self, name):
         view = self._views.get(name)
@@ -50,47 +56,47 @@ class Kinematics:
         return view
 
     @property
-    def joint_rotations(self):
+    def joint_rotations(self) -> np.ndarray:
         """(dof, 3, 3) joint frame orientations in the base frame."""
         return self._view('rotations')
 
     @property
-    def joint_origins_world(self):
+    def joint_origins_world(self) -> np.ndarray:
         """(dof, 3) joint frame origins in the base frame, m."""
         return self._view('origins')
 
     @property
-    def joint_axes_world(self):
+    def joint_axes_world(self) -> np.ndarray:
         """(dof, 3) unit joint axes in the base frame."""
         return self._view('axes')
 
     @property
-    def hand_position(self):
+    def hand_position(self) -> np.ndarray:
         """(3,) hand reference point in the base frame, m."""
         return self._view('hand_position')
 
     @property
-    def hand_rotation(self):
+    def hand_rotation(self) -> np.ndarray:
         """(3, 3) hand frame axes (columns e1, e2, e3) in the base frame."""
         return self._view('hand_rotation')
 
-    def body_coms_world(self):
+    def body_coms_world(self) -> np.ndarray:
         """(dof, 3) centre of mass of each chain body in the base frame, m."""
         return self._view('coms')
 
-    def gravity(self):
+    def gravity(self) -> np.ndarray:
         """Gravity torque g(x) = (dV/dx)^T, N m (or N for prismatic joints)."""
         return self._view('torque')
 
-    def jacobian(self):
+    def jacobian(self) -> np.ndarray:
         """Hand Jacobian (6 x dof): rows vx, vy, vz, wx, wy, wz in the base frame."""
         return self._view('jacobian')
 
-    def hand_axis_rates(self):
+    def hand_axis_rates(self) -> np.ndarray:
         """(3, 3, dof): entry [i, c, k] = d(e_i)_c/dq_k = (a_k x e_i)_c (B-5)."""
         return self._view('axis_rates')
 
-    def gravity_hessian(self):
+    def gravity_hessian(self) -> np.ndarray:
         """d^2V/dx^2 (dof x dof, symmetric), the Hessian of the potential."""
         model = self.model
         axes = self.joint_axes_world
@@ -104,11 +110,12 @@ class Kinematics:
         upper = np.triu(-gravity_cross_axes @ moved.T)
         return upper + np.triu(upper, 1).T
 
-    def potential(self):
+    def potential(self) -> float:
         """Potential energy V = -sum m_i g . p_ci, J."""
         return float(-self.model.body_masses @ (self.body_coms_world() @ self.model.gravity_world))
 
-    def point_jacobian(self, point_world, bodies=None):
+    def point_jacobian(self, point_world: ArrayLike,
+                       bodies: Optional[int] = None) -> np.ndarray:
         """Linear Jacobian (3 x dof) of a point moving with body ``bodies - 1``.
 
         Args:
@@ -125,7 +132,7 @@ class Kinematics:
                 linear[:, j] = axes[j]
         return linear
 
-    def mass_matrix(self):
+    def mass_matrix(self) -> np.ndarray:
         """Joint-space inertia matrix R(x) (dof x dof), for analysis and checks only."""
         model = self.model
         angular = (self.joint_axes_world * model.is_revolute[:, None]).T

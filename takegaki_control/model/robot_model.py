@@ -6,12 +6,15 @@ one forward pass over the chain (``RobotModel.kinematics``), shared by every
 quantity a servo cycle needs.
 """
 
+from typing import Optional
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ModelError
 from takegaki_control.model.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
 from takegaki_control.model.kinematics import Kinematics
-from takegaki_control.model.urdf import parse_urdf
+from takegaki_control.model.urdf import parse_urdf, UrdfRobot
 
 MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 DEFAULT_GRAVITY_WORLD = (0.0, 0.0, -9.8)
@@ -52,8 +55,9 @@ class RobotModel:
         is_revolute: Per joint, True for revolute/continuous.
     """
 
-    def __init__(self, robot, base_link=None, tip_link=None,
-                 gravity_world=DEFAULT_GRAVITY_WORLD):
+    def __init__(self, robot: UrdfRobot, base_link: Optional[str] = None,
+                 tip_link: Optional[str] = None,
+                 gravity_world: ArrayLike = DEFAULT_GRAVITY_WORLD) -> None:
         """Build from a parsed ``UrdfRobot``; prefer ``RobotModel.from_urdf``."""
         base_link = base_link or robot.root_link
         if base_link not in robot.links:
@@ -76,8 +80,9 @@ class RobotModel:
         self._build_chain(robot, path, movable)
 
     @classmethod
-    def from_urdf(cls, path_or_xml, base_link=None, tip_link=None,
-                  gravity_world=DEFAULT_GRAVITY_WORLD):
+    def from_urdf(cls, path_or_xml: str, base_link: Optional[str] = None,
+                  tip_link: Optional[str] = None,
+                  gravity_world: ArrayLike = DEFAULT_GRAVITY_WORLD) -> 'RobotModel':
         """Build the model of the chain from ``base_link`` to ``tip_link``.
 
         Args:
@@ -185,12 +190,12 @@ class RobotModel:
         self.joint_friction = np.array([j.friction for j in movable])
 
     @property
-    def dof(self):
+    def dof(self) -> int:
         """Number of movable joints of the chain."""
         return len(self.joint_names)
 
     @property
-    def reach_m(self):
+    def reach_m(self) -> float:
         """Upper bound on the hand's distance from the base origin, m.
 
         The sum of the fixed offsets along the chain and of each prismatic
@@ -200,7 +205,7 @@ class RobotModel:
         return float(np.linalg.norm(self._fixed_position, axis=1).sum()
                      + np.linalg.norm(self._tip[:3, 3]) + travel[~self.is_revolute].sum())
 
-    def kinematics(self, q):
+    def kinematics(self, q: ArrayLike) -> Kinematics:
         """Forward pass at joint positions ``q``; every other quantity derives from it.
 
         Args:
@@ -214,32 +219,32 @@ class RobotModel:
             raise ModelError('q', q.shape, f'expected shape ({self.dof},)')
         return Kinematics(self, q, forward_pass(q, self._chain, self._extra))
 
-    def gravity(self, q):
+    def gravity(self, q: ArrayLike) -> np.ndarray:
         """Gravity torque g(x) = (dV/dx)^T at ``q``, the torque that holds the arm still."""
         return self.kinematics(q).gravity()
 
-    def gravity_hessian(self, q):
+    def gravity_hessian(self, q: ArrayLike) -> np.ndarray:
         """Hessian of the potential, d^2V/dx^2 at ``q`` (dof x dof, symmetric)."""
         return self.kinematics(q).gravity_hessian()
 
-    def potential(self, q):
+    def potential(self, q: ArrayLike) -> float:
         """Potential energy V(q) = -sum m_i g . p_ci, J (zero at the base origin)."""
         return self.kinematics(q).potential()
 
-    def hand_pose(self, q):
+    def hand_pose(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Hand position (3,) in m and rotation (3, 3) in the base frame at ``q``."""
         kinematics = self.kinematics(q)
         return kinematics.hand_position, kinematics.hand_rotation
 
-    def jacobian(self, q):
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
         """Hand Jacobian (6 x dof): linear rows, then angular rows, base-aligned."""
         return self.kinematics(q).jacobian()
 
-    def mass_matrix(self, q):
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia matrix R(x) (for analysis only, never in a law)."""
         return self.kinematics(q).mass_matrix()
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         """Summarise the chain."""
         return (f'RobotModel({self.base_link} -> {self.tip_link}, '
                 f'joints={list(self.joint_names)}, mass={self.body_masses.sum():.3f} kg, '

@@ -7,6 +7,7 @@ limits and dynamics, and link inertials. Errors name the element at fault.
 from dataclasses import dataclass
 import math
 import os
+from typing import Optional
 import xml.etree.ElementTree as ElementTree
 
 import numpy as np
@@ -84,7 +85,7 @@ class UrdfRobot:
     joints: dict
 
     @property
-    def root_link(self):
+    def root_link(self) -> str:
         """Name of the one link that is no joint's child."""
         children = {joint.child for joint in self.joints.values()}
         roots = [name for name in self.links if name not in children]
@@ -92,11 +93,11 @@ class UrdfRobot:
             raise ModelError('robot', roots, 'a URDF needs exactly one root link')
         return roots[0]
 
-    def child_joints(self, link_name):
+    def child_joints(self, link_name: str) -> list['UrdfJoint']:
         """Joints whose parent is ``link_name``, in document order."""
         return [j for j in self.joints.values() if j.parent == link_name]
 
-    def parent_joint(self, link_name):
+    def parent_joint(self, link_name: str) -> Optional['UrdfJoint']:
         """The joint whose child is ``link_name``, or None for the root."""
         for joint in self.joints.values():
             if joint.child == link_name:
@@ -104,7 +105,7 @@ class UrdfRobot:
         return None
 
 
-def rotation_from_rpy(roll, pitch, yaw):
+def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Rotation matrix of URDF fixed-axis roll, pitch, yaw (rad): Rz Ry Rx."""
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
@@ -208,7 +209,7 @@ def _check_name(element, kind, seen):
         raise ModelError(f'{kind}[{name}]', name, f'two <{kind}> elements have this name')
 
 
-def parse_urdf(path_or_xml):
+def parse_urdf(path_or_xml: str) -> UrdfRobot:
     """Parse a URDF file path or XML string.
 
     Args:
@@ -233,12 +234,12 @@ def parse_urdf(path_or_xml):
         raise ModelError('urdf', str(error), 'not well-formed XML') from None
     if root.tag != 'robot':
         raise ModelError('urdf', root.tag, 'root element must be <robot>')
-    links = {}
+    links: dict[str, UrdfLink] = {}
     for element in root.findall('link'):
         _check_name(element, 'link', links)
         link = _parse_link(element)
         links[link.name] = link
-    joints = {}
+    joints: dict[str, UrdfJoint] = {}
     for element in root.findall('joint'):
         _check_name(element, 'joint', joints)
         joint = _parse_joint(element)

@@ -13,8 +13,10 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 import math
 import numbers
+from typing import Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 from takegaki_control.validation import finite_float
@@ -35,7 +37,8 @@ class ReferenceSample:
     acceleration: np.ndarray
 
 
-def as_task_vector(field, value, size=None, error=ConfigError):
+def as_task_vector(field: str, value: ArrayLike, size: Optional[int] = None,
+                   error: type = ConfigError) -> np.ndarray:
     """Convert ``value`` to a fresh finite float64 vector.
 
     Args:
@@ -67,12 +70,12 @@ def as_task_vector(field, value, size=None, error=ConfigError):
     return vector
 
 
-def as_finite_float(field, value):
+def as_finite_float(field: str, value: float) -> float:
     """Return ``value`` as a finite float or raise a configuration error."""
     return finite_float(field, value)
 
 
-def as_positive_float(field, value):
+def as_positive_float(field: str, value: float) -> float:
     """Return ``value`` as a finite float > 0 or raise a configuration error."""
     result = as_finite_float(field, value)
     if result <= 0.0:
@@ -80,7 +83,7 @@ def as_positive_float(field, value):
     return result
 
 
-def as_positive_int(field, value):
+def as_positive_int(field: str, value: int) -> int:
     """Return ``value`` as an int > 0 or raise a configuration error."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigTypeError(field, value, 'an integer')
@@ -90,7 +93,7 @@ def as_positive_int(field, value):
     return result
 
 
-def as_component_index(field, value, size):
+def as_component_index(field: str, value: int, size: int) -> int:
     """Return ``value`` as an index into a task vector of length ``size``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ConfigTypeError(field, value, 'an integer')
@@ -100,7 +103,7 @@ def as_component_index(field, value, size):
     return result
 
 
-def check_time(t_s):
+def check_time(t_s: float) -> float:
     """Return ``t_s`` as a float, raising ``InputError`` if it is not finite."""
     try:
         result = float(t_s)
@@ -123,42 +126,42 @@ class Reference(ABC):
         ConfigError, ConfigTypeError: A parameter is invalid; ``field`` names it.
     """
 
-    def __init__(self, start, target, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, start_time_s: float = 0.0) -> None:
         self._start = as_task_vector('reference.start', start)
         self._target = as_task_vector('reference.target', target, size=self._start.size)
         self._start_time_s = as_finite_float('reference.start_time_s', start_time_s)
         self._delta = self._target - self._start
 
     @property
-    def size(self):
+    def size(self) -> int:
         """int: Number m of task components."""
         return self._start.size
 
     @property
-    def start(self):
+    def start(self) -> np.ndarray:
         """np.ndarray: ȳ at ``start_time_s`` (a copy), shape (m,)."""
         return self._start.copy()
 
     @property
-    def target(self):
+    def target(self) -> np.ndarray:
         """np.ndarray: Final value of ȳ (a copy), shape (m,)."""
         return self._target.copy()
 
     @property
-    def start_time_s(self):
+    def start_time_s(self) -> float:
         """float: Servo time at which the reference starts, s."""
         return self._start_time_s
 
     @property
     @abstractmethod
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: Time after ``start_time_s`` at which ``target`` is reached, s.
 
         ``math.inf`` where it is not known in advance.
         """
 
     @abstractmethod
-    def sample(self, t_s, measured=None):
+    def sample(self, t_s: float, measured: Optional[ArrayLike] = None) -> ReferenceSample:
         """Evaluate the reference at servo time ``t_s``.
 
         Args:
@@ -174,7 +177,8 @@ class Reference(ABC):
     def _with_start(self, start, target, start_time_s):
         """Return a reference of the same kind and parameters."""
 
-    def restarted(self, t_s, new_target, measured=None):
+    def restarted(self, t_s: float, new_target: ArrayLike,
+                  measured: Optional[ArrayLike] = None) -> 'Reference':
         """Start a new reference of this kind from the current ȳ.
 
         A new target mid-run starts a new reference from the current ȳ
@@ -206,7 +210,7 @@ class Reference(ABC):
         """Return a sample holding ``position`` (copied) at rest."""
         return ReferenceSample(position.copy(), np.zeros(self.size), np.zeros(self.size))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         """Return a short description with the kind, start, target and timing."""
         return (f'{type(self).__name__}(start={self._start.tolist()}, '
                 f'target={self._target.tolist()}, start_time_s={self._start_time_s}, '
@@ -220,7 +224,7 @@ class TimedReference(Reference):
     the motion in between.
     """
 
-    def sample(self, t_s, measured=None):
+    def sample(self, t_s: float, measured: Optional[ArrayLike] = None) -> ReferenceSample:
         """Return (ȳ, ẏ̄, ÿ̄) at ``t_s``; ``measured`` is not used."""
         elapsed_s = check_time(t_s) - self._start_time_s
         if elapsed_s < 0.0:

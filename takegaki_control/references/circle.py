@@ -9,6 +9,7 @@ of a discontinuous ẏ̄, §6.2(2)a) without changing the angle turned.
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.references.base import (
@@ -49,8 +50,9 @@ class CircleReference(TimedReference):
         start_time_s: Servo time at which the motion starts, s.
     """
 
-    def __init__(self, start, target, angle_index, period_s=10.0, turns=1.0, direction=1,
-                 ramp_s=0.0, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, angle_index: int,
+                 period_s: float = 10.0, turns: float = 1.0, direction: int = 1,
+                 ramp_s: float = 0.0, start_time_s: float = 0.0) -> None:
         super().__init__(start, target, start_time_s)
         self._angle_index = as_component_index('reference.angle_index', angle_index, self.size)
         self._period_s = as_positive_float('reference.period_s', period_s)
@@ -73,32 +75,32 @@ class CircleReference(TimedReference):
         self._delta = self._target - self._start
 
     @property
-    def angle_index(self):
+    def angle_index(self) -> int:
         """int: Index of the angle component."""
         return self._angle_index
 
     @property
-    def period_s(self):
+    def period_s(self) -> float:
         """float: Time for one turn, s."""
         return self._period_s
 
     @property
-    def turns(self):
+    def turns(self) -> float:
         """float: Number of turns."""
         return self._turns
 
     @property
-    def direction(self):
+    def direction(self) -> int:
         """int: +1 or −1, the sense of rotation."""
         return self._direction
 
     @property
-    def ramp_s(self):
+    def ramp_s(self) -> float:
         """float: Duration of the smooth start and of the smooth stop, s."""
         return self._ramp_s
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: T = turns·period + ramp_s, s."""
         return self._turns * self._period_s + self._ramp_s
 

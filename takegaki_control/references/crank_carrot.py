@@ -1,12 +1,14 @@
 """Crank "carrot" reference of §7.4(3) (SPEC §2.4)."""
 
 import math
+from typing import Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import InputError
 from takegaki_control.references.base import (
-    as_component_index, as_positive_float, check_time, Reference)
+    as_component_index, as_positive_float, check_time, Reference, ReferenceSample)
 
 
 class CrankCarrotReference(Reference):
@@ -36,7 +38,8 @@ class CrankCarrotReference(Reference):
         start_time_s: Servo time at which the carrot starts, s.
     """
 
-    def __init__(self, start, target, angle_index, lead_rad, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, angle_index: int, lead_rad: float,
+                 start_time_s: float = 0.0) -> None:
         super().__init__(start, target, start_time_s)
         self._angle_index = as_component_index('reference.angle_index', angle_index, self.size)
         self._lead_rad = as_positive_float('reference.lead_rad', lead_rad)
@@ -48,22 +51,22 @@ class CrankCarrotReference(Reference):
         self._held_start[index] = self._carrot_angle
 
     @property
-    def angle_index(self):
+    def angle_index(self) -> int:
         """int: Index of the angle component."""
         return self._angle_index
 
     @property
-    def lead_rad(self):
+    def lead_rad(self) -> float:
         """float: Carrot lead Δφ, rad."""
         return self._lead_rad
 
     @property
-    def carrot_angle(self):
+    def carrot_angle(self) -> float:
         """float: Current carrot angle φ̄, rad."""
         return self._carrot_angle
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: ``math.inf``: when the final angle is reached depends on the arm."""
         return math.inf
 
@@ -87,7 +90,7 @@ class CrankCarrotReference(Reference):
                 carrot = self._final_angle
         return carrot
 
-    def sample(self, t_s, measured=None):
+    def sample(self, t_s: float, measured: Optional[ArrayLike] = None) -> ReferenceSample:
         """Return the carrot reference for the measured task value.
 
         Args:

@@ -1,6 +1,7 @@
 """Cubic (smooth rest-to-rest) reference of Fig. 6-9 (SPEC §2.4)."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.references.base import (
     as_positive_float, ReferenceSample, TimedReference)
@@ -21,12 +22,13 @@ class CubicReference(TimedReference):
         start_time_s: Servo time at which the motion starts, s.
     """
 
-    def __init__(self, start, target, duration_s, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, duration_s: float,
+                 start_time_s: float = 0.0) -> None:
         super().__init__(start, target, start_time_s)
         self._duration_s = as_positive_float('reference.duration_s', duration_s)
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: T, s."""
         return self._duration_s
 

@@ -1,6 +1,10 @@
 """Build a reference from its configuration (kind name and parameters)."""
 
+from typing import Any
+
+from numpy.typing import ArrayLike
 from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.references.base import Reference
 from takegaki_control.references.circle import CircleReference
 from takegaki_control.references.crank_carrot import CrankCarrotReference
 from takegaki_control.references.cubic import CubicReference
@@ -27,7 +31,7 @@ REFERENCE_KINDS = tuple(_KINDS)
 """tuple[str, ...]: Valid values of ``reference.kind``."""
 
 
-def reference_parameters(kind):
+def reference_parameters(kind: str) -> dict[str, Any]:
     """Return the parameter names and defaults of ``kind``.
 
     Args:
@@ -44,7 +48,8 @@ def reference_parameters(kind):
             for name, default in _KINDS[kind][1].items()}
 
 
-def make_reference(kind, start, target, start_time_s=0.0, **params):
+def make_reference(kind: str, start: ArrayLike, target: ArrayLike, start_time_s: float = 0.0,
+                   **params: Any) -> Reference:
     """Build and validate a reference.
 
     Args:

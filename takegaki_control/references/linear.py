@@ -1,6 +1,7 @@
 """Linear reference with velocity of Fig. 6-6 (SPEC §2.4)."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.references.base import (
     as_positive_float, ReferenceSample, TimedReference)
@@ -19,13 +20,14 @@ class LinearReference(TimedReference):
         start_time_s: Servo time at which the motion starts, s.
     """
 
-    def __init__(self, start, target, duration_s, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, duration_s: float,
+                 start_time_s: float = 0.0) -> None:
         super().__init__(start, target, start_time_s)
         self._duration_s = as_positive_float('reference.duration_s', duration_s)
         self._velocity = self._delta / self._duration_s
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: T, s."""
         return self._duration_s
 

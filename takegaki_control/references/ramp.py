@@ -1,8 +1,10 @@
 """Staircase ramp of §7.3: ȳ advances by Δy/n every n_c servo cycles (SPEC §2.4)."""
 
 import math
+from typing import Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.references.base import (
     as_positive_float, as_positive_int, check_time, Reference, ReferenceSample)
@@ -30,33 +32,34 @@ class RampReference(Reference):
         start_time_s: Servo time of cycle 0, s.
     """
 
-    def __init__(self, start, target, steps_n, cycles_per_step, period_s, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, steps_n: int, cycles_per_step: int,
+                 period_s: float, start_time_s: float = 0.0) -> None:
         super().__init__(start, target, start_time_s)
         self._steps_n = as_positive_int('reference.steps_n', steps_n)
         self._cycles_per_step = as_positive_int('reference.cycles_per_step', cycles_per_step)
         self._period_s = as_positive_float('reference.period_s', period_s)
 
     @property
-    def steps_n(self):
+    def steps_n(self) -> int:
         """int: Number n of increments."""
         return self._steps_n
 
     @property
-    def cycles_per_step(self):
+    def cycles_per_step(self) -> int:
         """int: Servo cycles n_c between increments."""
         return self._cycles_per_step
 
     @property
-    def period_s(self):
+    def period_s(self) -> float:
         """float: Servo period Δt, s."""
         return self._period_s
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: T = n·n_c·Δt, s."""
         return self._steps_n * self._cycles_per_step * self._period_s
 
-    def steps_done(self, t_s):
+    def steps_done(self, t_s: float) -> int:
         """Return the number of increments applied at servo time ``t_s`` (0…n)."""
         elapsed_s = check_time(t_s) - self._start_time_s
         if elapsed_s < 0.0:
@@ -64,7 +67,7 @@ class RampReference(Reference):
         cycles = math.floor(elapsed_s / self._period_s + _CYCLE_TOLERANCE)
         return min(cycles // self._cycles_per_step, self._steps_n)
 
-    def sample(self, t_s, measured=None):
+    def sample(self, t_s: float, measured: Optional[ArrayLike] = None) -> ReferenceSample:
         """Return the staircase value at ``t_s`` with zero velocity and acceleration."""
         steps = self.steps_done(t_s)
         if steps == 0:

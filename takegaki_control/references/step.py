@@ -1,6 +1,9 @@
 """Step reference: ȳ jumps to the target (SPEC §2.4)."""
 
-from takegaki_control.references.base import check_time, Reference
+from typing import Optional
+
+from numpy.typing import ArrayLike
+from takegaki_control.references.base import check_time, Reference, ReferenceSample
 
 
 class StepReference(Reference):
@@ -13,11 +16,11 @@ class StepReference(Reference):
     """
 
     @property
-    def duration_s(self):
+    def duration_s(self) -> float:
         """float: 0, the target is reached at ``start_time_s``."""
         return 0.0
 
-    def sample(self, t_s, measured=None):
+    def sample(self, t_s: float, measured: Optional[ArrayLike] = None) -> ReferenceSample:
         """Return the held start before ``start_time_s``, the target after."""
         if check_time(t_s) < self._start_time_s:
             return self._held(self._start)

@@ -1,10 +1,13 @@
 """Cylindrical coordinates (r, phi, z) of the hand about a vertical axis."""
 
 import math
+from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 COMPONENTS = ('r', 'phi', 'z')
@@ -28,7 +31,8 @@ class Cylindrical(TaskCoordinate):
         centre_world: A point of the axis in the base frame, m.
     """
 
-    def __init__(self, model, names, centre_world=(0.0, 0.0, 0.0)):
+    def __init__(self, model: RobotModel, names: Sequence[str],
+                 centre_world: ArrayLike = (0.0, 0.0, 0.0)) -> None:
         """Select components and the axis."""
         for name in names:
             if name not in COMPONENTS:

@@ -1,11 +1,13 @@
 """Hand orientation components: base-frame components of the hand frame's axes."""
 
 import re
+from typing import Sequence
 
 import numpy as np
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.model.chain_kernel import HAND_AXIS
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 COMPONENT_PATTERN = re.compile(r'^e([123])([xyz])$')
@@ -24,7 +26,7 @@ class HandOrientation(TaskCoordinate):
         names: Component names like ``'e2x'``, ``'e3x'``.
     """
 
-    def __init__(self, model, names):
+    def __init__(self, model: RobotModel, names: Sequence[str]) -> None:
         """Parse the component names."""
         picks = []
         for name in names:

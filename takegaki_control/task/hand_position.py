@@ -2,6 +2,7 @@
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.model.chain_kernel import HAND_POSITION
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 AXES = 'xyz'
@@ -15,7 +16,7 @@ class HandPosition(TaskCoordinate):
         axes: Which components, a subset of ``'xyz'`` in any order.
     """
 
-    def __init__(self, model, axes='xyz'):
+    def __init__(self, model: RobotModel, axes: str = 'xyz') -> None:
         """Select the components."""
         if not axes or any(axis not in AXES for axis in axes) or len(set(axes)) != len(axes):
             raise ConfigError('servo_system', axes, "expected distinct axes from 'xyz'")

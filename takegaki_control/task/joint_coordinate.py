@@ -4,6 +4,7 @@ import numpy as np
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.model.chain_kernel import LINEAR
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 
@@ -15,7 +16,7 @@ class JointCoordinate(TaskCoordinate):
         joint_name: Name of a movable joint of the model's chain.
     """
 
-    def __init__(self, model, joint_name):
+    def __init__(self, model: RobotModel, joint_name: str) -> None:
         """Select the joint by name."""
         if joint_name not in model.joint_names:
             raise ConfigError('servo_system', joint_name,

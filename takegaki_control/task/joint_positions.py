@@ -4,12 +4,18 @@ The one inverse kinematics of the package: ``Servo`` (the target gravity bias),
 the runners and check-gains use it.
 """
 
+from typing import Optional, TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.task.joint_coordinate import JointCoordinate
 from takegaki_control.task.linear_joint_map import LinearJointMap
 from takegaki_control.validation import wrap_angle
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from takegaki_control.task.task_space import TaskSpace
 
 #: Newton iterations of :func:`joint_positions` before it gives up.
 IK_ITERATIONS = 200
@@ -19,7 +25,7 @@ IK_TOLERANCE = 1e-10
 IK_DAMPING = 1e-6
 
 
-def joint_space_map(task):
+def joint_space_map(task: 'TaskSpace') -> Optional[np.ndarray]:
     """The constant invertible M of a joint servo system y = M x, or None.
 
     Only then is the joint position of a task target defined without inverse
@@ -41,7 +47,8 @@ def joint_space_map(task):
     return matrix
 
 
-def joint_positions(task, target, start, field='target', joint_map=None):
+def joint_positions(task: 'TaskSpace', target: ArrayLike, start: Optional[ArrayLike],
+                    field: str = 'target', joint_map: Optional[np.ndarray] = None) -> np.ndarray:
     """Joint positions q with f(q) = ``target``.
 
     For a joint servo system y = M x (``joint_map`` given, or found by

@@ -1,9 +1,13 @@
 """A fixed linear map of the joint positions, y = M x."""
 
+from typing import Mapping, Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError
 from takegaki_control.model.chain_kernel import LINEAR
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 
@@ -19,7 +23,7 @@ class LinearJointMap(TaskCoordinate):
         matrix: (len(names) x dof) map M.
     """
 
-    def __init__(self, model, names, matrix):
+    def __init__(self, model: RobotModel, names: Sequence[str], matrix: ArrayLike) -> None:
         """Store the map after checking its shape."""
         matrix = np.array(matrix, dtype=float, ndmin=2)
         if matrix.shape != (len(names), model.dof) or not np.all(np.isfinite(matrix)):
@@ -29,7 +33,8 @@ class LinearJointMap(TaskCoordinate):
         self.matrix = matrix
 
     @classmethod
-    def from_weights(cls, model, name, weights):
+    def from_weights(cls, model: RobotModel, name: str,
+                     weights: Mapping[str, float]) -> 'LinearJointMap':
         """One component from ``{joint_name: weight}`` (other joints weigh 0)."""
         if not isinstance(weights, dict):
             raise ConfigError(f'servo_system.{name}.weights', weights,

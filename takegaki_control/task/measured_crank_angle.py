@@ -5,6 +5,7 @@ import math
 import numpy as np
 
 from takegaki_control.errors import ConfigError, InputError
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.task_coordinate import TaskCoordinate
 
 
@@ -25,7 +26,8 @@ class MeasuredCrankAngle(TaskCoordinate):
         zero_angle_rad: Base-frame direction of the sensor's zero, rad from +x.
     """
 
-    def __init__(self, model, name='crank', radius_m=1.0, zero_angle_rad=0.0):
+    def __init__(self, model: RobotModel, name: str = 'crank', radius_m: float = 1.0,
+                 zero_angle_rad: float = 0.0) -> None:
         """Set the sensor name and controller radius."""
         if not (math.isfinite(radius_m) and radius_m > 0.0):
             raise ConfigError('crank_radius_m', radius_m, 'must be finite and > 0')

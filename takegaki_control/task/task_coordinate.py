@@ -1,11 +1,14 @@
 """Abstract base of every task coordinate y = f(x) with its Jacobian J = df/dx."""
 
 from abc import ABC, abstractmethod
+from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.model.chain_kernel import PYTHON
 from takegaki_control.model.kinematics import Kinematics
+from takegaki_control.model.robot_model import RobotModel
 
 
 class TaskCoordinate(ABC):
@@ -23,14 +26,15 @@ class TaskCoordinate(ABC):
             (the servo then takes its error on the circle, in (-pi, pi]).
     """
 
-    def __init__(self, model, names, periodic=None):
+    def __init__(self, model: RobotModel, names: Sequence[str],
+                 periodic: Optional[Sequence[bool]] = None) -> None:
         """Set the model, the component names and which components are periodic."""
         self.model = model
         self.names = tuple(names)
         self.periodic = tuple(periodic) if periodic is not None else (False,) * len(self.names)
 
     @property
-    def dimension(self):
+    def dimension(self) -> int:
         """Number of components."""
         return len(self.names)
 
@@ -39,11 +43,13 @@ class TaskCoordinate(ABC):
             return q_or_kinematics
         return self.model.kinematics(np.asarray(q_or_kinematics, dtype=float))
 
-    def value(self, q, measured=None):
+    def value(self, q: Union[ArrayLike, Kinematics],
+              measured: Optional[Mapping[str, float]] = None) -> np.ndarray:
         """Task value y (dimension,) at joint positions or a forward pass ``q``."""
         return self._value(self._kinematics(q), measured)
 
-    def jacobian(self, q, measured=None):
+    def jacobian(self, q: Union[ArrayLike, Kinematics],
+                 measured: Optional[Mapping[str, float]] = None) -> np.ndarray:
         """Jacobian dy/dx (dimension x dof) at ``q`` (positions or forward pass)."""
         return self._jacobian(self._kinematics(q), measured)
 
@@ -68,6 +74,6 @@ class TaskCoordinate(ABC):
     def _jacobian(self, kinematics, measured):
         """Return dy/dx from a forward pass."""
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         """Show the class and component names."""
         return f'{type(self).__name__}({", ".join(self.names)})'

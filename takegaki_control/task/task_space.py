@@ -1,9 +1,14 @@
 """A servo system: an ordered list of task coordinates, stacked into y and J."""
 
+from typing import Mapping, Optional, Sequence, Union
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.model.chain_kernel import gather_task, PYTHON
+from takegaki_control.model.kinematics import Kinematics
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.cylindrical import COMPONENTS as CYLINDRICAL_COMPONENTS
 from takegaki_control.task.cylindrical import Cylindrical
 from takegaki_control.task.hand_orientation import COMPONENT_PATTERN, HandOrientation
@@ -17,7 +22,7 @@ PRESETS = ('joint', 'cartesian', 'cylindrical')
 ORIENTATION_PRESET = ('e2x', 'e2y', 'e3x')
 
 
-def preset_components(model, preset):
+def preset_components(model: RobotModel, preset: str) -> list[str]:
     """Component names of a named servo system for ``model``.
 
     ``joint``: every joint. ``cartesian``: x, y, z, plus the thesis's
@@ -107,7 +112,7 @@ class TaskSpace:
         periodic: (m,) bool, components that are angles modulo 2 pi.
     """
 
-    def __init__(self, model, coordinates):
+    def __init__(self, model: RobotModel, coordinates: Sequence[TaskCoordinate]) -> None:
         """Stack the coordinates; component names must be unique."""
         self.model = model
         self.coordinates = tuple(coordinates)
@@ -121,7 +126,9 @@ class TaskSpace:
         duplicates = sorted({n for n in self.names if self.names.count(n) > 1})
         if duplicates:
             raise ConfigError('servo_system', duplicates, 'component names must be unique')
-        linear_rows, plan, self._python = [], [], []
+        linear_rows: list = []
+        plan: list = []
+        self._python = []
         for coordinate in self.coordinates:
             rows = slice(len(plan), len(plan) + coordinate.dimension)
             coordinate_plan = coordinate._plan(linear_rows)
@@ -129,10 +136,11 @@ class TaskSpace:
                 self._python.append((coordinate, rows))
             plan.extend(coordinate_plan)
         self._plan = np.array(plan, dtype=np.int64)
-        self._linear = np.array(linear_rows or [np.zeros(model.dof)], dtype=float)
+        self._linear = np.array(linear_rows or [np.zeros(model.dof)], dtype=np.float64)
 
     @classmethod
-    def from_spec(cls, model, spec, cylinder_centre=(0.0, 0.0, 0.0)):
+    def from_spec(cls, model: RobotModel, spec: Union[str, Sequence],
+                  cylinder_centre: ArrayLike = (0.0, 0.0, 0.0)) -> 'TaskSpace':
         """Build from a preset name or a list of component names/mappings.
 
         Args:
@@ -152,16 +160,17 @@ class TaskSpace:
         return cls(model, _merged([_component(model, item, cylinder_centre) for item in spec]))
 
     @property
-    def dimension(self):
+    def dimension(self) -> int:
         """Number of task components m."""
         return len(self.names)
 
     @property
-    def needs_measurements(self):
+    def needs_measurements(self) -> tuple[str, ...]:
         """Names of sensor readings the coordinates need (e.g. ``('crank',)``)."""
         return tuple(c.names[0] for c in self.coordinates if isinstance(c, MeasuredCrankAngle))
 
-    def evaluate(self, q, measured=None):
+    def evaluate(self, q: Union[ArrayLike, Kinematics],
+                 measured: Optional[Mapping[str, float]] = None) -> tuple[np.ndarray, np.ndarray]:
         """Task value and Jacobian at ``q`` (positions or a ``Kinematics``).
 
         Returns:
@@ -175,10 +184,12 @@ class TaskSpace:
             value[rows], jacobian[rows] = coordinate._evaluate(kinematics, measured)
         return value, jacobian
 
-    def value(self, q, measured=None):
+    def value(self, q: Union[ArrayLike, Kinematics],
+              measured: Optional[Mapping[str, float]] = None) -> np.ndarray:
         """Task value y (m,) at ``q``."""
         return self.evaluate(q, measured)[0]
 
-    def jacobian(self, q, measured=None):
+    def jacobian(self, q: Union[ArrayLike, Kinematics],
+                 measured: Optional[Mapping[str, float]] = None) -> np.ndarray:
         """Task Jacobian (m x dof) at ``q``."""
         return self.evaluate(q, measured)[1]
