@@ -34,7 +34,7 @@ def test_a_complete_search_examines_every_box_once():
 
 
 def test_the_budget_leaves_boxes_pending():
-    """A budget of 4 examines exactly 4 boxes and returns the unexamined ones, which tile [0, 1]."""
+    """A budget of 4 examines exactly 4 boxes; the unexamined ones returned tile [0, 1]."""
     (low, high, evaluated), _ = _interval_search(4)
     # 1 box, then its 2 halves, then 1 of the 4 quarters (the budget): 3 quarters, 2 eighths.
     assert evaluated == 4 and len(low) == 5
@@ -56,8 +56,8 @@ def test_keys_order_the_pending_boxes():
     def by_keys(low, high):
         order_by_keys.append(low[:, 0].copy())
         index = np.flatnonzero((high - low)[:, 0] > 0.25)
-        return index, np.zeros(len(index), dtype=int), -np.concatenate([low[index, 0],
-                                                                         high[index, 0]])
+        keys = -np.concatenate([low[index, 0], high[index, 0]])
+        return index, np.zeros(len(index), dtype=int), keys
 
     def by_function(low, high):
         order_by_function.append(low[:, 0].copy())

@@ -1,8 +1,13 @@
 """Adaptive acceleration and disturbance compensation: (5-4), (5-11), (5-15)."""
 
+from typing import Optional, TYPE_CHECKING
+
 import numpy as np
 
 from takegaki_control.model.compiled import njit
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from takegaki_control.law.servo_config import AdaptiveConfig
 
 
 class AdaptiveCompensator:
@@ -23,13 +28,13 @@ class AdaptiveCompensator:
         config: ``AdaptiveConfig``.
     """
 
-    def __init__(self, config):
+    def __init__(self, config: 'AdaptiveConfig') -> None:
         """Start from the configured initial gains."""
         self.config = config
-        self._coefficients = None
+        self._coefficients: Optional[tuple] = None
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Back to the configured initial gains."""
         config = self.config
         self.K1 = config.K1.copy()
@@ -37,7 +42,9 @@ class AdaptiveCompensator:
         self.K3 = config.K3.copy()
         self.k = config.k.copy()
 
-    def task_force(self, error, error_rate, reference_acceleration, acceleration_on=True):
+    def task_force(self, error: np.ndarray, error_rate: np.ndarray,
+                   reference_acceleration: np.ndarray,
+                   acceleration_on: bool = True) -> np.ndarray:
         """Task-space term of (5-4) that J^T maps to torque, with the sign of W e.
 
         Returns:
@@ -48,7 +55,9 @@ class AdaptiveCompensator:
             force -= self.K3 @ reference_acceleration
         return force  # (5-4)
 
-    def adapt(self, error, error_rate, reference_acceleration, period_s, acceleration_on=True):
+    def adapt(self, error: np.ndarray, error_rate: np.ndarray,
+              reference_acceleration: np.ndarray, period_s: float,
+              acceleration_on: bool = True) -> None:
         """Advance K1, K2, K3, k by one servo period (5-11)."""
         config = self.config
         if self._coefficients is None or self._coefficients[0] is not config:

@@ -1,8 +1,12 @@
 """Integral action of (4-15) with its switch-on rule and anti-windup."""
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from takegaki_control.law.servo_config import IntegralConfig
 
 
 class IntegralAction:
@@ -21,28 +25,29 @@ class IntegralAction:
         task_size: Number of task components m.
     """
 
-    def __init__(self, config, task_size):
+    def __init__(self, config: 'IntegralConfig', task_size: int) -> None:
         """Start with a zero integral."""
         self.config = config
         self.value = np.zeros(task_size)
         self.started = False
 
-    def reset(self):
+    def reset(self) -> None:
         """Zero the integral."""
         self.value[:] = 0.0
         self.started = False
 
-    def switch_on_s(self, reference_start_s, reference_duration_s):
+    def switch_on_s(self, reference_start_s: float, reference_duration_s: float) -> float:
         """Servo time from which the integral acts, s (-inf: always, inf: never)."""
         start = self.config.start
         if start == 'never':
             return math.inf
         if start == 'always':
             return -math.inf
-        delay = reference_duration_s if start == 'after_reference' else start
+        delay = reference_duration_s if start == 'after_reference' else float(start)
         return reference_start_s + delay if math.isfinite(delay) else math.inf
 
-    def accumulate(self, error, period_s, gain, frozen):
+    def accumulate(self, error: np.ndarray, period_s: float, gain: np.ndarray,
+                   frozen: np.ndarray) -> None:
         """Add error * period where not ``frozen`` (a boolean mask), then bound it.
 
         Args:

@@ -5,6 +5,8 @@ node hands the message's fields over, gets (q, q_dot) or an ``InputError``
 naming the field (plausibility is the servo's, ``Servo.step``).
 """
 
+from typing import Optional, Sequence
+
 import numpy as np
 
 from takegaki_control.errors import InputError
@@ -17,9 +19,9 @@ class JointStateReader:
         joint_names: The model's joint names, in its order.
     """
 
-    def __init__(self, joint_names):
+    def __init__(self, joint_names: Sequence[str]) -> None:
         self.joint_names = tuple(joint_names)
-        self._names = None
+        self._names: Optional[list] = None
         self._index = None
 
     def _map_names(self, names):
@@ -35,7 +37,8 @@ class JointStateReader:
             raise InputError('joint_states.name', list(names), f'missing joint(s) {missing}')
         return np.array([positions[name] for name in self.joint_names], dtype=np.intp)
 
-    def read(self, names, position, velocity, use_velocity=True):
+    def read(self, names: Sequence[str], position: Sequence[float], velocity: Sequence[float],
+             use_velocity: bool = True) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """Return (q, q_dot) in model order; q_dot is None without velocities.
 
         Args:

@@ -28,15 +28,19 @@ bounds reject such values where they enter, naming the field and the bound:
 """
 
 import math
+from typing import Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import InputError
+from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.cylindrical import Cylindrical
 from takegaki_control.task.hand_orientation import HandOrientation
 from takegaki_control.task.hand_position import HandPosition
 from takegaki_control.task.joint_coordinate import JointCoordinate
 from takegaki_control.task.linear_joint_map import LinearJointMap
+from takegaki_control.task.task_space import TaskSpace
 
 #: Largest |entry| of any gain or adaptation rate, in the gain's units.
 GAIN_MAX = 1e6
@@ -68,7 +72,7 @@ class StateBounds:
         velocity_max: (n,) largest plausible |velocity|.
     """
 
-    def __init__(self, model):
+    def __init__(self, model: RobotModel) -> None:
         lower, upper = model.lower_limits, model.upper_limits
         limited = np.isfinite(lower) & np.isfinite(upper)
         margin = np.where(limited, np.maximum(upper - lower, MARGIN_MIN), 0.0)
@@ -82,7 +86,7 @@ class StateBounds:
         self._position_high = self.position_high.tolist()
         self._velocity_max = self.velocity_max.tolist()
 
-    def check_stamp(self, t_s):
+    def check_stamp(self, t_s: float) -> float:
         """Return ``t_s`` as a float; raise InputError (field ``stamp``) unless plausible."""
         try:
             t_s = float(t_s)
@@ -94,7 +98,7 @@ class StateBounds:
             raise InputError('stamp', t_s, f'|stamp| must be <= {STAMP_MAX_S:g} s')
         return t_s
 
-    def check_position(self, q):
+    def check_position(self, q: ArrayLike) -> np.ndarray:
         """Return q as a float array; raise InputError (field ``position``) unless plausible."""
         q = np.asarray(q, dtype=np.float64)
         if q.shape == self.position_low.shape and all(
@@ -111,7 +115,7 @@ class StateBounds:
                              f'{self.position_high[j]:.6g}]: one joint range beyond)')
         return q
 
-    def check_velocity(self, q_dot):
+    def check_velocity(self, q_dot: ArrayLike) -> np.ndarray:
         """Return q_dot as a float array; raise InputError (``velocity``) unless plausible."""
         q_dot = np.asarray(q_dot, dtype=np.float64)
         if q_dot.shape == self.velocity_max.shape and all(
@@ -129,7 +133,7 @@ class StateBounds:
         return q_dot
 
     @staticmethod
-    def check_reading(name, value):
+    def check_reading(name: str, value: float) -> float:
         """Return a sensor reading as a float; raise InputError (``measured.<name>``)."""
         try:
             value = float(value)
@@ -161,11 +165,13 @@ class TargetBounds:
         low, high: (m,) per-component interval of a reachable target.
     """
 
-    def __init__(self, task):
+    def __init__(self, task: TaskSpace) -> None:
         model = task.model
         reach = model.reach_m
         self.names = task.names
-        low, high, self._norms = [], [], []
+        low: list[float] = []
+        high: list[float] = []
+        self._norms: list = []
         joint_low = np.where(np.isfinite(model.lower_limits), model.lower_limits,
                              -UNLIMITED_POSITION_MAX)
         joint_high = np.where(np.isfinite(model.upper_limits), model.upper_limits,
@@ -204,7 +210,7 @@ class TargetBounds:
         self.low = np.array(low, dtype=float) - _TOLERANCE
         self.high = np.array(high, dtype=float) + _TOLERANCE
 
-    def problem(self, target):
+    def problem(self, target: np.ndarray) -> Optional[str]:
         """Why ``target`` (m,) is not reachable, or None if it is."""
         outside = (target < self.low) | (target > self.high)
         if outside.any():
@@ -218,7 +224,7 @@ class TargetBounds:
                         f"base, beyond the arm's reach of {reach:.6g} m")
         return None
 
-    def delta_problem(self, delta):
+    def delta_problem(self, delta: np.ndarray) -> Optional[str]:
         """Why ``delta`` (m,) moves further than any component's range, or None."""
         width = self.high - self.low
         outside = np.abs(delta) > width

@@ -22,17 +22,21 @@ within the effort limits.
 
 from dataclasses import dataclass, replace
 import math
-from typing import Optional
+from typing import Any, cast, Iterable, Mapping, Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.adaptation import AdaptiveCompensator
 from takegaki_control.law.integral_action import IntegralAction
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
+from takegaki_control.law.servo_config import AdaptiveConfig, ServoConfig
 from takegaki_control.law.time_base import TimeBase
 from takegaki_control.law.velocity_estimator import VelocityEstimator
-from takegaki_control.references import make_reference
+from takegaki_control.model.kinematics import Kinematics
+from takegaki_control.model.robot_model import RobotModel
+from takegaki_control.references import make_reference, Reference
 from takegaki_control.task import TaskSpace
 from takegaki_control.task.joint_positions import joint_space_map
 from takegaki_control.validation import wrap_angle
@@ -105,7 +109,8 @@ class Servo:
             a joint servo system.
     """
 
-    def __init__(self, model, config, clock_jump_s=None):
+    def __init__(self, model: RobotModel, config: ServoConfig,
+                 clock_jump_s: Optional[float] = None) -> None:
         """Build the task space, integral and adaptation state from the config."""
         self.model = model
         self.config = config
@@ -132,17 +137,17 @@ class Servo:
         self.integral = IntegralAction(config.integral, self.task.dimension)
         self.adaptive = (None if config.adaptive is None
                          else AdaptiveCompensator(config.adaptive))
-        self.reference = None
-        self._pending_target = None
+        self.reference: Optional[Reference] = None
+        self._pending_target: Optional[np.ndarray] = None
         self._bias_cache = None
         self._continuous_y = None
 
     @property
-    def names(self):
+    def names(self) -> tuple[str, ...]:
         """Task component names."""
         return self.task.names
 
-    def update_gains(self, changes):
+    def update_gains(self, changes: Mapping[str, Any]) -> None:
         """Replace some of W, Q1, Q2, S atomically (all validated before any applies).
 
         The integral state is kept as the integral of the error, so a new S
@@ -154,7 +159,8 @@ class Servo:
         self.gains = self.gains.updated(changes)
         self.config = replace(self.config, gains=self.gains)
 
-    def update_adaptive(self, adaptive, reset_gains=()):
+    def update_adaptive(self, adaptive: AdaptiveConfig,
+                        reset_gains: Iterable[str] = ()) -> None:
         """Take new adaptation settings (rates, Lambda, cut-off) from the next cycle.
 
         Args:
@@ -177,7 +183,7 @@ class Servo:
         self.adaptive.config = adaptive
         self.config = replace(self.config, adaptive=adaptive)
 
-    def set_target(self, target):
+    def set_target(self, target: ArrayLike) -> None:
         """A new final target; from the next cycle the reference restarts from y_ref there.
 
         Args:
@@ -196,7 +202,7 @@ class Servo:
             raise InputError('target', target.tolist(), problem)
         self._pending_target = target
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the reference, integral, adaptation and velocity history."""
         self.reference = None
         self._pending_target = None
@@ -262,7 +268,8 @@ class Servo:
             self._pending_target = None
         return self.reference.sample(t_s, measured=y)
 
-    def step(self, t_s, q, q_dot=None, measured=None):
+    def step(self, t_s: float, q: ArrayLike, q_dot: Optional[ArrayLike] = None,
+             measured: Optional[Mapping[str, float]] = None) -> tuple[np.ndarray, 'ServoRecord']:
         """One servo cycle.
 
         Args:
@@ -314,14 +321,14 @@ class Servo:
         if self._periodic is not None:
             error[self._periodic] = wrap_angle(error[self._periodic])
         error_rate = y_dot - sample.velocity if self.config.velocity_feedforward else y_dot
-        reference = self.reference
+        reference = cast(Reference, self.reference)  # set by _reference_sample
         switch_on_s = self.integral.switch_on_s(reference.start_time_s, reference.duration_s)
         integral_on = t_s >= switch_on_s
         if self.adaptive is None:
             task_force = gains.W @ error + gains.Q2 @ error_rate  # (3-19), (4-3)
             stiffness = gains.W
         else:
-            acceleration_on = not (self.config.adaptive.k3_cutoff
+            acceleration_on = not (self.adaptive.config.k3_cutoff
                                    and t_s > reference.start_time_s + reference.duration_s / 2)
             task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
                                                   acceleration_on)  # (5-4)
@@ -368,13 +375,13 @@ class Servo:
             time_event=time_step.kind, states_missed=time_step.missed)
         return torque, record
 
-    def safe_torque(self, kinematics_or_q):
+    def safe_torque(self, kinematics_or_q: Union[Kinematics, ArrayLike]) -> np.ndarray:
         """The safe command g(x) within the effort limits (zeros if g(x) is not finite).
 
         Args:
             kinematics_or_q: A forward pass or joint positions.
         """
-        kinematics = kinematics_or_q
+        kinematics: Any = kinematics_or_q
         if not hasattr(kinematics, 'gravity'):
             kinematics = self.model.kinematics(np.asarray(kinematics_or_q, dtype=float))
         gravity = kinematics.gravity()

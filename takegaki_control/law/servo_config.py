@@ -7,13 +7,14 @@ same mistake gets the same message everywhere. Every error names the field.
 from dataclasses import dataclass, field, replace
 import math
 import numbers
-from typing import Optional
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.law.plausibility import GAIN_MAX, TargetBounds
-from takegaki_control.references import make_reference, REFERENCE_KINDS
+from takegaki_control.model.robot_model import RobotModel
+from takegaki_control.references import make_reference, Reference, REFERENCE_KINDS
 from takegaki_control.task import TaskSpace
 from takegaki_control.task.joint_positions import joint_space_map
 from takegaki_control.validation import (choice, finite_float, float_vector, gain_matrix, mapping,
@@ -44,7 +45,8 @@ class Gains:
     NAMES = ('W', 'Q1', 'Q2', 'S')
 
     @classmethod
-    def from_dict(cls, values, task_size, joint_size, prefix='gains'):
+    def from_dict(cls, values: Optional[Mapping[str, Any]], task_size: int, joint_size: int,
+                  prefix: str = 'gains') -> 'Gains':
         """Parse ``{W, Q1, Q2, S}`` (diagonal lists or matrices); missing ones are zero."""
         values = mapping(prefix, values, cls.NAMES)
         sizes = {'W': task_size, 'Q1': joint_size, 'Q2': task_size, 'S': task_size}
@@ -52,7 +54,7 @@ class Gains:
                                         values.get(name, 0.0), sizes[name], GAIN_MAX)
                       for name in cls.NAMES})
 
-    def updated(self, changes, prefix=''):
+    def updated(self, changes: Mapping[str, Any], prefix: str = '') -> 'Gains':
         """A copy with some gains replaced; validates every change before any applies."""
         parsed = {}
         for name, value in mapping(prefix or 'gains', changes, self.NAMES).items():
@@ -78,7 +80,8 @@ class ReferenceConfig:
     parameters: dict = field(default_factory=dict)
 
     @classmethod
-    def from_dict(cls, values, task_size, prefix='reference'):
+    def from_dict(cls, values: Optional[Mapping[str, Any]], task_size: int,
+                  prefix: str = 'reference') -> 'ReferenceConfig':
         """Parse ``{kind, target | delta, <parameters>}``."""
         if not isinstance(values, dict):
             raise ConfigTypeError(prefix, values, 'a mapping')
@@ -100,7 +103,7 @@ class ReferenceConfig:
             raise ConfigError(f'{prefix}.{name}', error.value, error.reason) from None
         return config
 
-    def build(self, start, t_s):
+    def build(self, start: np.ndarray, t_s: float) -> Reference:
         """The reference from ``start`` (task value at ``t_s``) to this target."""
         target = self.target if self.target is not None else start + self.delta
         return make_reference(self.kind, start, target, start_time_s=t_s, **self.parameters)
@@ -117,11 +120,12 @@ class IntegralConfig:
             None for no bound.
     """
 
-    start: object = 'after_reference'
+    start: Union[str, float] = 'after_reference'
     limit: Optional[np.ndarray] = None
 
     @classmethod
-    def from_dict(cls, values, task_size, prefix='integral'):
+    def from_dict(cls, values: Optional[Mapping[str, Any]], task_size: int,
+                  prefix: str = 'integral') -> 'IntegralConfig':
         """Parse ``{start, limit}``."""
         values = mapping(prefix, values, ('start', 'limit'))
         start = values.get('start', 'after_reference')
@@ -166,7 +170,8 @@ class AdaptiveConfig:
             'lambda1', 'lambda2', 'k3_cutoff')
 
     @classmethod
-    def from_dict(cls, values, task_size, prefix='adaptive'):
+    def from_dict(cls, values: Optional[Mapping[str, Any]], task_size: int,
+                  prefix: str = 'adaptive') -> 'AdaptiveConfig':
         """Parse the adaptive section; see the class docstring for the keys."""
         values = mapping(prefix, values, cls.KEYS)
         products = 'gamma_alpha' in values or 'gamma_beta' in values
@@ -233,7 +238,7 @@ class ServoConfig:
         effort_limits: (n,) torque limits overriding the URDF's, or None.
     """
 
-    system: object
+    system: Union[str, Sequence[Any]]
     gains: Gains
     reference: ReferenceConfig
     cylinder_centre: tuple = (0.0, 0.0, 0.0)
@@ -249,7 +254,8 @@ class ServoConfig:
             'integral', 'adaptive', 'effort_limits')
 
     @classmethod
-    def from_dict(cls, values, model, prefix='servo'):
+    def from_dict(cls, values: Optional[Mapping[str, Any]], model: RobotModel,
+                  prefix: str = 'servo') -> 'ServoConfig':
         """Parse and validate a servo section against ``model``.
 
         Keys: ``system``, ``cylinder_centre``, ``gains`` {W, Q1, Q2, S},
@@ -300,12 +306,16 @@ class ServoConfig:
                               f'{model.effort_limits.tolist()}')
         bounds = TargetBounds(task)
         reference = config.reference
-        problem = None if reference.target is None else bounds.problem(reference.target)
-        if problem is not None:
-            raise ConfigError(f'{prefix}.reference.target', reference.target.tolist(), problem)
-        problem = None if reference.delta is None else bounds.delta_problem(reference.delta)
-        if problem is not None:
-            raise ConfigError(f'{prefix}.reference.delta', reference.delta.tolist(), problem)
+        if reference.target is not None:
+            problem = bounds.problem(reference.target)
+            if problem is not None:
+                raise ConfigError(f'{prefix}.reference.target', reference.target.tolist(),
+                                  problem)
+        if reference.delta is not None:
+            problem = bounds.delta_problem(reference.delta)
+            if problem is not None:
+                raise ConfigError(f'{prefix}.reference.delta', reference.delta.tolist(),
+                                  problem)
         if (np.any(config.gains.S) and config.integral.start == 'after_reference'
                 and not math.isfinite(config.reference.build(np.zeros(m), 0.0).duration_s)):
             raise ConfigError(f'{prefix}.integral.start', 'after_reference',

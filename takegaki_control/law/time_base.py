@@ -23,6 +23,7 @@ under a flood): with P the period, the smallest step seen twice in a row
 """
 
 from collections import namedtuple
+from typing import Optional
 
 from takegaki_control.errors import InputError
 
@@ -41,17 +42,17 @@ class TimeBase:
         jump_s: Clock jump J, s (> 0), or None for none.
     """
 
-    def __init__(self, jump_s=None):
+    def __init__(self, jump_s: Optional[float] = None) -> None:
         self.jump_s = jump_s
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget every stamp: the next state starts the time base."""
-        self.last_s = None
-        self._before_last_s = None
-        self._candidate_s = None
-        self.period_s = None
-        self._last_step_s = None
+        self.last_s: Optional[float] = None
+        self._before_last_s: Optional[float] = None
+        self._candidate_s: Optional[float] = None
+        self.period_s: Optional[float] = None
+        self._last_step_s: Optional[float] = None
         self._last_missed = 0
 
     def _missed(self, step_s):
@@ -68,7 +69,7 @@ class TimeBase:
         if candidate > 0.0 and (self.period_s is None or candidate < self.period_s):
             self.period_s = candidate
 
-    def advance(self, t_s):
+    def advance(self, t_s: float) -> TimeStep:
         """Take the stamp of the next state.
 
         Returns:

@@ -7,8 +7,10 @@ actual time between readings, with an optional first-order low-pass.
 
 import math
 import numbers
+from typing import Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError
 
@@ -31,7 +33,7 @@ class VelocityEstimator:
             (fields ``velocity_estimator.size``, ``velocity_estimator.cutoff_hz``).
     """
 
-    def __init__(self, size, cutoff_hz=None):
+    def __init__(self, size: int, cutoff_hz: Optional[float] = None) -> None:
         if isinstance(size, bool) or not isinstance(size, numbers.Integral):
             raise ConfigTypeError('velocity_estimator.size', size, 'an integer')
         if size <= 0:
@@ -44,34 +46,34 @@ class VelocityEstimator:
                 raise ConfigError('velocity_estimator.cutoff_hz', cutoff_hz,
                                   'expected None or a finite number > 0')
             cutoff_hz = float(cutoff_hz)
-        self._size = int(size)
-        self._cutoff_hz = cutoff_hz
-        self._last_position = np.zeros(self._size)
-        self._velocity = np.zeros(self._size)
-        self._scratch = np.zeros(self._size)
-        self._last_stamp_s = None
+        self._size: int = int(size)
+        self._cutoff_hz: Optional[float] = cutoff_hz
+        self._last_position: np.ndarray = np.zeros(self._size)
+        self._velocity: np.ndarray = np.zeros(self._size)
+        self._scratch: np.ndarray = np.zeros(self._size)
+        self._last_stamp_s: Optional[float] = None
 
     @property
-    def size(self):
+    def size(self) -> int:
         """int: Number of coordinates."""
         return self._size
 
     @property
-    def cutoff_hz(self):
+    def cutoff_hz(self) -> Optional[float]:
         """Low-pass cut-off f_c in Hz, or None without a filter."""
         return self._cutoff_hz
 
     @property
-    def last_stamp_s(self):
+    def last_stamp_s(self) -> Optional[float]:
         """Stamp of the last accepted position in s, or None before the first."""
         return self._last_stamp_s
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the last position and the filter state; the next call returns zeros."""
         self._last_stamp_s = None
         self._velocity.fill(0.0)
 
-    def observe(self, t_s, position, velocity):
+    def observe(self, t_s: float, position: ArrayLike, velocity: ArrayLike) -> None:
         """Record a state whose velocity was measured, so a later ``update`` differences from it.
 
         The inputs are trusted (the servo has validated them); the filter
@@ -81,7 +83,7 @@ class VelocityEstimator:
         self._last_position[:] = position
         self._velocity[:] = velocity
 
-    def update(self, t_s, position):
+    def update(self, t_s: float, position: ArrayLike) -> np.ndarray:
         """Add a position reading and return the velocity estimate.
 
         Args:

@@ -115,7 +115,8 @@ def gather_task(buffer: np.ndarray, q: np.ndarray, plan: np.ndarray,
 
 
 @njit(cache=True, nogil=True)
-def forward_pass(q: np.ndarray, chain: np.ndarray, extra: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+def forward_pass(q: np.ndarray, chain: np.ndarray,
+                 extra: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """One pass base to tip, into one buffer (one array crosses the boundary).
 
     Args:
