@@ -1,55 +1,34 @@
-"""The URDF's joint order read by the model's reader, against PyBullet's (sim_bridge.Plant)."""
+"""Tests of takegaki_control.runners.joint_order: the servo's joints against the URDF's."""
 
-from conftest import ARM6_URDF, CRANK_URDF, SI_URDF
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from takegaki_control.errors import ConfigError
-from takegaki_control.model.joint_order import chain_permutation, urdf_joint_names
-
-_INERTIAL = ('<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
-             'ixz="0" iyz="0"/></inertial>')
+from takegaki_control.runners.joint_order import joint_permutation
 
 
-def _joint(name, parent, child, kind='revolute'):
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
-            f'<child link="{child}"/><axis xyz="0 0 1"/>'
-            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+def _model(*names):
+    return SimpleNamespace(joint_names=tuple(names), tip_link='hand')
 
 
-#: A branched tree whose document order (links and joints) is not its depth-first order.
-TREE_URDF = ('<robot name="tree">'
-             + ''.join(f'<link name="{n}">{_INERTIAL}</link>'
-                       for n in ('c2', 'base', 'a', 'b', 'c', 'd', 'e'))
-             + _joint('jd', 'b', 'd') + _joint('jc', 'a', 'c') + _joint('ja', 'base', 'a')
-             + _joint('jfix', 'base', 'e', 'fixed') + _joint('jb', 'base', 'b')
-             + _joint('je2', 'c', 'c2', 'continuous') + '</robot>')
+def test_same_order_needs_no_permutation():
+    """The URDF's order and the chain's agree: None (nothing to reorder)."""
+    assert joint_permutation(['a', 'b', 'c'], _model('a', 'b', 'c')) is None
 
 
-@pytest.mark.parametrize('urdf', [SI_URDF, ARM6_URDF, CRANK_URDF, 'tree'])
-def test_urdf_order_is_pybullets(urdf, tmp_path):
-    """urdf_joint_names lists the movable joints in the order PyBullet numbers them."""
-    from sim_bridge import Plant
-    if urdf == 'tree':
-        urdf = str(tmp_path / 'tree.urdf')
-        with open(urdf, 'w', encoding='utf-8') as stream:
-            stream.write(TREE_URDF)
-    plant = Plant(urdf)
-    try:
-        assert urdf_joint_names(urdf) == tuple(plant.joint_names)
-    finally:
-        plant.close()
+def test_another_order_gives_where_each_model_joint_is():
+    """Each model joint i sits at p[i] in the URDF's order."""
+    urdf = ['c', 'a', 'b']
+    p = joint_permutation(urdf, _model('a', 'b', 'c'))
+    np.testing.assert_array_equal(p, [1, 2, 0])
+    assert [urdf[i] for i in p] == ['a', 'b', 'c']
 
 
-def test_tree_order_is_depth_first_not_document_order():
-    """In the branched tree the order is depth first (children in document order)."""
-    assert urdf_joint_names(TREE_URDF) == ('ja', 'jc', 'je2', 'jb', 'jd')
-
-
-def test_chain_permutation():
-    """Equal orders give None, a reordering the indices, a missing joint a ConfigError."""
-    assert chain_permutation(('a', 'b'), ('a', 'b'), 'tip') is None
-    np.testing.assert_array_equal(chain_permutation(('b', 'a', 'c'), ('a', 'b', 'c'), 'tip'),
-                                  [1, 0, 2])
+@pytest.mark.parametrize('urdf', [['a', 'b'], ['a', 'b', 'c', 'd'], ['a', 'b', 'x']])
+def test_a_chain_missing_or_adding_a_joint_is_refused(urdf):
+    """A chain not holding exactly the URDF's movable joints: ConfigError at arm.tip_link."""
     with pytest.raises(ConfigError) as caught:
-        chain_permutation(('a',), ('a', 'b'), 'link1')
-    assert caught.value.field == 'arm.tip_link' and caught.value.value == 'link1'
+        joint_permutation(urdf, _model('a', 'b', 'c'))
+    assert caught.value.field == 'arm.tip_link'
+    assert 'must hold every movable joint' in caught.value.reason

@@ -14,9 +14,8 @@ from numpy.typing import ArrayLike
 from takegaki_control.errors import ModelError
 from takegaki_control.model.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
 from takegaki_control.model.kinematics import Kinematics
-from takegaki_control.model.urdf import parse_urdf, UrdfRobot
+from takegaki_control.model.urdf import MOVABLE_TYPES, parse_urdf, UrdfRobot
 
-MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 DEFAULT_GRAVITY_WORLD = (0.0, 0.0, -9.8)
 
 

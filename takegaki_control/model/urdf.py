@@ -15,6 +15,8 @@ import numpy as np
 from takegaki_control.errors import ModelError
 
 JOINT_TYPES = ('revolute', 'continuous', 'prismatic', 'fixed')
+#: The joint types that move (a degree of freedom each).
+MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 
 
 @dataclass(frozen=True)
@@ -249,3 +251,31 @@ def parse_urdf(path_or_xml: str) -> UrdfRobot:
                                  'names no link of this robot')
         joints[joint.name] = joint
     return UrdfRobot(root.get('name', ''), links, joints)
+
+
+def urdf_joint_names(path_or_xml: str) -> tuple[str, ...]:
+    """The movable joints of a URDF in the simulator's order, read without a simulator.
+
+    PyBullet numbers the joints depth first from the root link, the children
+    of a link in document order; this is that order, so a runner learns the
+    bridge's joint order without starting a physics engine.
+
+    Args:
+        path_or_xml: URDF file path or XML text.
+
+    Returns:
+        tuple of str: Names of the revolute, continuous and prismatic joints.
+
+    Raises:
+        ModelError: The description cannot be read, or has no single root link.
+    """
+    robot = parse_urdf(path_or_xml)
+    names: list[str] = []
+
+    def visit(link: str) -> None:
+        for joint in robot.child_joints(link):
+            if joint.kind in MOVABLE_TYPES:
+                names.append(joint.name)
+            visit(joint.child)
+    visit(robot.root_link)
+    return tuple(names)

@@ -10,11 +10,12 @@ import os
 
 from sim_bridge.devices.device_config import SECTIONS as DEVICE_SECTIONS
 from takegaki_control.errors import ConfigError
-from takegaki_control.model.joint_order import chain_permutation, urdf_joint_names
 from takegaki_control.model.robot_model import DEFAULT_GRAVITY_WORLD
+from takegaki_control.model.urdf import urdf_joint_names
 from takegaki_control.ros.servo_parameters import parameters_from_config
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
                                                  CUSTOM_DATA_SCENARIO_PATH)
+from takegaki_control.runners.joint_order import joint_permutation
 import yaml
 
 #: Wall time the bridge waits, once servo and recorder are subscribed, before stepping, s.
@@ -35,11 +36,10 @@ def initial_positions_urdf_order(scenario):
     Raises:
         ConfigError: The servo's chain does not hold every movable joint of the URDF.
     """
-    model = scenario.model
     urdf_names = urdf_joint_names(scenario.urdf_path)
-    if chain_permutation(model.joint_names, urdf_names, model.tip_link) is None:
+    if joint_permutation(urdf_names, scenario.model) is None:
         return [float(v) for v in scenario.initial_positions]
-    by_name = dict(zip(model.joint_names, scenario.initial_positions))
+    by_name = dict(zip(scenario.model.joint_names, scenario.initial_positions))
     return [float(by_name[name]) for name in urdf_names]
 
 
