@@ -3,7 +3,9 @@
 Scalars (:func:`real`, :func:`positive`, :func:`integer`, :func:`boolean`,
 :func:`string`, :func:`choice`), mappings (:func:`mapping`, :func:`keys`),
 arrays (:func:`float_vector`, :func:`channel_array`, :func:`real_list`),
-matrices (:func:`gain_matrix`, :func:`signed_matrix`) and :func:`wrap_angle`.
+matrices (:func:`gain_matrix`, :func:`signed_matrix`), documents
+(:func:`yaml_file`, :func:`yaml_text`), :func:`whole_nanoseconds` and
+:func:`wrap_angle`.
 Every check raises ``ConfigTypeError`` for a wrong type and ``ConfigError``
 for a wrong value, both naming the dotted field.
 """
@@ -17,6 +19,8 @@ from takegaki_control.errors import ConfigError, ConfigTypeError
 import yaml
 
 TWO_PI = 2.0 * math.pi
+#: Nanoseconds per second (integer sim time, e.g. the bridge's stamps t_k = k P).
+NANOSECONDS_PER_SECOND = 1_000_000_000
 
 
 def wrap_angle(angle_rad):
@@ -31,14 +35,14 @@ def wrap_angle(angle_rad):
     return np.remainder(angle_rad + math.pi, TWO_PI) - math.pi
 
 
-def real(field, value, minimum=None, maximum=None, strict=False):
+def real(field, value, minimum=None, *, maximum=None, strict=False):
     """A finite real number within optional bounds (bools are rejected).
 
     Args:
         field: Dotted field name reported in an error.
         value: The value to check.
         minimum: Lower bound, or None for none.
-        maximum: Upper bound, or None for none.
+        maximum: Upper bound, or None for none (keyword only, as ``strict``).
         strict: True if ``value`` must exceed ``minimum`` and stay below
             ``maximum`` (not equal them).
 
@@ -69,7 +73,7 @@ def real(field, value, minimum=None, maximum=None, strict=False):
 
 def finite_float(field, value, minimum=None, maximum=None):
     """A finite real number within optional inclusive bounds (:func:`real`)."""
-    return real(field, value, minimum, maximum)
+    return real(field, value, minimum, maximum=maximum)
 
 
 def positive(field, value, maximum=None):
@@ -288,3 +292,27 @@ def yaml_file(field, path):
         raise ConfigError(field, str(path), f'cannot read it ({error})') from None
     except yaml.YAMLError as error:
         raise ConfigError(field, str(path), f'not valid YAML ({error})') from None
+
+
+def yaml_text(field, text):
+    """Parse a YAML-string parameter; an empty (or blank) string gives None.
+
+    Raises:
+        ConfigTypeError: Not a string.
+        ConfigError: Not YAML (the parser's reason on one line).
+    """
+    if not string(field, text).strip():
+        return None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        reason = ' '.join(str(error).split())
+        raise ConfigError(field, text, f'expected YAML text ({reason})') from None
+
+
+def whole_nanoseconds(field, seconds):
+    """``seconds`` as integer nanoseconds; ConfigError unless it is a whole number of them."""
+    nanoseconds = round(seconds * NANOSECONDS_PER_SECOND)
+    if abs(seconds * NANOSECONDS_PER_SECOND - nanoseconds) > 1e-3:
+        raise ConfigError(field, seconds, 'expected a whole number of nanoseconds')
+    return nanoseconds

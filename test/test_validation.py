@@ -8,7 +8,7 @@ import pytest
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.validation import (boolean, channel_array, choice, finite_float, integer,
                                          keys, mapping, positive, real, real_list, string,
-                                         wrap_angle)
+                                         whole_nanoseconds, wrap_angle, yaml_file, yaml_text)
 
 
 @pytest.mark.parametrize('value, kwargs, error', [
@@ -111,3 +111,28 @@ def test_wrap_angle_is_periodic_and_in_range():
     np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e-12)
     assert wrap_angle(math.pi) == pytest.approx(-math.pi)
     assert wrap_angle(0.5) == pytest.approx(0.5)
+
+
+def test_real_bounds_after_minimum_are_keywords():
+    """maximum and strict are keyword-only: a positional 4th argument is a TypeError."""
+    with pytest.raises(TypeError):
+        real('x', 1.0, 0.0, True)
+
+
+def test_yaml_documents_and_nanoseconds(tmp_path):
+    """yaml_text/yaml_file parse or name the field; whole_nanoseconds rejects fractions."""
+    assert yaml_text('t', '') is None and yaml_text('t', 'a: 1') == {'a': 1}
+    with pytest.raises(ConfigTypeError):
+        yaml_text('t', 3)
+    with pytest.raises(ConfigError) as caught:
+        yaml_text('t', 'a: [1')
+    assert caught.value.field == 't'
+    path = tmp_path / 'x.yaml'
+    path.write_text('b: 2\n', encoding='utf-8')
+    assert yaml_file('doc', str(path)) == {'b': 2}
+    with pytest.raises(ConfigError) as caught:
+        yaml_file('doc', str(tmp_path / 'missing.yaml'))
+    assert caught.value.field == 'doc' and 'cannot read' in caught.value.reason
+    assert whole_nanoseconds('p', 0.002) == 2_000_000
+    with pytest.raises(ConfigError):
+        whole_nanoseconds('p', 1e-10)
