@@ -114,7 +114,7 @@ def test_wrap_angle_is_periodic_and_in_range():
 
 
 def test_real_bounds_after_minimum_are_keywords():
-    """maximum and strict are keyword-only: a positional 4th argument is a TypeError."""
+    """The bounds maximum and strict are keyword-only: a positional 4th argument is a TypeError."""
     with pytest.raises(TypeError):
         real('x', 1.0, 0.0, True)
 
