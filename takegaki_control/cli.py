@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from takegaki_control.certificates.gain_certificates import add_check_gains_subcommand
-from takegaki_control.errors import TakegakiError
+from takegaki_control.errors import EXIT_CONFIG_ERROR, TakegakiError
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
 
@@ -69,7 +69,8 @@ def _run_command(arguments):
         from takegaki_control.runners.inprocess_runner import run_scenario_inprocess
         metrics = run_scenario_inprocess(path, arguments.out)
     else:
-        from takegaki_control.runners.ros_runner import check_domain_id, run_scenario_ros
+        from takegaki_control.runners.domains import check_domain_id
+        from takegaki_control.runners.ros_runner import run_scenario_ros
         if arguments.domain_id is not None:
             check_domain_id(arguments.domain_id, field='--domain-id')
         try:
@@ -133,7 +134,7 @@ def main(args=None):
         return arguments.handler(arguments)
     except TakegakiError as error:
         print(f'takegaki {arguments.command}: {error}', file=sys.stderr)
-        return 2
+        return EXIT_CONFIG_ERROR
 
 
 if __name__ == '__main__':

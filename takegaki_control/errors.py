@@ -4,6 +4,14 @@ Every error names the offending field and the value that was rejected, so a
 user reading a log or a rejected parameter set knows what to fix.
 """
 
+#: Exit status of a command or node: a clean stop (a signal, or the end of its run).
+EXIT_OK = 0
+#: Exit status of a command or node that failed while running.
+EXIT_RUNTIME_ERROR = 1
+#: Exit status of a command or node that did not start: invalid arguments, environment,
+#: parameters or configuration.
+EXIT_CONFIG_ERROR = 2
+
 
 class TakegakiError(Exception):
     """Base class of every error raised by this package."""
@@ -30,10 +38,14 @@ class FieldError(TakegakiError):
         For a value read from inside a larger document, e.g. a scenario's
         ``servo`` section or a parameter file's ``ros__parameters``.
         """
+        return self.renamed(f'{prefix}.{self.field if field is None else field}')
+
+    def renamed(self, field):
+        """Return the same error naming ``field`` instead (e.g. a flat name of a nested key)."""
         error = type(self).__new__(type(self))
         error.__dict__.update(self.__dict__)
-        error.field = f'{prefix}.{self.field if field is None else field}'
-        error.args = (f'{error.field}: {self.reason} (got {self.value!r})',)
+        error.field = field
+        error.args = (f'{field}: {self.reason} (got {self.value!r})',)
         return error
 
 

@@ -1,6 +1,7 @@
 """Linear reference with velocity of Fig. 6-6 (SPEC §2.4)."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from takegaki_control.references.base import ReferenceSample, RestToRestReference
 
@@ -18,7 +19,8 @@ class LinearReference(RestToRestReference):
         start_time_s: Servo time at which the motion starts, s.
     """
 
-    def __init__(self, start, target, duration_s, start_time_s=0.0):
+    def __init__(self, start: ArrayLike, target: ArrayLike, duration_s: float,
+                 start_time_s: float = 0.0) -> None:
         super().__init__(start, target, duration_s, start_time_s)
         self._velocity = self._delta / self._duration_s
 
