@@ -9,9 +9,11 @@ transmission, friction, potentiometers and events around it) and
 from sim_bridge.crank import Crank, crank_urdf, THESIS_RADIUS_M
 from sim_bridge.devices.backlash import Backlash
 from sim_bridge.devices.dc_amplifier import DcAmplifier
-from sim_bridge.devices.device_config import DeviceConfig, SECTIONS as DEVICE_SECTIONS
+from sim_bridge.devices.device_config import (
+    DeviceConfig, HARDWARE_SECTIONS, SECTIONS as DEVICE_SECTIONS)
 from sim_bridge.devices.friction import Friction
 from sim_bridge.devices.potentiometer import Potentiometer
+from sim_bridge.devices.rotor_inertia import RotorInertia
 from sim_bridge.emulated_arm import AppliedEffort, EmulatedArm, SensorReading
 from sim_bridge.events import AttachedPayload, Disturbance, EventSchedule, Payload
 from sim_bridge.plant import load_urdf_text, Plant, substep_plan
@@ -20,6 +22,6 @@ from sim_bridge.urdf_check import check_urdf
 __all__ = [
     'AppliedEffort', 'AttachedPayload', 'Backlash', 'check_urdf', 'Crank', 'crank_urdf',
     'DcAmplifier', 'DEVICE_SECTIONS', 'DeviceConfig', 'Disturbance', 'EmulatedArm',
-    'EventSchedule', 'Friction', 'load_urdf_text', 'Payload', 'Plant', 'Potentiometer',
-    'SensorReading', 'substep_plan', 'THESIS_RADIUS_M',
+    'EventSchedule', 'Friction', 'HARDWARE_SECTIONS', 'load_urdf_text', 'Payload', 'Plant',
+    'Potentiometer', 'RotorInertia', 'SensorReading', 'substep_plan', 'THESIS_RADIUS_M',
 ]

@@ -5,8 +5,11 @@ takes a torque command for one servo period. Per physics substep the
 command goes
 
     command τ_c ─► DC amplifier (current loop, saturation) ─► τ_m
-        ─► backlash ─► τ_t ─► + friction(q̇) + joint torque of the plant,
+        ─► backlash ─► τ_t ─► + friction(q̇) = τ ─► joint torque of the plant,
 
+where, with the drives' reflected rotor inertia J_r emulated, the plant
+receives τ' = R (R + diag J_r)⁻¹ (τ − h) + h instead of τ
+(:mod:`sim_bridge.devices.rotor_inertia`),
 while due events fire and active disturbances push. Each device is off
 (ideal) unless configured. Runs are deterministic: the same plant set-up,
 devices, events and call sequence give bit-identical states.
@@ -60,7 +63,7 @@ class AppliedEffort:
         commanded_torque_nm: The command as received, N·m.
         motor_torque_nm: Mean amplifier output torque K_t·i, N·m.
         joint_torque_nm: Mean torque applied at the joints (after backlash and
-            friction), N·m.
+            friction; with rotor inertia, τ before the transform), N·m.
         friction_torque_nm: Mean friction torque, N·m.
         saturated: Per joint, True if the amplifier limited the command.
     """
@@ -119,6 +122,8 @@ class EmulatedArm:
         self._friction = friction if friction is not None and friction.active else None
         backlash = devices.build('backlash', n)
         self._backlash = backlash if backlash is not None and backlash.active else None
+        rotor = devices.build('rotor_inertia', n)
+        self._rotor = rotor if rotor is not None and rotor.active else None
         self._potentiometer = devices.build('potentiometer', n)
         self._crank_potentiometer = devices.build('crank_potentiometer', 1)
         self._events = events
@@ -135,6 +140,7 @@ class EmulatedArm:
         self._motor = np.zeros(n)
         self._joint = np.zeros(n)
         self._friction_torque = np.zeros(n)
+        self._plant_torque = np.zeros(n)
         self._inverse_inertia = np.eye(n)
         self._zero_acceleration = np.zeros(n)
         self._inertia_age = INERTIA_REFRESH_SUBSTEPS
@@ -175,6 +181,11 @@ class EmulatedArm:
     def backlash(self):
         """Backlash or None: The backlash model, if emulated with a gap."""
         return self._backlash
+
+    @property
+    def rotor_inertia(self):
+        """The reflected rotor inertia (RotorInertia), None if not emulated or zero."""
+        return self._rotor
 
     @property
     def payloads(self):
@@ -230,7 +241,8 @@ class EmulatedArm:
         plant.set_time_step(dt)
         start_time_s = plant.time_s
         amplifier, backlash, friction = self._amplifier, self._backlash, self._friction
-        fast = backlash is None and friction is None
+        rotor = self._rotor
+        fast = backlash is None and friction is None and rotor is None
         motor, friction_torque = self._motor, self._friction_torque
         joint = motor if fast else self._joint
         motor_sum, joint_sum, friction_sum = np.zeros(n), np.zeros(n), np.zeros(n)
@@ -254,16 +266,27 @@ class EmulatedArm:
                     backlash.transmit(motor, q, qd, dt, joint)
                 else:
                     joint[:] = motor
-                if friction is not None:
-                    self._refresh_inverse_inertia()
+                if rotor is not None:
+                    mass = plant.mass_matrix()
                     bias = plant.inverse_dynamics(q, qd, self._zero_acceleration)  # h(q, qd)
+                if friction is not None:
+                    if rotor is not None:  # friction stops the arm with its rotors
+                        self._inverse_inertia[:] = np.linalg.inv(
+                            rotor.augmented_mass_matrix(mass))
+                    else:
+                        self._refresh_inverse_inertia()
+                        bias = plant.inverse_dynamics(q, qd, self._zero_acceleration)
                     free = self._inverse_inertia @ (joint - bias)
                     friction.torque(qd, dt, self._inverse_inertia, free, out=friction_torque)
                     joint += friction_torque
                     friction_sum += friction_torque
             if self._active:
                 self._push_disturbances(time_s)
-            plant.step_unchecked(joint.tolist() if constant is None else constant)
+            if rotor is not None:
+                applied = rotor.plant_torque(joint, mass, bias, out=self._plant_torque).tolist()
+            else:
+                applied = joint.tolist() if constant is None else constant
+            plant.step_unchecked(applied)
             if backlash is not None:
                 q, qd = plant.state_buffers()
                 backlash.settle(q, qd, dt)

@@ -8,7 +8,8 @@ or from the bridge's parameters::
      'friction': {'coulomb_nm': 0.3, 'viscous_nm_s_per_rad': 0.05},
      'backlash': {'gap_rad': 0.005},
      'potentiometer': {'resolution_rad': 0.0015339807878856412},
-     'crank_potentiometer': {'noise_std_rad': 0.001}}
+     'crank_potentiometer': {'noise_std_rad': 0.001},
+     'rotor_inertia': {'inertia_kg_m2': [0.5, 0.5, 0.1, 0.1, 0.01, 0.01]}}
 
 A section that is absent, ``None`` or has ``enabled: false`` is off: the
 device is ideal (pass-through). Per-joint parameters take a scalar (the same
@@ -29,14 +30,22 @@ from sim_bridge.devices.backlash import Backlash
 from sim_bridge.devices.dc_amplifier import DcAmplifier
 from sim_bridge.devices.friction import Friction
 from sim_bridge.devices.potentiometer import Potentiometer
+from sim_bridge.devices.rotor_inertia import RotorInertia
 from takegaki_control.validation import as_bool, check_keys, check_mapping
 
-SECTIONS = ('amplifier', 'friction', 'backlash', 'potentiometer', 'crank_potentiometer')
+SECTIONS = ('amplifier', 'friction', 'backlash', 'potentiometer', 'crank_potentiometer',
+            'rotor_inertia')
+#: Sections that model the arm itself, not an imperfection of its hardware: an
+#: "ideal hardware" comparison keeps them (the reflected rotor inertia).
+ARM_SECTIONS = ('rotor_inertia',)
+#: Sections of the hardware's imperfections (what "ideal hardware" switches off).
+HARDWARE_SECTIONS = tuple(name for name in SECTIONS if name not in ARM_SECTIONS)
 #: Default noise seed of the crank potentiometer (the joint potentiometers' is 0).
 CRANK_POTENTIOMETER_SEED = 1
 #: The device class of each section.
 DEVICE_CLASSES = {'amplifier': DcAmplifier, 'friction': Friction, 'backlash': Backlash,
-                  'potentiometer': Potentiometer, 'crank_potentiometer': Potentiometer}
+                  'potentiometer': Potentiometer, 'crank_potentiometer': Potentiometer,
+                  'rotor_inertia': RotorInertia}
 
 
 @dataclass(frozen=True)
@@ -54,6 +63,8 @@ class DeviceConfig:
         backlash: :class:`~sim_bridge.devices.backlash.Backlash` parameters.
         potentiometer: Joint :class:`~sim_bridge.devices.potentiometer.Potentiometer`.
         crank_potentiometer: The crank's potentiometer (one channel).
+        rotor_inertia: :class:`~sim_bridge.devices.rotor_inertia.RotorInertia`
+            (reflected rotor inertia of the drives; part of the arm).
         field: Dotted prefix used in errors (``devices``).
     """
 
@@ -62,6 +73,7 @@ class DeviceConfig:
     backlash: dict = None
     potentiometer: dict = None
     crank_potentiometer: dict = None
+    rotor_inertia: dict = None
     field: str = 'devices'
 
     @classmethod
