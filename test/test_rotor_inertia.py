@@ -6,8 +6,11 @@ import os
 import numpy as np
 import pytest
 from sim_bridge import DeviceConfig, EmulatedArm, Plant, RotorInertia
+from sim_bridge.bridge_config import BridgeConfig
 
 from takegaki_control.errors import ConfigError
+from takegaki_control.runners.inprocess_runner import run_inprocess
+from takegaki_control.runners.scenario import Scenario
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ARM_6DOF = os.path.join(ROOT, 'config', 'urdf', 'arm_6dof.urdf')
@@ -177,3 +180,29 @@ def test_the_rotor_inertia_section_is_validated_per_joint():
     assert 'gear_ratio' in error.value.field
     device = RotorInertia(0.25, channel_count=3)
     np.testing.assert_array_equal(device.augmented_mass_matrix(np.eye(3)), 1.25 * np.eye(3))
+
+
+def test_the_bridge_and_the_in_process_runner_both_emulate_the_rotor_inertia():
+    """The bridge's devices parameter and a scenario's devices both reach the rotor inertia.
+
+    The bridge node's configuration (devices as YAML text) builds an emulated arm with J_r;
+    a scenario with a ``rotor_inertia`` section runs through the emulated arm in process
+    and moves more slowly than the same scenario without it (heavier joints, same law).
+    """
+    config = BridgeConfig.from_parameters({
+        'urdf_path': ARM_6DOF,
+        'devices': "{rotor_inertia: {inertia_kg_m2: [1.0, 0.5, 0.05, 2.0, 0.05, 0.3]}}"})
+    arm = config.build_arm()
+    try:
+        np.testing.assert_array_equal(arm.rotor_inertia.inertia_kg_m2,
+                                      [1.0, 0.5, 0.05, 2.0, 0.05, 0.3])
+    finally:
+        arm.plant.close()
+    scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig7_2.yaml'))
+    scenario = scenario.compared().variant({'duration_s': 0.4})
+    heavy = scenario.variant({'devices': {'rotor_inertia': {'inertia_kg_m2': 0.5}}})
+    assert heavy.devices.enabled('rotor_inertia')
+    light_q = run_inprocess(scenario).series['q']
+    heavy_q = run_inprocess(heavy).series['q']
+    assert np.all(np.abs(heavy_q[-1]) <= np.abs(light_q[-1]) + 1e-12)
+    assert np.max(np.abs(light_q[-1]) - np.abs(heavy_q[-1])) > 0.01
