@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 import pytest
-from sim_bridge import DEVICE_SECTIONS
+from sim_bridge import HARDWARE_SECTIONS
 
 from takegaki_control.analysis.experiment_metrics import POTENTIOMETER_STEP_RAD
 from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
@@ -24,6 +24,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
 FIG7 = ('fig7_2', 'fig7_6', 'fig7_7', 'fig7_8')
 NO_ADAPTATION = {'servo': {'adaptive': {'gamma_alpha': 0, 'gamma_beta': 0}}}
+#: Reflected rotor inertia J_m N^2 of the arm's drives, kg m^2 (our choice; see fig7_6.yaml).
+ROTOR_INERTIA_KG_M2 = [1.0, 0.5, 0.05, 2.0, 0.05, 0.3]
+THESIS_7_2 = {'servo': {'gains': {'W': [116, 52, 12, 311, 8, 50.5],
+                                  'Q2': [1.15, 1.66, 0.24, 75.0, 0.29, 0.21],
+                                  'S': [45.2, 65.0, 7.35, 134, 5, 12.8]}}}
 
 
 def _scenario(name, overrides=None):
@@ -50,8 +55,8 @@ def test_fig7_scenarios_emulate_the_1981_hardware_and_compare_with_ideal_hardwar
     """Each fig7 scenario emulates the 1981 hardware; its compare run is ideal.
 
     Each fig7 scenario is on the 6-DOF arm with every device emulated and velocity by
-    differences; its comparison run is the same law with no device, the true velocity and
-    no computation delay.
+    differences; its comparison run is the same law with no hardware device, the true
+    velocity and no computation delay, on the same arm (the same rotor inertia, if any).
     """
     scenario = _scenario(name)
     assert scenario.model.dof == 6
@@ -60,7 +65,8 @@ def test_fig7_scenarios_emulate_the_1981_hardware_and_compare_with_ideal_hardwar
     assert scenario.servo.velocity_source == 'difference'
     ideal = scenario.compared()
     assert scenario.compare_label == 'ideal'
-    assert not any(ideal.devices.enabled(section) for section in DEVICE_SECTIONS)
+    assert not any(ideal.devices.enabled(section) for section in HARDWARE_SECTIONS)
+    assert ideal.devices.rotor_inertia == scenario.devices.rotor_inertia
     assert ideal.servo.velocity_source == 'measured'
     assert ideal.computation_delay_cycles == 0
     for key in ('system', 'gains', 'reference', 'adaptive', 'integral', 'gravity_bias'):
@@ -111,10 +117,7 @@ def test_fig7_2_thesis_gains_are_unstable_on_this_arm_even_with_ideal_hardware()
     The thesis's W, Q, S of Fig. 7-2 on arm_6dof.urdf at 9.8 ms diverge on ideal hardware
     (joint 4: Q P / R_44 = 3.1): why fig7_2.yaml uses gains of its own rule.
     """
-    thesis = {'servo': {'gains': {'W': [116, 52, 12, 311, 8, 50.5],
-                                  'Q2': [1.15, 1.66, 0.24, 75.0, 0.29, 0.21],
-                                  'S': [45.2, 65.0, 7.35, 134, 5, 12.8]}}}
-    ideal = _scenario('fig7_2', thesis).compared()
+    ideal = _scenario('fig7_2', THESIS_7_2).compared()
     try:
         series, _ = _experiment(ideal)
     except InputError as error:  # the servo refuses an implausible joint velocity
@@ -123,14 +126,42 @@ def test_fig7_2_thesis_gains_are_unstable_on_this_arm_even_with_ideal_hardware()
         assert np.max(np.abs(series['q'] - series['y_ref'])) > 0.5
 
 
-def test_fig7_6_crank_turns_once_fast_with_a_bounded_handle_force():
-    """7-6: one crank turn well under 26 s with a bounded handle force.
+def test_fig7_2_thesis_gains_with_the_rotor_inertia_stop_diverging_but_do_not_settle():
+    """7-2, thesis gains, arm with the rotor inertia: bounded on ideal hardware, not settled.
 
-    7-6 (crank, r = 1 m in (B-7), carrot, 50 ms): one turn in 3.98 s emulated and 2.89 s
-    ideal (thesis: about 26 s); |handle force| at most 27.1 N / 15.8 N (bound 50 N); crank-rate
-    CV std/mean 1.01 / 0.63; the hand stays on the 0.175 m circle the controller never knew.
+    With J_r = (1.0, 0.5, 0.05, 2.0, 0.05, 0.3) kg m^2 the thesis's 7-2 gains no longer
+    diverge on ideal hardware (largest joint error 0.028 rad; 3.1 rad/s-scale divergence of
+    joint 4 without J_r), but they miss the 2-step band by T + 3 s (joint 6 hunts: its
+    Q = 0.21 is below the W P-sized damping the sampling and delay take away, whatever
+    its inertia), and on the emulated arm joint 6 diverges (0.47 rad): why fig7_2.yaml
+    keeps gains of its own rule and no rotor inertia.
     """
-    scenario = _scenario('fig7_6', {'duration_s': 6.0})
+    rotor = {'devices': {'rotor_inertia': {'inertia_kg_m2': ROTOR_INERTIA_KG_M2}}}
+    emulated = _scenario('fig7_2', dict(THESIS_7_2, **rotor))
+    ideal = emulated.compared().variant(rotor)
+    assert ideal.devices.enabled('rotor_inertia')
+    series, metrics = _experiment(ideal)
+    assert np.max(np.abs(series['q'] - series['y_ref'])) < 0.05
+    assert metrics['run']['experiment']['joint_time_within_2_steps_s'] is None
+    series, _ = _experiment(emulated)
+    error = np.max(np.abs(series['q'] - series['y_ref']), axis=0)
+    assert error[5] > 0.3
+    assert np.all(error[:5] < 0.1)
+
+
+def test_fig7_6_crank_turns_once_fast_with_a_bounded_handle_force():
+    """7-6 with the thesis's gains: one crank turn well under 26 s, bounded handle force.
+
+    7-6 (crank, r = 1 m in (B-7), carrot, 50 ms, the thesis's W, Q1, Q2, S, the arm with
+    its rotor inertia): one turn in 5.29 s emulated and 4.23 s ideal (thesis: about 26 s);
+    |handle force| at most 10.8 N / 10.9 N (bound 50 N); crank-rate CV std/mean 0.76 /
+    0.68; the hand stays on the 0.175 m circle the controller never knew.
+    """
+    scenario = _scenario('fig7_6', {'duration_s': 7.0})
+    assert scenario.raw['servo']['gains']['W'] == [15.2, 120, 1.5, 1.5, 0.0]
+    assert scenario.raw['servo']['gains']['Q1'] == [3.0, 4.3, 0.16, 8.9, 0.34, 0.57]
+    assert scenario.raw['servo']['gains']['S'] == [25.4, 60, 0.0, 0.0, 0.0]
+    assert scenario.raw['devices']['rotor_inertia']['inertia_kg_m2'] == ROTOR_INERTIA_KG_M2
     assert scenario.crank['radius_m'] == pytest.approx(0.175)
     assert scenario.raw['servo']['system'][0] == {'name': 'crank', 'type': 'measured_crank',
                                                   'radius_m': 1.0}
@@ -151,14 +182,31 @@ def test_fig7_6_crank_turns_once_fast_with_a_bounded_handle_force():
         hand = series['hand_position'][:, :2]
         centre = hand[0] - [0.175, 0.0]
         np.testing.assert_allclose(np.hypot(*(hand - centre).T), 0.175, atol=2e-3)
-    assert metrics['emulated']['crank_rate_cv'] < 1.5
+    assert metrics['emulated']['crank_rate_cv'] < 1.0
     assert metrics['ideal']['crank_rate_cv'] < 1.0
     assert metrics['ideal']['crank_turn_time_s'] < metrics['emulated']['crank_turn_time_s']
 
 
+def test_fig7_6_thesis_gains_diverge_without_the_rotor_inertia():
+    """7-6's thesis gains need the rotor inertia: without it the emulated arm diverges.
+
+    The same scenario with the rotor inertia removed (the bare Table 7-1 link inertias)
+    diverges on the emulated hardware (joint 4: Q1 P / R_e4 = 8.9 x 0.05 / 0.054 = 8.3):
+    the servo refuses an implausible joint velocity, or the hand leaves the task.
+    """
+    scenario = _scenario('fig7_6', {'duration_s': 4.0, 'devices': {'rotor_inertia': None}})
+    assert not scenario.devices.enabled('rotor_inertia')
+    try:
+        series, _ = _experiment(scenario)
+    except InputError as error:
+        assert error.field == 'velocity'
+    else:
+        assert np.max(np.abs(series['y'] - series['y_ref'])) > 2.0
+
+
 def test_fig7_6_criteria_of_the_yaml_pass():
-    """fig7_6.yaml's own pass criteria (turn < 26 s, force < 50 N, CV, z) hold on a 6 s run."""
-    scenario = _scenario('fig7_6', {'duration_s': 6.0})
+    """fig7_6.yaml's own pass criteria (turn < 26 s, force < 50 N, CV, z) hold on a 7 s run."""
+    scenario = _scenario('fig7_6', {'duration_s': 7.0})
     metrics = _with_compare(scenario)
     result = evaluate_criteria(metrics, scenario.pass_criteria, scenario.component_names)
     assert result['passed'], result

@@ -13,33 +13,37 @@
 # 0, 0, 0). Thesis: one turn in about 26 s, slow where the arm turns the
 # crank poorly, not perfectly smooth.
 #
-# Deviations, with the numbers behind them (arm_6dof.urdf at the start pose;
-# Lambda = (J R^-1 J^T)^-1 of the free arm, R_e,i = 1/(R^-1)_ii):
-# - The thesis's gains are unstable here at 50 ms with the one-cycle delay and
-#   differenced velocity: e.g. Q1 of joint 4 gives Q1 P / R_e4 = 8.9 x 0.05 /
-#   0.054 = 8.3 and W of e2x gives omega_n P = sqrt(1.5 / 0.016) x 0.05 = 0.48.
-#   The rule of fig7_2.yaml caps each gain instead: W_i <= 16 Lambda_ii
-#   (omega_n P <= 0.2), Q2_i <= 0.3 Lambda_ii / P, Q1_j <= 0.3 R_e,j / P; the
-#   thesis's value is kept where it is below the cap (W_phi, Q1 of joints 1, 3,
-#   Q2 of phi and z).
-# - Integral: the thesis's S_phi = 25.4 with a carrot (whose error never
-#   changes sign) winds up and throws the crank past its target (83 N peak
-#   handle force); without S_phi the emulated friction stops the crank at
-#   phi = 1.84 rad for good. S_phi = 5 with |S int e| <= 3 (N at the hand,
-#   r = 1 m) breaks the stiction. S on z: 0.5 (Routh: W_z Q2_z / Lambda_zz = 2
-#   bounds it; the thesis's 60 is unstable). S = 0.1 on e2x, e2y (not in the
-#   thesis): the capped orientation stiffness (0.25 N m) is of the order of
-#   the wrist friction (0.05 N m Coulomb), so without it the hand stays
-#   tilted by 0.45-0.7 rad.
-# - Lead 0.35 rad: the thesis does not give its keyboard value. With 0.2 rad
-#   the emulated crank stalls near phi = pi/2 (where Lambda_phi is 5.6 against
-#   1.5 at phi = 0) and does not finish the turn in 20 s.
-# Ours (python -m takegaki_control.cli run ... or test/test_fig7.py), emulated
-# / ideal: one turn in 3.98 s / 2.89 s; handle force max 27.1 N / 15.8 N, RMS
-# 4.97 N / 2.33 N; crank-rate CV 1.01 / 0.63 (std/mean of the true crank rate
-# over the turn; the thesis gives no number, its Fig. 7-6(a) shows stops); no
-# torque saturation. The hand's tilt (e2x, e2y) still swings by up to 0.7 rad
-# on the emulated hardware: the weak spot of this run.
+# The arm includes the drives' reflected rotor inertia J_r = J_m N^2
+# (devices.rotor_inertia; SPEC 2.6: DC motors driving the joints through
+# chains), on the emulated arm AND on the ideal compare run: it is the arm,
+# not a hardware imperfection. The thesis gives no J_r; ours, per joint,
+# J_r = (1.0, 0.5, 0.05, 2.0, 0.05, 0.3) kg m^2, i.e. J_m N^2 with rotor
+# inertias J_m = 1e-4 (joints 1, 4), 5e-5 (2), 3e-5 (6), 2e-5 (3, 5) kg m^2
+# of small DC servo motors and reductions N = 100, 100, 50, 141, 50, 100
+# (within 1e-5..1e-4 kg m^2 x 50^2..150^2). Joint 4's value is the one its
+# thesis gains ask for: Q1 P / (R_e4 + J_r4) = 8.9 x 0.05 / 2.05 = 0.22
+# (without J_r: 8.3, unstable).
+# With it the THESIS's gains above run as given (test/test_fig7.py); so
+# they are used here, with two choices of ours the thesis does not state:
+# - the integral bound |S int e| <= (3, 10) on (phi, z) (units of W e):
+#   the carrot's error never changes sign, so S_phi = 25.4 unbounded winds up;
+# - the carrot lead 0.35 rad (the thesis's keyboard value is not given).
+# Emulated J_r is exact for the arm alone; the crank grip's constraint force
+# acts against the arm's inertia without J_r (sim_bridge/devices/
+# rotor_inertia.py), an approximation here.
+# Without the rotor inertia (part 1 of issue 10) the thesis's gains are
+# unstable on arm_6dof.urdf and this scenario used capped gains W = (15.2,
+# 33.4, 0.254, 0.184, 0), Q1 = (3.0, 4.05, 0.16, 0.32, 0.067, 0.012), Q2 =
+# (0.25, 0.125, 0.095, 0, 0), S = (5, 0.5, 0.1, 0.1, 0): one turn in 3.98 s /
+# 2.89 s (emulated / ideal), handle force max 27.1 / 15.8 N, crank-rate CV
+# 1.01 / 0.63.
+# Ours (python -m takegaki_control.cli run config/scenarios/fig7_6.yaml, or
+# test/test_fig7.py), emulated / ideal: one turn in 5.29 s / 4.23 s (thesis:
+# about 26 s); handle force max 10.8 N / 10.9 N, RMS 1.60 N / 1.89 N;
+# crank-rate CV 0.76 / 0.68 (std/mean of the true crank rate over the turn;
+# the thesis gives no number, its Fig. 7-6(a) shows stops); z within 1.3 mm;
+# no torque saturation. The hand's tilt (e2x, e2y) swings by up to 0.93 rad
+# on both (W = 1.5 on e2x, e2y, no integral there): the weak spot of this run.
 name: fig7_6
 description: >-
   Fig. 7-6: Cy.C.S. turns a 0.175 m crank by its handle with a carrot reference,
@@ -60,10 +64,11 @@ servo:
     - e2y
     - e3x
   gains:
-    W: [15.2, 33.4, 0.254, 0.184, 0.0]
-    Q1: [3.0, 4.05, 0.16, 0.32, 0.067, 0.012]
-    Q2: [0.25, 0.125, 0.095, 0.0, 0.0]
-    S: [5.0, 0.5, 0.1, 0.1, 0.0]
+    # the thesis's (SPEC 2.6), with the rotor inertia below
+    W: [15.2, 120, 1.5, 1.5, 0.0]
+    Q1: [3.0, 4.3, 0.16, 8.9, 0.34, 0.57]
+    Q2: [0.25, 0.125, 0.125, 0.0, 0.0]
+    S: [25.4, 60, 0.0, 0.0, 0.0]
   reference:
     kind: crank_carrot
     delta: [6.5, 0.0, 0.0, 0.0, 0.0]   # a little over one turn, rad
@@ -94,6 +99,8 @@ devices:
   crank_potentiometer:
     resolution_rad: 0.0015339807878856412   # pi / 2048, as the joints'
     noise_std_rad: 0.0005
+  rotor_inertia:   # J_m N^2 of the drives: the arm itself, kept by the compare run
+    inertia_kg_m2: [1.0, 0.5, 0.05, 2.0, 0.05, 0.3]
 analysis:
   tolerance: {crank: 0.01, z: 0.002, e2x: 0.01, e2y: 0.01, e3x: 0.01}
 pass_criteria:
@@ -106,7 +113,10 @@ pass_criteria:
   compare.experiment.crank_rate_cv: {max: 1.0}
 compare:
   label: ideal
-  description: The same law on ideal hardware (no devices, true velocity, no delay).
-  devices: null
+  description: >-
+    The same law on ideal hardware (no amplifier, friction, backlash or
+    potentiometers; true velocity, no delay), the same arm (rotor inertia kept).
+  devices: {amplifier: null, friction: null, backlash: null, potentiometer: null,
+            crank_potentiometer: null}
   computation_delay_cycles: 0
   servo: {velocity: {source: measured}}
