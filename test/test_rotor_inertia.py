@@ -191,7 +191,7 @@ def test_the_bridge_and_the_in_process_runner_both_emulate_the_rotor_inertia():
     """
     config = BridgeConfig.from_parameters({
         'urdf_path': ARM_6DOF,
-        'devices': "{rotor_inertia: {inertia_kg_m2: [1.0, 0.5, 0.05, 2.0, 0.05, 0.3]}}"})
+        'devices': '{rotor_inertia: {inertia_kg_m2: [1.0, 0.5, 0.05, 2.0, 0.05, 0.3]}}'})
     arm = config.build_arm()
     try:
         np.testing.assert_array_equal(arm.rotor_inertia.inertia_kg_m2,
