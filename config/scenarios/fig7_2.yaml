@@ -41,6 +41,20 @@
 # saturation. Past the run, on the emulated arm the integral and friction
 # hunt: to 8 s joints 3 and 6 leave the band once more (at 7.4 s, 6.5 s) and
 # return.
+#
+# Rotor inertia (issue 10 part 2, test_fig7.py): with the drives' reflected
+# rotor inertia of fig7_6.yaml, J_r = (1.0, 0.5, 0.05, 2.0, 0.05, 0.3) kg m^2,
+# the thesis's gains above stop diverging on ideal hardware (joint 4: Q P /
+# (R_e4 + J_r4) = 0.36; largest joint error 0.028 rad) but do not settle:
+# final error 9.2 steps, never within 2 steps (joint 6 hunts); on the
+# emulated arm joint 6 diverges (0.47 rad at 4.9 s, 0.76 rad at 8 s). Joint
+# 6 (W = 50.5, Q = 0.21) lacks damping whatever its inertia: sampled at 9.8
+# ms with the one-cycle delay and differenced velocity, a decoupled joint
+# needs a viscous drive damping b > 0.6 N m s/rad (joint 1, with S: b >
+# 1.3); ours is 0.02 (0.5). With b = (1.5, 0.5, 0.1, 0.1, 0.02, 1.0) as well
+# the emulated run settles (within 2 steps from 5.63 s, > T + 3 s; final 1.4
+# steps; RMS 0.019 rad), but the ideal compare, without friction, cannot.
+# So this scenario keeps the rule's gains and no rotor inertia.
 name: fig7_2
 description: >-
   Fig. 7-2: J.C.S. on the 6-DOF arm, g(x_bar(t)) along a cubic reference

@@ -38,6 +38,14 @@
 # adaptation), and the adaptation feeds on it (fig7_8 joint 6: 0.24 rad).
 # The thesis's ordering 7-8 < 7-7 < none is not reproduced; see test_fig7.py
 # (xfail, strict) for the checks that say so.
+#
+# Rotor inertia (issue 10 part 2): with J_r of fig7_6.yaml on, the thesis's
+# own K1 = Q, K2 = W of 7-2, its rates and the one-cycle delay diverge on
+# both hardware (fig7_7 ideal: RMS 0.19 rad, joints 3, 5, 6 off by 0.2-0.4
+# rad; fig7_8 ideal: joint 6 past the 30 rad/s bound); with the rates x 0.1,
+# ideal RMS 0.052 (fig7_7) / 0.044 (fig7_8) rad, joint 6 never settles, and
+# the emulated runs diverge at joints 5, 6. So these keep the rule's gains
+# and no rotor inertia; the ordering 7-8 < 7-7 < none still does not hold.
 name: fig7_7
 description: >-
   Fig. 7-7: adaptive J.C.S., K3 only (thesis rates x 0.1), 19.8 ms, hardware emulated.
