@@ -29,7 +29,8 @@ TEST_DOMAINS = {
     'test_launch.py': range(59, 61),
     'test_servo_node_safety.py': range(61, 63),
     'test_cli.py': range(63, 69),
-    'test_ros_runner.py': range(69, 79),
+    'test_ros_runner.py': range(69, 77),
+    'test_fig7_ros.py': range(77, 79),
 }
 
 
