@@ -24,7 +24,8 @@ pytestmark = pytest.mark.ros
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 FIG7_2 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_2.yaml')
-(FIG7_2_DOMAIN,) = domain_range(__file__)[:1]
+FIG7_6 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_6.yaml')
+FIG7_2_DOMAIN, FIG7_6_DOMAIN = domain_range(__file__)[:2]
 
 
 def test_fig7_2_over_ros_equals_its_inprocess_run_sample_by_sample(tmp_path):
@@ -46,3 +47,26 @@ def test_fig7_2_over_ros_equals_its_inprocess_run_sample_by_sample(tmp_path):
     assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
     assert np.max(np.abs(ros['y'] - local['y'])) <= 1e-9
     assert np.max(np.abs(ros['q'] - ros['y_ref'])) > 1e-3  # a move, not a rest
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'not yet: over ROS the servo records no sample at t = 0 (30 samples against 31 in '
+    'process for 1.5 s) and the runs differ (1.5 s: joint angles by up to 0.22 rad, torques '
+    'by 10 N m after aligning; also without the rotor inertia, with the part-1 gains: 0.21 '
+    'rad, 2.3 N m): the crank reading timing of issue 10 (cycle k steps with crank(k-1))'))
+def test_fig7_6_over_ros_with_the_rotor_inertia_matches_its_inprocess_run(tmp_path):
+    """fig7_6 (crank, rotor inertia in the bridge, 1.5 s) over ROS = in process (not yet).
+
+    The bridge node gets the rotor inertia from its devices parameter; the crank reading
+    crosses DDS on its own topic. Joint angles, torques and the crank angle agree with the
+    in-process run sample by sample.
+    """
+    scenario = Scenario.from_file(FIG7_6).variant({'duration_s': 1.5})
+    assert scenario.devices.enabled('rotor_inertia')
+    result = run_ros(scenario, str(tmp_path / 'run'), domain_id=FIG7_6_DOMAIN)
+    ros = series_from_bag(result.bag_dir, scenario)
+    local = run_inprocess(scenario).series
+    assert len(ros) == len(local) == scenario.cycles + 1
+    assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
+    assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
+    assert np.max(np.abs(ros['crank_angle'] - local['crank_angle'])) <= 1e-9
