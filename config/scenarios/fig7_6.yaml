@@ -23,6 +23,9 @@
 # (within 1e-5..1e-4 kg m^2 x 50^2..150^2). Joint 4's value is the one its
 # thesis gains ask for: Q1 P / (R_e4 + J_r4) = 8.9 x 0.05 / 2.05 = 0.22
 # (without J_r: 8.3, unstable).
+# Not sensitive to our choice: J_r x 0.5 and x 2 pass the criteria below too
+# (turn 5.28 s / 3.63 s and 6.62 s / 3.14 s emulated / ideal; handle force
+# max 8.1 / 12.4 N and 13.6 / 22.6 N).
 # With it the THESIS's gains above run as given (test/test_fig7.py); so
 # they are used here, with two choices of ours the thesis does not state:
 # - the integral bound |S int e| <= (3, 10) on (phi, z) (units of W e):
