@@ -17,12 +17,11 @@ from sim_bridge.devices.device_config import DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
-from takegaki_control.errors import ConfigError, ConfigTypeError, ModelError
+from takegaki_control.errors import ConfigError, ModelError
 from takegaki_control.resources import resolve_path
 from takegaki_control.ros.servo_parameters import ParameterSpec
-from takegaki_control.validation import (as_bool, as_choice, as_int, as_real, as_real_list,
-                                         as_string, as_whole_nanoseconds, as_yaml,
-                                         NANOSECONDS_PER_SECOND)
+from takegaki_control.validation import (boolean, choice, integer, mapping, NANOSECONDS_PER_SECOND,
+                                         real, real_list, string, whole_nanoseconds, yaml_text)
 
 MISSING_COMMAND_POLICIES = ('hold', 'zero', 'gravity')
 EXECUTORS = ('events', 'single')
@@ -112,8 +111,17 @@ PARAMETERS = (
 PARAMETER_NAMES = tuple(spec.name for spec in PARAMETERS)
 
 
+def _choice(field, value, choices):
+    return choice(field, string(field, value), choices)
+
+
+def _real_list(field, value):
+    """An array parameter as a list of floats, or None when it is empty."""
+    return real_list(field, value) or None
+
+
 def _diagnostics_period(value):
-    period_s = as_real('diagnostics_period_s', value, 0.0, strict=True)
+    period_s = real('diagnostics_period_s', value, 0.0, strict=True)
     if period_s > MAX_DIAGNOSTICS_PERIOD_S:
         raise ConfigError('diagnostics_period_s', value,
                           f'expected at most {MAX_DIAGNOSTICS_PERIOD_S:g} s (the samples of a '
@@ -122,16 +130,8 @@ def _diagnostics_period(value):
 
 
 def _crank_options(text):
-    options = as_yaml('crank_options', text)
-    if options is None:
-        return {}
-    if not isinstance(options, dict):
-        raise ConfigTypeError('crank_options', text, 'a YAML mapping')
-    unknown = sorted(set(options) - set(CRANK_OPTIONS))
-    if unknown:
-        raise ConfigError(f'crank_options.{unknown[0]}', options[unknown[0]],
-                          f'unknown key; expected one of {list(CRANK_OPTIONS)}')
-    return {key: as_real(f'crank_options.{key}', value) for key, value in options.items()}
+    options = mapping('crank_options', yaml_text('crank_options', text), CRANK_OPTIONS)
+    return {key: real(f'crank_options.{key}', value) for key, value in options.items()}
 
 
 @dataclass(frozen=True)
@@ -186,54 +186,54 @@ class BridgeConfig:
             raise ConfigError(unknown[0], values[unknown[0]],
                               f'unknown parameter; expected one of {sorted(PARAMETER_NAMES)}')
         v = {spec.name: values.get(spec.name, spec.default) for spec in PARAMETERS}
-        robot_description = as_string('robot_description', v['robot_description'])
-        urdf_path = as_string('urdf_path', v['urdf_path'])
+        robot_description = string('robot_description', v['robot_description'])
+        urdf_path = string('urdf_path', v['urdf_path'])
         if not robot_description.strip():
             robot_description = ''
             urdf_path = resolve_path(urdf_path, 'urdf', field='urdf_path')
-        period_s = as_real('period_s', v['period_s'], 0.0, strict=True)
-        period_ns = as_whole_nanoseconds('period_s', period_s)
-        duration_s = as_real('duration_s', v['duration_s'], 0.0)
-        centre = as_real_list('crank_centre_world', v['crank_centre_world'])
+        period_s = real('period_s', v['period_s'], 0.0, strict=True)
+        period_ns = whole_nanoseconds('period_s', period_s)
+        duration_s = real('duration_s', v['duration_s'], 0.0)
+        centre = _real_list('crank_centre_world', v['crank_centre_world'])
         if centre is not None and len(centre) != 3:
             raise ConfigError('crank_centre_world', v['crank_centre_world'],
                               'expected (x, y, z) in m, or empty')
         return cls(
             robot_description=robot_description,
             urdf_path=urdf_path,
-            initial_positions=as_real_list('initial_positions', v['initial_positions']),
+            initial_positions=_real_list('initial_positions', v['initial_positions']),
             period_s=period_s,
             period_ns=period_ns,
-            physics_step_s=as_real('physics_step_s', v['physics_step_s'], 0.0, strict=True),
-            lockstep=as_bool('lockstep', v['lockstep']),
-            lockstep_timeout_s=as_real('lockstep_timeout_s', v['lockstep_timeout_s'], 0.0,
-                                       strict=True),
-            missing_command_policy=as_choice('missing_command_policy',
-                                             v['missing_command_policy'],
-                                             MISSING_COMMAND_POLICIES),
-            watchdog_timeout_s=as_real('watchdog_timeout_s', v['watchdog_timeout_s'], 0.0),
-            wait_for_servo=as_bool('wait_for_servo', v['wait_for_servo']),
-            wait_for_subscribers=as_int('wait_for_subscribers', v['wait_for_subscribers'], 1),
-            start_delay_s=as_real('start_delay_s', v['start_delay_s'], 0.0),
-            computation_delay_cycles=as_int('computation_delay_cycles',
-                                            v['computation_delay_cycles'], 0),
-            publish_velocity=as_bool('publish_velocity', v['publish_velocity']),
-            publish_true_state=as_bool('publish_true_state', v['publish_true_state']),
-            devices=as_yaml('devices', v['devices']),
-            crank_enabled=as_bool('crank_enabled', v['crank_enabled']),
-            crank_radius_m=as_real('crank_radius_m', v['crank_radius_m'], 0.0, strict=True),
+            physics_step_s=real('physics_step_s', v['physics_step_s'], 0.0, strict=True),
+            lockstep=boolean('lockstep', v['lockstep']),
+            lockstep_timeout_s=real('lockstep_timeout_s', v['lockstep_timeout_s'], 0.0,
+                                    strict=True),
+            missing_command_policy=_choice('missing_command_policy',
+                                           v['missing_command_policy'],
+                                           MISSING_COMMAND_POLICIES),
+            watchdog_timeout_s=real('watchdog_timeout_s', v['watchdog_timeout_s'], 0.0),
+            wait_for_servo=boolean('wait_for_servo', v['wait_for_servo']),
+            wait_for_subscribers=integer('wait_for_subscribers', v['wait_for_subscribers'], 1),
+            start_delay_s=real('start_delay_s', v['start_delay_s'], 0.0),
+            computation_delay_cycles=integer('computation_delay_cycles',
+                                             v['computation_delay_cycles'], 0),
+            publish_velocity=boolean('publish_velocity', v['publish_velocity']),
+            publish_true_state=boolean('publish_true_state', v['publish_true_state']),
+            devices=yaml_text('devices', v['devices']),
+            crank_enabled=boolean('crank_enabled', v['crank_enabled']),
+            crank_radius_m=real('crank_radius_m', v['crank_radius_m'], 0.0, strict=True),
             crank_centre_world=centre,
-            crank_initial_angle_rad=as_real('crank_initial_angle_rad',
-                                            v['crank_initial_angle_rad']),
-            crank_grip=as_choice('crank_grip', v['crank_grip'], CRANK_GRIPS),
-            crank_hand_link=as_string('crank_hand_link', v['crank_hand_link']),
+            crank_initial_angle_rad=real('crank_initial_angle_rad',
+                                         v['crank_initial_angle_rad']),
+            crank_grip=_choice('crank_grip', v['crank_grip'], CRANK_GRIPS),
+            crank_hand_link=string('crank_hand_link', v['crank_hand_link']),
             crank_options=_crank_options(v['crank_options']),
-            events=as_yaml('events', v['events']),
+            events=yaml_text('events', v['events']),
             duration_s=duration_s,
             duration_ns=round(duration_s * NANOSECONDS_PER_SECOND),
-            gravity_mps2=as_real('gravity_mps2', v['gravity_mps2'], 0.0),
+            gravity_mps2=real('gravity_mps2', v['gravity_mps2'], 0.0),
             diagnostics_period_s=_diagnostics_period(v['diagnostics_period_s']),
-            executor=as_choice('executor', v['executor'], EXECUTORS),
+            executor=_choice('executor', v['executor'], EXECUTORS),
         )
 
     def build_arm(self):

@@ -29,7 +29,7 @@ import pybullet
 
 from sim_bridge.plant import load_urdf_text
 from takegaki_control.errors import ConfigError, ModelError
-from takegaki_control.validation import as_real
+from takegaki_control.validation import real
 
 #: Radius of the thesis's crank, m.
 THESIS_RADIUS_M = 0.175
@@ -61,10 +61,10 @@ def crank_urdf(radius_m=THESIS_RADIUS_M, arm_mass_kg=0.3, handle_mass_kg=0.1,
     Raises:
         ConfigError, ConfigTypeError: An invalid argument, naming it.
     """
-    r = as_real('crank.radius_m', radius_m, 0.0, True)
-    arm = as_real('crank.arm_mass_kg', arm_mass_kg, 0.0, True)
-    handle = as_real('crank.handle_mass_kg', handle_mass_kg, 0.0, True)
-    damping = as_real('crank.damping_nm_s_per_rad', damping_nm_s_per_rad, 0.0)
+    r = real('crank.radius_m', radius_m, 0.0, strict=True)
+    arm = real('crank.arm_mass_kg', arm_mass_kg, 0.0, strict=True)
+    handle = real('crank.handle_mass_kg', handle_mass_kg, 0.0, strict=True)
+    damping = real('crank.damping_nm_s_per_rad', damping_nm_s_per_rad, 0.0)
     arm_inertia = (_ARM_INERTIA_AT_THESIS * (arm / _ARM_MASS_AT_THESIS)
                    * (r / THESIS_RADIUS_M) ** 2)
     # Capped so that the tensor keeps the triangle inequality below r = 0.044 m (PyBullet
@@ -144,9 +144,9 @@ class Crank:
         if grip not in _GRIPS:
             raise ConfigError('crank.grip', grip, f'expected one of {sorted(_GRIPS)}')
         self._plant = plant
-        self._radius_m = as_real('crank.radius_m', radius_m, 0.0, True)
-        max_grip_offset_m = as_real('crank.max_grip_offset_m', max_grip_offset_m, 0.0)
-        max_force_n = as_real('crank.max_force_n', max_force_n, 0.0, True)
+        self._radius_m = real('crank.radius_m', radius_m, 0.0, strict=True)
+        max_grip_offset_m = real('crank.max_grip_offset_m', max_grip_offset_m, 0.0)
+        max_force_n = real('crank.max_force_n', max_force_n, 0.0, strict=True)
         self._hand = plant.link_index(hand_link)
         self._grip = grip
         hand_world = plant.point_world(self._hand)
@@ -184,19 +184,19 @@ class Crank:
     def _placement(self, hand_world, centre_world, initial_angle_rad):
         r = self._radius_m
         if centre_world is None:
-            angle = 0.0 if initial_angle_rad is None else as_real(
+            angle = 0.0 if initial_angle_rad is None else real(
                 'crank.initial_angle_rad', initial_angle_rad)
             centre = hand_world - r * np.array([math.cos(angle), math.sin(angle), 0.0])
             return centre, angle
         if len(centre_world) != 3:
             raise ConfigError('crank.centre_world', centre_world, 'expected (x, y, z) in m')
-        centre = np.array([as_real(f'crank.centre_world[{i}]', v)
+        centre = np.array([real(f'crank.centre_world[{i}]', v)
                            for i, v in enumerate(centre_world)])
         if initial_angle_rad is None:
             relative = hand_world - centre
             angle = math.atan2(relative[1], relative[0])
         else:
-            angle = as_real('crank.initial_angle_rad', initial_angle_rad)
+            angle = real('crank.initial_angle_rad', initial_angle_rad)
         return centre, angle
 
     def _create_grip(self, max_force_n):

@@ -27,7 +27,7 @@ import math
 import pybullet
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.validation import as_real, check_keys, check_mapping
+from takegaki_control.validation import keys, mapping, real
 
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
@@ -35,7 +35,7 @@ _IDENTITY = (0.0, 0.0, 0.0, 1.0)
 def _as_point(field, value):
     if isinstance(value, (str, bytes)) or not hasattr(value, '__len__') or len(value) != 3:
         raise ConfigError(field, value, 'expected three finite numbers (x, y, z)')
-    return tuple(as_real(f'{field}[{i}]', v) for i, v in enumerate(value))
+    return tuple(real(f'{field}[{i}]', v) for i, v in enumerate(value))
 
 
 def _as_link(field, value):
@@ -89,13 +89,14 @@ class Payload:
     def __post_init__(self):
         """Validate every field."""
         f = self.field
-        object.__setattr__(self, 'time_s', as_real(f'{f}.time_s', self.time_s, minimum=0.0))
+        object.__setattr__(self, 'time_s', real(f'{f}.time_s', self.time_s, minimum=0.0))
         object.__setattr__(self, 'link', _as_link(f'{f}.link', self.link))
-        object.__setattr__(self, 'mass_kg', as_real(f'{f}.mass_kg', self.mass_kg, 0.0, True))
+        object.__setattr__(self, 'mass_kg', real(f'{f}.mass_kg', self.mass_kg, 0.0, strict=True))
         object.__setattr__(self, 'offset_m', _as_point(f'{f}.offset_m', self.offset_m))
-        object.__setattr__(self, 'radius_m', as_real(f'{f}.radius_m', self.radius_m, 0.0, True))
+        object.__setattr__(self, 'radius_m',
+                           real(f'{f}.radius_m', self.radius_m, 0.0, strict=True))
         object.__setattr__(self, 'max_force_n',
-                           as_real(f'{f}.max_force_n', self.max_force_n, 0.0, True))
+                           real(f'{f}.max_force_n', self.max_force_n, 0.0, strict=True))
 
     @classmethod
     def thesis_fig_6_13(cls):
@@ -180,9 +181,9 @@ class Disturbance:
     def __post_init__(self):
         """Validate every field."""
         f = self.field
-        object.__setattr__(self, 'time_s', as_real(f'{f}.time_s', self.time_s, minimum=0.0))
+        object.__setattr__(self, 'time_s', real(f'{f}.time_s', self.time_s, minimum=0.0))
         object.__setattr__(self, 'duration_s',
-                           as_real(f'{f}.duration_s', self.duration_s, 0.0, True))
+                           real(f'{f}.duration_s', self.duration_s, 0.0, strict=True))
         object.__setattr__(self, 'link', _as_link(f'{f}.link', self.link))
         object.__setattr__(self, 'force_world_n',
                            _as_point(f'{f}.force_world_n', self.force_world_n))
@@ -243,14 +244,13 @@ class EventSchedule:
         events = []
         for i, entry in enumerate(config):
             entry_field = f'{field}[{i}]'
-            check_mapping(entry_field, entry)
-            entry = dict(entry)
+            entry = mapping(entry_field, entry, required=True)
             kind = entry.pop('type', None)
             if kind not in _KINDS:
                 raise ConfigError(f'{entry_field}.type', kind,
                                   f'expected one of {sorted(_KINDS)}')
             event_class = _KINDS[kind]
-            check_keys(entry_field, entry, event_class.KEYS)
+            keys(entry_field, entry, event_class.KEYS)
             for key in event_class.REQUIRED:
                 if key not in entry:
                     raise ConfigError(f'{entry_field}.{key}', None,

@@ -26,7 +26,7 @@ import pybullet
 
 from sim_bridge.urdf_check import check_urdf
 from takegaki_control.errors import ConfigError, ConfigTypeError, InputError, ModelError
-from takegaki_control.validation import as_bool, as_int, as_real
+from takegaki_control.validation import boolean, integer, real
 
 _MOVABLE = (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC)
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -113,11 +113,11 @@ class Plant:
     def __init__(self, urdf_path, initial_positions=None, time_step_s=1e-3, gravity_mps2=9.8,
                  link_damping=0.0, urdf_joint_damping=False, solver_iterations=200,
                  urdf_xml=None):
-        time_step_s = as_real('time_step_s', time_step_s, minimum=0.0, strict=True)
-        gravity_mps2 = as_real('gravity_mps2', gravity_mps2, minimum=0.0)
-        link_damping = as_real('link_damping', link_damping, minimum=0.0)
-        self._urdf_damped = as_bool('urdf_joint_damping', urdf_joint_damping)
-        solver_iterations = as_int('solver_iterations', solver_iterations, minimum=1)
+        time_step_s = real('time_step_s', time_step_s, minimum=0.0, strict=True)
+        gravity_mps2 = real('gravity_mps2', gravity_mps2, minimum=0.0)
+        link_damping = real('link_damping', link_damping, minimum=0.0)
+        self._urdf_damped = boolean('urdf_joint_damping', urdf_joint_damping)
+        solver_iterations = integer('solver_iterations', solver_iterations, minimum=1)
         if urdf_xml is None and not (isinstance(urdf_path, (str, os.PathLike))
                                      and os.path.isfile(urdf_path)):
             raise ConfigError('urdf_path', urdf_path, 'expected the path of a URDF file')
@@ -206,7 +206,7 @@ class Plant:
                 if name not in self._joint_names:
                     raise ConfigError(f'initial_positions.{name}', value,
                                       f'unknown joint; expected one of {list(self._joint_names)}')
-                positions[self._joint_names.index(name)] = as_real(
+                positions[self._joint_names.index(name)] = real(
                     f'initial_positions.{name}', value)
             return positions
         if isinstance(initial_positions, (str, bytes)):

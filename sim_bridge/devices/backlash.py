@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from sim_bridge.devices.channel_device import broadcast, ChannelDevice
-from takegaki_control.validation import as_channel_array
+from takegaki_control.validation import channel_array
 
 
 class Backlash(ChannelDevice):
@@ -68,9 +68,9 @@ class Backlash(ChannelDevice):
     def __init__(self, gap_rad=0.0, motor_inertia_kgm2=1e-4, channel_count=None,
                  field='backlash'):
         self._field = field
-        gap = as_channel_array(f'{field}.gap_rad', gap_rad, channel_count, minimum=0.0)
-        inertia = as_channel_array(f'{field}.motor_inertia_kgm2', motor_inertia_kgm2,
-                                   channel_count, minimum=0.0, strict=True)
+        gap = channel_array(f'{field}.gap_rad', gap_rad, channel_count, minimum=0.0)
+        inertia = channel_array(f'{field}.motor_inertia_kgm2', motor_inertia_kgm2,
+                                channel_count, minimum=0.0, strict=True)
         self._parameters = (gap, inertia)
         self._count = None
         self._started = False

@@ -6,7 +6,7 @@ Also the helpers for per-channel parameter arrays the device classes share.
 import numpy as np
 
 from takegaki_control.errors import ConfigError
-from takegaki_control.validation import check_keys, check_mapping
+from takegaki_control.validation import mapping
 
 
 def common_channel_count(fields_and_arrays, channel_count=None):
@@ -79,8 +79,7 @@ class ChannelDevice:
             ConfigTypeError: A value of the wrong type.
         """
         field = field or cls.DEFAULT_FIELD
-        check_mapping(field, config)
-        check_keys(field, config, cls.KEYS)
+        config = mapping(field, config, cls.KEYS, required=True)
         return cls(channel_count=channel_count, field=field, **config)
 
     def to_config(self):

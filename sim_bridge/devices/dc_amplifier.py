@@ -26,7 +26,7 @@ import numpy as np
 
 from sim_bridge.devices.channel_device import as_list_or_scalar, broadcast, ChannelDevice
 from takegaki_control.errors import InputError
-from takegaki_control.validation import as_channel_array
+from takegaki_control.validation import channel_array
 
 
 class DcAmplifier(ChannelDevice):
@@ -51,15 +51,15 @@ class DcAmplifier(ChannelDevice):
     def __init__(self, torque_constant_nm_per_a=1.0, current_limit_a=None, time_constant_s=0.0,
                  channel_count=None, field='amplifier'):
         self._field = field
-        k_t = as_channel_array(f'{field}.torque_constant_nm_per_a', torque_constant_nm_per_a,
-                               channel_count, minimum=0.0, strict=True)
+        k_t = channel_array(f'{field}.torque_constant_nm_per_a', torque_constant_nm_per_a,
+                            channel_count, minimum=0.0, strict=True)
         if current_limit_a is None:
             limit = np.full(k_t.size, math.inf)
         else:
-            limit = as_channel_array(f'{field}.current_limit_a', current_limit_a,
-                                     channel_count, minimum=0.0, strict=True)
-        tau = as_channel_array(f'{field}.time_constant_s', time_constant_s, channel_count,
-                               minimum=0.0)
+            limit = channel_array(f'{field}.current_limit_a', current_limit_a,
+                                  channel_count, minimum=0.0, strict=True)
+        tau = channel_array(f'{field}.time_constant_s', time_constant_s, channel_count,
+                            minimum=0.0)
         self._limited = current_limit_a is not None
         self._parameters = (k_t, limit, tau)
         count = self._check_count(channel_count)

@@ -29,7 +29,7 @@ from sim_bridge.devices.backlash import Backlash
 from sim_bridge.devices.dc_amplifier import DcAmplifier
 from sim_bridge.devices.friction import Friction
 from sim_bridge.devices.potentiometer import Potentiometer
-from takegaki_control.validation import as_bool, check_keys, check_mapping
+from takegaki_control.validation import boolean, mapping
 
 SECTIONS = ('amplifier', 'friction', 'backlash', 'potentiometer', 'crank_potentiometer')
 #: Default noise seed of the crank potentiometer (the joint potentiometers' is 0).
@@ -92,17 +92,15 @@ class DeviceConfig:
         """
         if config is None:
             return cls(field=field)
-        check_mapping(field, config)
-        check_keys(field, config, SECTIONS)
+        config = mapping(field, config, SECTIONS, required=True)
         sections = {}
         for name in SECTIONS:
             section_field = f'{field}.{name}'
             section = config.get(name)
             if section is None:
                 continue
-            check_mapping(section_field, section)
-            section = dict(section)
-            enabled = as_bool(f'{section_field}.enabled', section.pop('enabled', True))
+            section = mapping(section_field, section, required=True)
+            enabled = boolean(f'{section_field}.enabled', section.pop('enabled', True))
             count = joint_count
             if name == 'crank_potentiometer':
                 count = 1

@@ -34,7 +34,7 @@ the reflected friction of the drive).
 import numpy as np
 
 from sim_bridge.devices.channel_device import broadcast, ChannelDevice
-from takegaki_control.validation import as_channel_array
+from takegaki_control.validation import channel_array
 
 
 class Friction(ChannelDevice):
@@ -57,12 +57,12 @@ class Friction(ChannelDevice):
     def __init__(self, coulomb_nm=0.0, viscous_nm_s_per_rad=0.0, smoothing_rad_s=1e-3,
                  channel_count=None, field='friction'):
         self._field = field
-        coulomb = as_channel_array(f'{field}.coulomb_nm', coulomb_nm, channel_count,
-                                   minimum=0.0)
-        viscous = as_channel_array(f'{field}.viscous_nm_s_per_rad', viscous_nm_s_per_rad,
-                                   channel_count, minimum=0.0)
-        smoothing = as_channel_array(f'{field}.smoothing_rad_s', smoothing_rad_s,
-                                     channel_count, minimum=0.0, strict=True)
+        coulomb = channel_array(f'{field}.coulomb_nm', coulomb_nm, channel_count,
+                                minimum=0.0)
+        viscous = channel_array(f'{field}.viscous_nm_s_per_rad', viscous_nm_s_per_rad,
+                                channel_count, minimum=0.0)
+        smoothing = channel_array(f'{field}.smoothing_rad_s', smoothing_rad_s,
+                                  channel_count, minimum=0.0, strict=True)
         self._parameters = (coulomb, viscous, smoothing)
         self._count = None
         count = self._check_count(channel_count)

@@ -16,7 +16,7 @@ import numpy as np
 
 from sim_bridge.devices.channel_device import as_list_or_scalar, broadcast, ChannelDevice
 from takegaki_control.errors import InputError
-from takegaki_control.validation import as_channel_array, as_int
+from takegaki_control.validation import channel_array, integer
 
 
 class Potentiometer(ChannelDevice):
@@ -42,12 +42,12 @@ class Potentiometer(ChannelDevice):
     def __init__(self, resolution_rad=math.pi / 2048, noise_std_rad=0.0, seed=0, offset_rad=0.0,
                  channel_count=None, field='potentiometer'):
         self._field = field
-        resolution = as_channel_array(f'{field}.resolution_rad', resolution_rad, channel_count,
-                                      minimum=0.0)
-        noise = as_channel_array(f'{field}.noise_std_rad', noise_std_rad, channel_count,
-                                 minimum=0.0)
-        offset = as_channel_array(f'{field}.offset_rad', offset_rad, channel_count)
-        self._seed = as_int(f'{field}.seed', seed, minimum=0)
+        resolution = channel_array(f'{field}.resolution_rad', resolution_rad, channel_count,
+                                   minimum=0.0)
+        noise = channel_array(f'{field}.noise_std_rad', noise_std_rad, channel_count,
+                              minimum=0.0)
+        offset = channel_array(f'{field}.offset_rad', offset_rad, channel_count)
+        self._seed = integer(f'{field}.seed', seed, minimum=0)
         self._parameters = (resolution, noise, offset)
         self._count = None
         count = self._check_count(channel_count)

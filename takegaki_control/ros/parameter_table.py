@@ -13,7 +13,7 @@ import math
 import numbers
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.validation import finite_float
+from takegaki_control.validation import boolean, finite_float, integer, string
 
 #: Parameter types, named as rcl_interfaces/ParameterType names them (lower case).
 TYPES = ('bool', 'integer', 'double', 'string', 'double_array', 'string_array')
@@ -110,20 +110,12 @@ class ParameterTable:
             raise ConfigError(name, value, f'unknown parameter of the {self.owner}')
         kind = spec.value_type
         if kind == 'bool':
-            if not isinstance(value, bool):
-                raise ConfigTypeError(name, value, 'true or false')
-            return value
+            return boolean(name, value)
         if kind == 'string':
-            if not isinstance(value, str):
-                raise ConfigTypeError(name, value, 'a string')
-            return value
-        if kind == 'integer':
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-                raise ConfigTypeError(name, value, 'an integer')
-            _check_bounds(spec, int(value), value)
-            return int(value)
-        if kind == 'double':
-            result = finite_float(name, value, spec.minimum, spec.maximum)
+            return string(name, value)
+        if kind in ('integer', 'double'):
+            number = integer if kind == 'integer' else finite_float
+            result = number(name, value, spec.minimum, spec.maximum)
             _check_above(spec, result, value)
             return result
         if isinstance(value, (str, bytes, dict)) or not hasattr(value, '__len__'):
