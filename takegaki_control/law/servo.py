@@ -31,7 +31,7 @@ from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.adaptation import AdaptiveCompensator
 from takegaki_control.law.integral_action import IntegralAction
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
-from takegaki_control.law.servo_config import AdaptiveConfig, ServoConfig
+from takegaki_control.law.servo_config import AdaptiveConfig, Gains, ServoConfig
 from takegaki_control.law.time_base import TimeBase
 from takegaki_control.law.velocity_estimator import VelocityEstimator
 from takegaki_control.model.kinematics import Kinematics
@@ -158,7 +158,7 @@ class Servo:
         """
         self.use_gains(self.gains.updated(changes))
 
-    def use_gains(self, gains):
+    def use_gains(self, gains: Gains) -> None:
         """Take already validated gains (of this servo's sizes) from the next cycle.
 
         Args:

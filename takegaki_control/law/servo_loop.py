@@ -9,10 +9,14 @@ A state it cannot use is rejected with a reason and counted; nothing raises.
 """
 
 import math
+from typing import Optional, Sequence
+
+import numpy as np
 
 from takegaki_control.errors import InputError
 from takegaki_control.law.cycle_statistics import CycleStatistics
 from takegaki_control.law.joint_state_input import JointStateReader
+from takegaki_control.law.servo import Servo, ServoRecord
 from takegaki_control.law.servo_watchdog import ServoWatchdog
 
 #: Name of the crank's joint on ``crank/joint_states`` when it is not the component's.
@@ -29,24 +33,27 @@ class ServoLoop:
         max_stamp_lead_s: Longest lead of a stamp over the node clock, s; 0 = off.
     """
 
-    def __init__(self, servo, joint_names, watchdog_timeout_s, max_stamp_lead_s):
+    def __init__(self, servo: Servo, joint_names: Sequence[str], watchdog_timeout_s: float,
+                 max_stamp_lead_s: float) -> None:
         self.reader = JointStateReader(joint_names)
         self.statistics = CycleStatistics()
         self.watchdog = ServoWatchdog(watchdog_timeout_s)
         self.max_stamp_lead_s = max_stamp_lead_s
-        self.measured = {}
-        self.last_q = None
-        self._q = None
-        self.last_rejection = None
+        self.measured: dict[str, float] = {}
+        self.last_q: Optional[np.ndarray] = None
+        self._q: Optional[np.ndarray] = None
+        self.last_rejection: Optional[str] = None
         self.use(servo)
 
-    def use(self, servo):
+    def use(self, servo: Servo) -> None:
         """Make ``servo`` current (a rebuilt one: its reference starts from the next y)."""
         self.servo = servo
         self.needs = servo.task.needs_measurements
         self._measured_velocity = servo.config.velocity_source == 'measured'
 
-    def step(self, t_s, stamp_ns, names, position, velocity, clock_ns):
+    def step(self, t_s: float, stamp_ns: int, names: Sequence[str], position: Sequence[float],
+             velocity: Sequence[float],
+             clock_ns: int) -> Optional[tuple[np.ndarray, ServoRecord]]:
         """Step the servo with one state.
 
         Args:
@@ -79,7 +86,7 @@ class ServoLoop:
         self._q = q
         return torque, record
 
-    def finish(self, record, stamp_ns, clock_ns, compute_ns):
+    def finish(self, record: ServoRecord, stamp_ns: int, clock_ns: int, compute_ns: int) -> bool:
         """Count the cycle of :meth:`step` as answered at ``clock_ns``.
 
         Args:
@@ -96,12 +103,12 @@ class ServoLoop:
         self.statistics.count_cycle(record, clock_ns - stamp_ns, compute_ns)
         return resumed
 
-    def reject(self, field, reason):
+    def reject(self, field: str, reason: str) -> None:
         """Count an input rejected for ``reason``; it becomes :attr:`last_rejection`."""
         self.statistics.count_rejection(field, reason)
         self.last_rejection = reason
 
-    def _check_stamp_lead(self, stamp_ns, clock_ns):
+    def _check_stamp_lead(self, stamp_ns: int, clock_ns: int) -> None:
         limit_s = self.max_stamp_lead_s
         if limit_s <= 0.0:
             return
@@ -111,7 +118,7 @@ class ServoLoop:
                              f"{lead_s:.3f} s ahead of this node's clock (max_stamp_lead_s = "
                              f'{limit_s:g}); under use_sim_time, is /clock published?')
 
-    def crank_reading(self, names, position):
+    def crank_reading(self, names: Sequence[str], position: Sequence[float]) -> bool:
         """Take the crank readings the task needs from a ``crank/joint_states`` message.
 
         Each needed component is read from the joint of its name, else from
@@ -142,7 +149,7 @@ class ServoLoop:
             self.measured[component] = float(position[index])
         return True
 
-    def safe_command(self):
+    def safe_command(self) -> Optional[np.ndarray]:
         """The watchdog's command: u = g(x_last) within the effort limits (zero task force).
 
         Returns:
