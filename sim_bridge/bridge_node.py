@@ -65,13 +65,13 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from sim_bridge.bridge_config import BridgeConfig, PARAMETERS
 from sim_bridge.stepping import CommandParser, Stepper
-from takegaki_control.errors import ConfigError
-from takegaki_control.ros.diagnostic_names import BRIDGE_TASK, status_name
-from takegaki_control.ros.node_runtime import (EXIT_OK, EXIT_RUNTIME_ERROR, flush_publishers,
-                                               GuardedParameterService, LOCKSTEP_QOS,
-                                               make_executor, read_only_after_start, RELIABLE_QOS,
-                                               run_node, shut_down, spin_until_stopped)
-from takegaki_control.validation import NANOSECONDS_PER_SECOND
+from takegaki_control.errors import ConfigError, EXIT_OK, EXIT_RUNTIME_ERROR
+from takegaki_control.ros import wire
+from takegaki_control.ros.node_runtime import (flush_publishers, GuardedParameterService,
+                                               LOCKSTEP_QOS, make_executor, read_only_after_start,
+                                               RELIABLE_QOS, run_node, shut_down,
+                                               spin_until_stopped)
+from takegaki_control.ros.wire import relative
 
 _START_POLL_PERIOD_S = 0.02
 _WAITING_REPORT_PERIOD_S = 1.0
@@ -82,15 +82,10 @@ _LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
            'ERROR': DiagnosticStatus.ERROR}
 
 
-def stamp_ns(stamp):
-    """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return stamp.sec * NANOSECONDS_PER_SECOND + stamp.nanosec
-
-
-def time_message(nanoseconds):
-    """Return integer nanoseconds (≥ 0) as a ``builtin_interfaces/Time``."""
-    seconds, nanosec = divmod(nanoseconds, NANOSECONDS_PER_SECOND)
-    return Time(sec=seconds, nanosec=nanosec)
+def _time_message(t_ns):
+    """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Time`` (:func:`wire.stamp_parts`)."""
+    sec, nanosec = wire.stamp_parts(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 class BridgeNode(Node):
@@ -138,20 +133,21 @@ class BridgeNode(Node):
 
         # Lock-step: keep-all, so a recorder that falls behind loses no step.
         output_qos = LOCKSTEP_QOS if config.lockstep else RELIABLE_QOS
-        self._clock_publisher = self.create_publisher(ClockMessage, '/clock', output_qos)
-        self._state_publisher = self.create_publisher(JointState, 'joint_states', output_qos)
+        self._clock_publisher = self.create_publisher(ClockMessage, wire.CLOCK, output_qos)
+        self._state_publisher = self.create_publisher(JointState, relative(wire.JOINT_STATES),
+                                                      output_qos)
         self._crank_publisher = None
         self._true_state_publisher = None
         if config.publish_true_state:
             self._true_state_publisher = self.create_publisher(
-                JointState, 'bridge/true_joint_states', output_qos)
+                JointState, relative(wire.TRUE_JOINT_STATES), output_qos)
         if self._crank is not None:
-            self._crank_publisher = self.create_publisher(JointState, 'crank/joint_states',
-                                                          output_qos)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics',
+            self._crank_publisher = self.create_publisher(
+                JointState, relative(wire.CRANK_JOINT_STATES), output_qos)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
                                                             output_qos)
         self._command_subscription = self.create_subscription(
-            JointState, 'joint_commands', self._on_command, RELIABLE_QOS,
+            JointState, relative(wire.JOINT_COMMANDS), self._on_command, RELIABLE_QOS,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible))
 
         self._state = JointState(name=list(self._joint_names))
@@ -260,7 +256,7 @@ class BridgeNode(Node):
 
     def _publish_state(self):
         """Publish /clock, then the readings of the current step, stamped t_k."""
-        stamp = time_message(self._stepper.time_ns)
+        stamp = _time_message(self._stepper.time_ns)
         reading = self._arm.read_sensors()
         self._clock_message.clock = stamp
         self._clock_publisher.publish(self._clock_message)
@@ -287,11 +283,11 @@ class BridgeNode(Node):
     def _publish_diagnostics(self, waiting=False):
         level, message, values = self._stepper.diagnostics(waiting)
         status = DiagnosticStatus(level=_LEVELS[level],
-                                  name=status_name(self.get_name(), BRIDGE_TASK),
+                                  name=wire.status_name(self.get_name(), wire.BRIDGE_TASK),
                                   message=message, hardware_id='sim_bridge',
                                   values=[KeyValue(key=k, value=v) for k, v in values])
         diagnostics = DiagnosticArray(status=[status])
-        diagnostics.header.stamp = time_message(self._stepper.time_ns)
+        diagnostics.header.stamp = _time_message(self._stepper.time_ns)
         self._diagnostics_publisher.publish(diagnostics)
 
     # -- commands -------------------------------------------------------------------------
@@ -303,7 +299,7 @@ class BridgeNode(Node):
 
     def _on_command(self, message):
         torque, reason = self._parser.parse(message.name, message.effort)
-        self._stepper.on_command(torque, reason, stamp_ns(message.header.stamp))
+        self._stepper.on_command(torque, reason, wire.stamp_ns(message.header.stamp))
 
     # -- the stepper's outlets ------------------------------------------------------------
 

@@ -33,9 +33,9 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from sim_bridge.bridge_config import BridgeConfig  # noqa: E402
-from sim_bridge.bridge_node import stamp_ns, time_message  # noqa: E402
 from takegaki_control import RobotModel  # noqa: E402
 from takegaki_control.errors import ModelError  # noqa: E402
+from takegaki_control.ros.wire import stamp_ns, stamp_parts  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SI_URDF = os.path.join(REPO, 'config', 'urdf', 'si_4dof.urdf')
@@ -53,12 +53,6 @@ ERROR = diagnostic_msgs.DiagnosticStatus.ERROR
 
 
 # -- without ROS ---------------------------------------------------------------------------
-
-def test_stamps_round_trip_in_integer_nanoseconds():
-    """Sim time t_k = k·P goes to a message stamp and back exactly."""
-    for k in (0, 1, 999, 1000, 123456789):
-        assert stamp_ns(time_message(k * PERIOD_NS)) == k * PERIOD_NS
-
 
 with open(SI_URDF, encoding='utf-8') as _stream:
     SI_TEXT = _stream.read()
@@ -274,7 +268,7 @@ def tamper_stale_and_rejected(k, message, command):
     """At STALE_STEP a huge command stamped for step k - 1 first; at REJECTED_STEP only junk."""
     if k == STALE_STEP:
         stale = JointState(name=list(command.name), effort=[100.0] * len(command.name))
-        stale.header.stamp = time_message((k - 1) * PERIOD_NS)
+        stale.header.stamp.sec, stale.header.stamp.nanosec = stamp_parts((k - 1) * PERIOD_NS)
         return [stale, command]
     if k == REJECTED_STEP:
         junk = JointState(name=['no_such_joint'] + list(command.name[1:]),

@@ -20,10 +20,10 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
-from takegaki_control.errors import ConfigError
-from takegaki_control.ros.node_runtime import (domain_id_problem, EXIT_CONFIG_ERROR, EXIT_OK,
-                                               GuardedParameterService, MAX_DOMAIN_ID, one_line,
-                                               params_file_problem, run_node)
+from takegaki_control.errors import ConfigError, EXIT_CONFIG_ERROR, EXIT_OK
+from takegaki_control.ros.node_runtime import (domain_id_problem, GuardedParameterService,
+                                               MAX_DOMAIN_ID, one_line, params_file_problem,
+                                               run_node)
 
 DOMAIN_IDS = domain_range(__file__)
 DOMAIN_ID = DOMAIN_IDS[0]

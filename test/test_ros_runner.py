@@ -49,9 +49,10 @@ from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.errors import ConfigError  # noqa: E402
 from takegaki_control.ros.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
+from takegaki_control.ros.wire import stamp_ns  # noqa: E402
 from takegaki_control.runners import processes, ros_parameters, ros_runner  # noqa: E402
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_SCENARIO,  # noqa: E402
-                                                 series_from_bag, stamp_ns)
+                                                 series_from_bag)
 from takegaki_control.runners.domains import DOMAIN_ID_POOL, reserved_domain  # noqa: E402
 from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
 from takegaki_control.runners.ros_runner import run_ros, run_scenario_ros  # noqa: E402

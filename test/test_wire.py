@@ -38,3 +38,10 @@ def test_stamps_convert_both_ways_and_status_names_follow_diagnostic_updater():
     assert wire.status_name('/ns/servo', wire.SERVO_TASK) == 'servo: control loop'
     assert 'bridge' in wire.former_status_names('/servo')['bridge']
     assert wire.relative(wire.JOINT_STATES) == 'joint_states'
+
+
+def test_sim_times_round_trip_through_a_stamp_in_integer_nanoseconds():
+    """Sim time t_k = k·P (P = 1 ms) goes to a message stamp and back exactly (the bridge's)."""
+    for k in (0, 1, 999, 1000, 123456789):
+        sec, nanosec = wire.stamp_parts(k * 1_000_000)
+        assert wire.stamp_ns(SimpleNamespace(sec=sec, nanosec=nanosec)) == k * 1_000_000

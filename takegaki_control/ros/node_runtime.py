@@ -25,15 +25,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_parameters, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
-from takegaki_control.errors import TakegakiError
+from takegaki_control.errors import EXIT_CONFIG_ERROR, EXIT_OK, TakegakiError
 from takegaki_control.ros.parameter_table import descriptor_fields
 
-#: Exit status of a node: a clean stop (a signal, or the end of its run).
-EXIT_OK = 0
-#: Exit status of a node that failed while running.
-EXIT_RUNTIME_ERROR = 1
-#: Exit status of a node that did not start: invalid arguments, environment or parameters.
-EXIT_CONFIG_ERROR = 2
 #: Largest ``ROS_DOMAIN_ID`` the middleware can use: Fast DDS's ports 7400 + 250 d + ...
 #: must stay below 65536 (Cyclone DDS stops at 230). 0-101 also keeps clear of Linux's
 #: ephemeral ports.

@@ -27,8 +27,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from takegaki_control.bag import message_definition, QosProfile, Rosbag2Writer
 from takegaki_control.bag.rosbag2_writer import DEFAULT_CHUNK_SIZE_BYTES
-from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.ros.node_runtime import (declare_table, EXIT_OK, GuardedParameterService,
+from takegaki_control.errors import ConfigError, ConfigTypeError, EXIT_OK
+from takegaki_control.ros.node_runtime import (declare_table, GuardedParameterService,
                                                make_executor, read_only_after_start, run_node,
                                                shut_down, spin_until_stopped)
 from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable

@@ -18,6 +18,8 @@ Bags recorded before this convention carry ``/servo: servo``,
 
 import numpy as np
 
+from takegaki_control.validation import NANOSECONDS_PER_SECOND
+
 # -- topics (SPEC 3.3) ---------------------------------------------------------------------
 
 JOINT_STATES = '/joint_states'
@@ -45,9 +47,6 @@ def relative(topic):
 
 
 # -- stamps --------------------------------------------------------------------------------
-
-NANOSECONDS_PER_SECOND = 1_000_000_000
-
 
 def stamp_ns(stamp):
     """A ``builtin_interfaces/Time`` as integer nanoseconds."""

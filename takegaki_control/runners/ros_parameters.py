@@ -12,6 +12,7 @@ from sim_bridge.devices.device_config import SECTIONS as DEVICE_SECTIONS
 from takegaki_control.errors import ConfigError
 from takegaki_control.model.robot_model import DEFAULT_GRAVITY_WORLD
 from takegaki_control.model.urdf import urdf_joint_names
+from takegaki_control.ros import wire
 from takegaki_control.ros.servo_parameters import parameters_from_config
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
                                                  CUSTOM_DATA_SCENARIO_PATH)
@@ -180,8 +181,7 @@ def write_params_file(path, parameters):
 
 def servo_topics(scenario):
     """The topics the servo publishes every cycle for ``scenario`` (the recorder records them)."""
-    topics = ['/joint_commands', '/effort_controller/commands', '/servo/task_state',
-              '/servo/reference']
+    topics = [wire.JOINT_COMMANDS, wire.EFFORT_COMMANDS, wire.TASK_STATE, wire.REFERENCE]
     if scenario.servo.adaptive is not None:
-        topics.append('/servo/adaptive_gains')
+        topics.append(wire.ADAPTIVE_GAINS_TOPIC)
     return topics
