@@ -5,7 +5,7 @@ Also the helpers for per-channel parameter arrays the device classes share.
 
 import numpy as np
 
-from takegaki_control.errors import ConfigError
+from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.validation import mapping
 
 
@@ -91,6 +91,24 @@ class ChannelDevice:
         return common_channel_count(
             [(f'{self._field}.{key}', array) for key, array in zip(keys, self._parameters)],
             channel_count)
+
+    def _channel_input(self, field, value, what):
+        """``value`` as a float64 array of one finite entry per channel (fixing the count).
+
+        Args:
+            field: Name in the error (``torque_command``).
+            value: The per-channel input.
+            what: What is expected per channel, with units (``torques in N·m``).
+
+        Raises:
+            InputError: Wrong length or a non-finite entry.
+        """
+        array = np.asarray(value, dtype=np.float64)
+        if self._count is None:
+            self.reset(array.size)
+        if array.shape != (self._count,) or not np.all(np.isfinite(array)):
+            raise InputError(field, value, f'expected {self._count} finite {what}')
+        return array
 
     @property
     def channel_count(self):

@@ -25,7 +25,6 @@ import math
 import numpy as np
 
 from sim_bridge.devices.channel_device import as_list_or_scalar, broadcast, ChannelDevice
-from takegaki_control.errors import InputError
 from takegaki_control.validation import channel_array
 
 
@@ -117,12 +116,7 @@ class DcAmplifier(ChannelDevice):
         Raises:
             InputError: Wrong length or a non-finite entry.
         """
-        command = np.asarray(torque_command_nm, dtype=np.float64)
-        if self._count is None:
-            self.reset(command.size)
-        if command.shape != (self._count,) or not np.all(np.isfinite(command)):
-            raise InputError('torque_command', torque_command_nm,
-                             f'expected {self._count} finite torques in N·m')
+        command = self._channel_input('torque_command', torque_command_nm, 'torques in N·m')
         np.divide(command, self._k_t, out=self._command)
         np.greater(np.abs(self._command), self._limit, out=self._saturated)
         np.clip(self._command, -self._limit, self._limit, out=self._command)

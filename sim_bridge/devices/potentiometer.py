@@ -15,7 +15,6 @@ import math
 import numpy as np
 
 from sim_bridge.devices.channel_device import as_list_or_scalar, broadcast, ChannelDevice
-from takegaki_control.errors import InputError
 from takegaki_control.validation import channel_array, integer
 
 
@@ -97,12 +96,7 @@ class Potentiometer(ChannelDevice):
         Raises:
             InputError: Wrong length or a non-finite angle.
         """
-        angles = np.asarray(true_angles_rad, dtype=np.float64)
-        if self._count is None:
-            self.reset(angles.size)
-        if angles.shape != (self._count,) or not np.all(np.isfinite(angles)):
-            raise InputError('true_angles_rad', true_angles_rad,
-                             f'expected {self._count} finite angles in rad')
+        angles = self._channel_input('true_angles_rad', true_angles_rad, 'angles in rad')
         if out is None:
             out = np.empty(self._count)
         np.add(angles, self._offset, out=out)
