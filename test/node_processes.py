@@ -1,5 +1,9 @@
-"""Start a package node as a subprocess on a private ROS domain, and collect its exit."""
+"""Start a package node as a subprocess on a private ROS domain, and collect its exit.
 
+Also :func:`ros_node`, the tests' own rclpy node on such a domain.
+"""
+
+import contextlib
 import os
 import subprocess
 import sys
@@ -50,3 +54,30 @@ def finish(process, timeout_s):
     text = process.stderr_file.read()
     process.stderr_file.close()
     return code, text
+
+
+@contextlib.contextmanager
+def ros_node(domain_id, name=None):
+    """A private rclpy context on ``domain_id`` with one node and a single-threaded executor.
+
+    Yields:
+        (node, executor): The node (named ``name``, default ``test_node_<domain_id>``),
+        already added to the executor; both are shut down on exit.
+    """
+    import rclpy  # here: the subprocess helpers above run without ROS
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(name or f'test_node_{domain_id}', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+        node.destroy_node()
+        context.try_shutdown()

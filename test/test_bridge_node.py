@@ -17,7 +17,7 @@ import threading
 import time
 
 from conftest import domain_range
-from node_processes import finish as finish_node, start_node
+from node_processes import finish as finish_node, ros_node, start_node
 import numpy as np
 import pytest
 
@@ -27,9 +27,7 @@ diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
 from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from sim_bridge.bridge_config import BridgeConfig  # noqa: E402
@@ -165,24 +163,6 @@ class ServoStandIn:
         """Key/values of the last diagnostics report."""
         status = self.diagnostics[-1].status[0]
         return {kv.key: kv.value for kv in status.values}
-
-
-@contextlib.contextmanager
-def ros_node(domain_id):
-    """A private rclpy context on ``domain_id`` with one node and an executor."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(f'bridge_test_{domain_id}', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        context.try_shutdown()
 
 
 def spin_until(executor, condition, process, timeout_s, what):

@@ -6,13 +6,12 @@ context of the test process. Every wait has a timeout; no test asserts a
 wall-clock duration.
 """
 
-import contextlib
 import os
 import signal
 import time
 
 from conftest import domain_range
-from node_processes import finish as finish_node, start_node
+from node_processes import finish as finish_node, ros_node, start_node
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
@@ -21,9 +20,7 @@ from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag, recover_bag  # noqa: E402
@@ -47,21 +44,6 @@ def start_recorder(tmp_path, domain_id, *params):
 def finish(process):
     """Wait for the node to exit; return (exit code, its stderr)."""
     return finish_node(process, EXIT_TIMEOUT_S)
-
-
-@contextlib.contextmanager
-def ros_context(domain_id):
-    """A private rclpy context on ``domain_id`` holding one node."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(f'recorder_test_{domain_id}', context=context)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        context.try_shutdown()
 
 
 def wait_matched(node, publishers, process):
@@ -145,7 +127,7 @@ def test_signal_finalises_bag_with_every_message(tmp_path, signal_number, domain
     bag_dir = tmp_path / 'bag'
     process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}')
     try:
-        with ros_context(domain_id) as node:
+        with ros_node(domain_id) as (node, executor):
             states, commands = make_publishers(node)
             best_effort = node.create_publisher(
                 JointState, BEST_EFFORT_TOPIC,
@@ -195,7 +177,7 @@ def test_sigkill_bag_recovers_everything_flushed(tmp_path):
     process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}',
                              'flush_period_s:=0.5')
     try:
-        with ros_context(domain_id) as node:
+        with ros_node(domain_id) as (node, executor):
             states, commands = make_publishers(node, depth=4 * COUNT)
             wait_matched(node, [states, commands], process)
             publish_batch(states, commands, range(COUNT))
@@ -266,7 +248,7 @@ def test_use_sim_time_set_mid_run_is_refused_and_the_bag_keeps_one_time_base(tmp
     domain_id = DOMAINS[5]
     process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}')
     try:
-        with ros_context(domain_id) as node:
+        with ros_node(domain_id) as (node, executor):
             states, commands = make_publishers(node)
             wait_matched(node, [states, commands], process)
             publish_batch(states, commands, range(COUNT))
@@ -275,10 +257,7 @@ def test_use_sim_time_set_mid_run_is_refused_and_the_bag_keeps_one_time_base(tmp
             value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
             future = client.call_async(SetParameters.Request(parameters=[
                 ParameterMessage(name='use_sim_time', value=value)]))
-            executor = SingleThreadedExecutor(context=node.context)
-            executor.add_node(node)
             executor.spin_until_future_complete(future, timeout_sec=MATCH_TIMEOUT_S)
-            executor.shutdown(timeout_sec=0.0)
             assert future.done(), 'no answer from /recorder/set_parameters'
             result = future.result().results[0]
             assert not result.successful

@@ -32,16 +32,15 @@ import threading
 import time
 
 from conftest import domain_range, ROOT
+from node_processes import ros_node
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from takegaki_control import cli  # noqa: E402
@@ -221,7 +220,7 @@ class Tuner(threading.Thread):
     def run(self):
         """The thread: forward and tune, keep any error for the test."""
         try:
-            with self._node() as (node, executor):
+            with ros_node(self.domain_id, 'tuner') as (node, executor):
                 self._tune(node, executor)
         except Exception as error:  # noqa: B902 - reported by the test
             self.error = error
@@ -232,21 +231,6 @@ class Tuner(threading.Thread):
             assert time.monotonic() < deadline, 'no answer from the servo parameter services'
             executor.spin_once(timeout_sec=0.01)
         return future.result()
-
-    @contextlib.contextmanager
-    def _node(self):
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=self.domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node('tuner', context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        try:
-            yield node, executor
-        finally:
-            executor.shutdown(timeout_sec=0.0)
-            node.destroy_node()
-            context.try_shutdown()
 
     def _tune(self, node, executor):
         held = collections.deque()
