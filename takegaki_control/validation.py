@@ -144,6 +144,15 @@ def float_vector(field, value, size=None, minimum=None, maximum=None):
     return vector
 
 
+def _matrix_entries(field, value, size):
+    """``value`` as a float array, a scalar broadcast to ``size`` diagonal entries."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigTypeError(field, value, 'a list of numbers or a matrix') from None
+    return np.full(size, float(array)) if array.ndim == 0 else array
+
+
 def gain_matrix(field, value, size, maximum=None):
     """A symmetric positive semi-definite gain matrix from a diagonal list or full matrix.
 
@@ -153,12 +162,7 @@ def gain_matrix(field, value, size, maximum=None):
         size: Dimension.
         maximum: Largest |entry|, or None.
     """
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigTypeError(field, value, 'a list of numbers or a matrix') from None
-    if array.ndim == 0:
-        array = np.full(size, float(array))
+    array = _matrix_entries(field, value, size)
     if array.ndim == 1:
         if array.size != size:
             raise ConfigError(field, value, f'expected {size} diagonal entries')
@@ -180,12 +184,7 @@ def signed_matrix(field, value, size, maximum=None):
 
     ``maximum`` bounds |entry| (None: no bound).
     """
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigTypeError(field, value, 'a list of numbers or a matrix') from None
-    if array.ndim == 0:
-        array = np.full(size, float(array))
+    array = _matrix_entries(field, value, size)
     if array.ndim == 1 and array.size == size:
         array = np.diag(array)
     if array.shape != (size, size) or not np.all(np.isfinite(array)):
