@@ -56,6 +56,13 @@ def finish(process, timeout_s):
     return code, text
 
 
+def stop(process):
+    """Kill ``process`` if it still runs, and reap it (a test's ``finally``)."""
+    if process.poll() is None:
+        process.kill()
+        process.communicate()
+
+
 @contextlib.contextmanager
 def ros_node(domain_id, name=None):
     """A private rclpy context on ``domain_id`` with one node and a single-threaded executor.

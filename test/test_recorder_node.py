@@ -11,7 +11,7 @@ import signal
 import time
 
 from conftest import domain_range
-from node_processes import finish as finish_node, ros_node, start_node
+from node_processes import finish as finish_node, ros_node, start_node, stop
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
@@ -140,9 +140,7 @@ def test_signal_finalises_bag_with_every_message(tmp_path, signal_number, domain
             process.send_signal(signal_number)
             code, stderr = finish(process)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+        stop(process)
 
     assert code == 0, stderr
     assert 'Traceback' not in stderr
@@ -194,9 +192,7 @@ def test_sigkill_bag_recovers_everything_flushed(tmp_path):
             process.send_signal(signal.SIGKILL)
             code, _ = finish(process)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+        stop(process)
 
     assert code == -signal.SIGKILL
     assert not (bag_dir / 'metadata.yaml').exists()
@@ -267,9 +263,7 @@ def test_use_sim_time_set_mid_run_is_refused_and_the_bag_keeps_one_time_base(tmp
             process.send_signal(signal.SIGINT)
             code, stderr = finish(process)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+        stop(process)
     assert code == 0, stderr
     log_times = [log_time for _, log_time, _ in read_bag(bag_dir, topics=[STATE_TOPIC])]
     assert len(log_times) == 2 * COUNT

@@ -32,7 +32,7 @@ import threading
 import time
 
 from conftest import domain_range, ROOT
-from node_processes import ros_node
+from node_processes import ros_node, stop
 import numpy as np
 import pytest
 
@@ -567,17 +567,20 @@ def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path_factory):
         runner.send_signal(signal.SIGINT)
         _, stderr = runner.communicate(timeout=WAIT_S)
     finally:
-        if runner.poll() is None:
-            runner.kill()
-            runner.communicate()
+        stop(runner)
+    _assert_interrupted_cleanly(runner, stderr, out, INTERRUPT_DOMAIN)
+
+
+def _assert_interrupted_cleanly(runner, stderr, out, domain_id):
+    """Exit 130 saying so, no node left on ``domain_id`` within 10 s, a readable bag in out."""
     assert runner.returncode == 130, stderr
     assert 'interrupted' in stderr
     deadline = time.monotonic() + 10.0
-    while _processes_on_domain(INTERRUPT_DOMAIN):
-        assert time.monotonic() < deadline, _processes_on_domain(INTERRUPT_DOMAIN)
+    while _processes_on_domain(domain_id):
+        assert time.monotonic() < deadline, _processes_on_domain(domain_id)
         time.sleep(0.1)
-    info = bag_info(out / 'bag')
-    assert info.message_count > 0
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert bag_info(out / 'bag').message_count > 0
     assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
 
 
@@ -730,9 +733,7 @@ def test_two_runs_started_at_once_both_finish_with_their_own_bags(tmp_path_facto
         outputs = [runner.communicate(timeout=2 * WAIT_S) for runner in runners]
     finally:
         for runner in runners:
-            if runner.poll() is None:
-                runner.kill()
-                runner.communicate()
+            stop(runner)
     for runner, (_, stderr) in zip(runners, outputs):
         assert runner.returncode in (0, 1), stderr  # 1: a pass criterion failed
     domains = []
@@ -783,14 +784,5 @@ def test_sigint_stops_a_run_started_in_the_background_of_a_script(tmp_path_facto
         if shell.poll() is None:
             with contextlib.suppress(ProcessLookupError, TypeError):
                 os.kill(pid, signal.SIGKILL)  # its nodes get SIGTERM (PR_SET_PDEATHSIG)
-            shell.kill()
-            shell.communicate()
-    assert shell.returncode == 130, stderr
-    assert 'interrupted' in stderr
-    deadline = time.monotonic() + 10.0
-    while _processes_on_domain(IGNORED_SIGINT_DOMAIN):
-        assert time.monotonic() < deadline, _processes_on_domain(IGNORED_SIGINT_DOMAIN)
-        time.sleep(0.1)
-    assert (out / 'bag' / 'metadata.yaml').is_file()
-    assert bag_info(out / 'bag').message_count > 0
-    assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
+        stop(shell)
+    _assert_interrupted_cleanly(shell, stderr, out, IGNORED_SIGINT_DOMAIN)

@@ -285,6 +285,19 @@ def test_future_stamp_and_malformed_parameter_neither_lock_out_nor_stop_the_serv
     assert 'ahead of this node' in values['last_rejection']
 
 
+def _first_step(h, expected):
+    """Step the node and the expected servo with the state at t = 1 s, q = Q_A."""
+    stamp_s, _ = h.step(1.0)
+    expected.step(stamp_s, Q_A, Q_DOT_A)
+
+
+def _assert_next_command(h, expected, t_s):
+    """The node's command for the state at ``t_s``, q = Q_A + 0.02 is the expected servo's."""
+    stamp_s, command = h.step(t_s, Q_A + 0.02)
+    np.testing.assert_allclose(command.effort, expected.step(stamp_s, Q_A + 0.02, Q_DOT_A)[0],
+                               rtol=0.0, atol=1e-12)
+
+
 def test_parameter_client_gain_set_takes_effect_at_the_next_state(harness, model):
     """AsyncParameterClient.set_parameters of W applies from the next state on (as doubles)."""
     h = harness()
@@ -297,9 +310,7 @@ def test_parameter_client_gain_set_takes_effect_at_the_next_state(harness, model
     response = h.wait_future(h.client.set_parameters([Parameter('W', value=[30, 30, 30, 5])]))
     assert response.results[0].successful
     expected.update_gains({'W': new_w})
-    stamp_s, command = h.step(1.01, Q_A + 0.02)
-    np.testing.assert_allclose(command.effort, expected.step(stamp_s, Q_A + 0.02, Q_DOT_A)[0],
-                               rtol=0.0, atol=1e-12)
+    _assert_next_command(h, expected, 1.01)
     assert list(h.servo_node.get_parameter('W').value) == new_w
     marker = h.latest_diagnostics(lambda v: v.get('changed') == 'W')
     assert marker['status_name'] == 'servo: parameters'
@@ -311,24 +322,20 @@ def test_invalid_set_is_rejected_naming_the_parameter(harness, model, bad_w, wor
     """A negative or wrong-length W is rejected with a reason naming W; old gains keep running."""
     h = harness()
     expected = _servo(model, BASE)
-    stamp_s, _ = h.step(1.0)
-    expected.step(stamp_s, Q_A, Q_DOT_A)
+    _first_step(h, expected)
     response = h.wait_future(h.client.set_parameters([Parameter('W', value=bad_w)]))
     result = response.results[0]
     assert not result.successful
     assert result.reason.startswith('W: ') and words in result.reason
     assert list(h.servo_node.get_parameter('W').value) == BASE['W']
-    stamp_s, command = h.step(1.01, Q_A + 0.02)
-    np.testing.assert_allclose(command.effort, expected.step(stamp_s, Q_A + 0.02, Q_DOT_A)[0],
-                               rtol=0.0, atol=1e-12)
+    _assert_next_command(h, expected, 1.01)
 
 
 def test_atomic_set_of_w_and_q2(harness, model):
     """set_parameters_atomically applies W and Q2 together; with one invalid, neither applies."""
     h = harness()
     expected = _servo(model, BASE)
-    stamp_s, _ = h.step(1.0)
-    expected.step(stamp_s, Q_A, Q_DOT_A)
+    _first_step(h, expected)
     bad = h.wait_future(h.client.set_parameters_atomically([
         Parameter('W', value=[1.0, 1.0, 1.0, 1.0]), Parameter('Q2', value=[1.0, -1.0, 1.0, 1.0])]))
     assert not bad.result.successful and bad.result.reason.startswith('Q2: ')
@@ -338,17 +345,14 @@ def test_atomic_set_of_w_and_q2(harness, model):
         [Parameter(name, value=value) for name, value in gains.items()]))
     assert good.result.successful
     expected.update_gains(gains)
-    stamp_s, command = h.step(1.01, Q_A + 0.02)
-    np.testing.assert_allclose(command.effort, expected.step(stamp_s, Q_A + 0.02, Q_DOT_A)[0],
-                               rtol=0.0, atol=1e-12)
+    _assert_next_command(h, expected, 1.01)
 
 
 def test_target_topic_switches_the_target(harness, model):
     """/servo/target restarts the reference towards the new target (step: y_ref = target)."""
     h = harness()
     expected = _servo(model, BASE)
-    stamp_s, _ = h.step(1.0)
-    expected.step(stamp_s, Q_A, Q_DOT_A)
+    _first_step(h, expected)
     new_target = [0.5, -0.2, 0.1, 0.0]
     h.target_publisher.publish(Float64MultiArray(data=new_target))
     h.target_publisher.publish(Float64MultiArray(data=[1.0, 2.0]))  # wrong length: rejected
@@ -442,9 +446,7 @@ def test_watchdog_publishes_gravity_compensation_at_the_last_position(harness, m
     assert values['level'] == b'\x02'
     expected = _servo(model, BASE)
     expected.step(1.0, Q_A, Q_DOT_A)
-    stamp_s, command = h.step(2.0, Q_A + 0.02)
-    np.testing.assert_allclose(command.effort, expected.step(stamp_s, Q_A + 0.02, Q_DOT_A)[0],
-                               rtol=0.0, atol=1e-12)
+    _assert_next_command(h, expected, 2.0)
 
 
 def test_params_file_through_rcl_and_startup_error(harness, model):

@@ -344,6 +344,19 @@ def test_fig6_13_payload_fixed_never_reaches_adaptive_does(runs):
     assert _component(printed_metrics, 'z')['final_error'] > 0.05
 
 
+def _finite_warning_free_run(scenario):
+    """Run ``scenario`` in process with numpy errors and warnings raised; (series, metrics).
+
+    Asserts that every sample of the run is finite.
+    """
+    with np.errstate(all='raise'), warnings.catch_warnings():
+        warnings.simplefilter('error')
+        series = run_inprocess(scenario).series
+    metrics = compute_metrics(series)
+    assert metrics['run']['finite']
+    return series, metrics
+
+
 def _singular_scenario(name, initial, frame, delta):
     return Scenario.from_dict({
         'name': name,
@@ -372,11 +385,7 @@ def test_singular_configurations_give_finite_torques(case):
                                       [-2.8 * math.sin(0.2), 0.0, 0.0, -0.4])
     model = scenario.model
     assert np.linalg.matrix_rank(model.jacobian(scenario.initial_positions)[:3]) < 3
-    with np.errstate(all='raise'), warnings.catch_warnings():
-        warnings.simplefilter('error')
-        series = run_inprocess(scenario).series
-    metrics = compute_metrics(series)
-    assert metrics['run']['finite']
+    series, metrics = _finite_warning_free_run(scenario)
     assert metrics['run']['max_abs_torque_nm'] < 25.0
     assert metrics['run']['lyapunov_max_increase'] <= LYAPUNOV_TOLERANCE_J
     for name in ('x', 'y', 'z'):
@@ -402,10 +411,6 @@ def test_cylindrical_start_on_the_axis_is_finite():
                   'cylinder_centre': [float(hand[0]), float(hand[1]), 0.0],
                   'gains': {'W': [200, 5, 15, 3], 'Q2': [200, 5, 15, 3]},
                   'reference': {'kind': 'step', 'delta': [0.05, 0.0, 0.0, 0.0]}}})
-    with np.errstate(all='raise'), warnings.catch_warnings():
-        warnings.simplefilter('error')
-        series = run_inprocess(scenario).series
-    metrics = compute_metrics(series)
-    assert metrics['run']['finite']
+    series, metrics = _finite_warning_free_run(scenario)
     assert metrics['run']['max_abs_torque_nm'] < 50.0
     assert series['y'][:, 0].max() < 1e-6
