@@ -309,6 +309,20 @@ def test_scenario_comes_from_custom_data_or_the_file_beside_the_bag(run, tmp_pat
     assert scenario_from_bag(bare).name == scenario.name
 
 
+def test_custom_data_keys_are_the_recorded_contract():
+    """The custom_data keys stay those bags carry (docs/recorder.md), not module paths.
+
+    A bag recorded before the modules moved into runners/ keeps its scenario
+    under ``takegaki_control.scenario``; renaming the key would orphan it.
+    """
+    assert (CUSTOM_DATA_SCENARIO, CUSTOM_DATA_SCENARIO_PATH, CUSTOM_DATA_MODE) == (
+        'takegaki_control.scenario', 'takegaki_control.scenario_path', 'takegaki_control.mode')
+    with open(os.path.join(ROOT, 'docs', 'recorder.md'), encoding='utf-8') as stream:
+        documented = stream.read()
+    for key in (CUSTOM_DATA_SCENARIO, CUSTOM_DATA_SCENARIO_PATH, CUSTOM_DATA_MODE):
+        assert f'`{key}=' in documented
+
+
 def test_analyze_command_writes_metrics_and_figures_from_the_bag(run, tmp_path):
     """`takegaki analyze BAG` (default out: the bag's parent) = write_bag_outputs of the bag."""
     scenario, series = run

@@ -43,7 +43,7 @@ hand_position      model kinematics of q (crank and circle/carrot references)
 
 Not in a bag, so not in the series: ``torque_unclamped`` and ``integral``.
 
-The scenario comes from the bag's ``custom_data`` (``takegaki_control.runners.scenario``,
+The scenario comes from the bag's ``custom_data`` (``takegaki_control.scenario``,
 its YAML text, written by the ROS runner), else from ``scenario.yaml`` next to
 the bag. :func:`write_bag_outputs` turns a bag into ``metrics.json``, figures
 and ``series.npz`` (what ``takegaki analyze BAG_DIR`` does); the ``ros``
@@ -72,7 +72,7 @@ from takegaki_control.validation import wrap_angle
 import yaml
 
 #: custom_data keys the ROS runner writes into the bag's metadata.yaml.
-CUSTOM_DATA_SCENARIO = 'takegaki_control.runners.scenario'
+CUSTOM_DATA_SCENARIO = 'takegaki_control.scenario'
 CUSTOM_DATA_SCENARIO_PATH = 'takegaki_control.scenario_path'
 CUSTOM_DATA_MODE = 'takegaki_control.mode'
 #: Name of the scenario file the runner leaves next to the bag.

@@ -28,7 +28,7 @@ before it exits. Real time (``realtime=True``): the bridge steps on a
 wall-clock timer at the servo period and the servo answers what it receives.
 
 The scenario's raw YAML goes into the bag's ``custom_data``
-(``takegaki_control.runners.scenario``) and next to it (``OUT/scenario.yaml``), so
+(``takegaki_control.scenario``) and next to it (``OUT/scenario.yaml``), so
 ``takegaki analyze OUT/bag`` recomputes the same metrics and figures from
 the bag alone.
 
