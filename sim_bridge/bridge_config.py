@@ -12,7 +12,7 @@ configuration describes. Errors come from :mod:`takegaki_control.validation`.
 from dataclasses import dataclass
 import math
 
-from sim_bridge.crank import Crank, THESIS_RADIUS_M
+from sim_bridge.crank import Crank, CRANK_GRIPS, THESIS_RADIUS_M
 from sim_bridge.devices.device_config import DeviceConfig
 from sim_bridge.emulated_arm import EmulatedArm
 from sim_bridge.events import EventSchedule
@@ -25,7 +25,6 @@ from takegaki_control.validation import (boolean, choice, integer, mapping, NANO
 
 MISSING_COMMAND_POLICIES = ('hold', 'zero', 'gravity')
 EXECUTORS = ('events', 'single')
-CRANK_GRIPS = ('point', 'fixed')
 #: Keys of the ``crank_options`` mapping (further ``sim_bridge.Crank`` keywords).
 CRANK_OPTIONS = ('max_grip_offset_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg',
                  'damping_nm_s_per_rad', 'initial_angle_rad')

@@ -27,7 +27,7 @@ import math
 import numpy as np
 import pybullet
 
-from sim_bridge.plant import load_urdf_text
+from sim_bridge.plant import IDENTITY_QUATERNION, load_urdf_text
 from takegaki_control.errors import ConfigError, ModelError
 from takegaki_control.validation import real
 
@@ -42,7 +42,8 @@ _ARM_MASS_AT_THESIS = 0.3
 _HANDLE_MASS_AT_THESIS = 0.1
 
 _GRIPS = {'point': pybullet.JOINT_POINT2POINT, 'fixed': pybullet.JOINT_FIXED}
-_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+#: The hand-handle joints (``grip``).
+CRANK_GRIPS = tuple(_GRIPS)
 
 
 def crank_urdf(radius_m=THESIS_RADIUS_M, arm_mass_kg=0.3, handle_mass_kg=0.1,
@@ -204,15 +205,15 @@ class Crank:
         handle_info = pybullet.getDynamicsInfo(self._body, self._handle, physicsClientId=client)
         inverse = pybullet.invertTransform(handle_info[3], handle_info[4])
         child_point = pybullet.multiplyTransforms(inverse[0], inverse[1], (0.0, 0.0, 0.0),
-                                                  _IDENTITY)[0]
-        child_orientation = _IDENTITY
+                                                  IDENTITY_QUATERNION)[0]
+        child_orientation = IDENTITY_QUATERNION
         if self._grip == 'fixed':
             inverse_child = pybullet.invertTransform((0.0, 0.0, 0.0), handle_com_orientation)[1]
             child_orientation = pybullet.multiplyTransforms(
                 (0.0, 0.0, 0.0), inverse_child, (0.0, 0.0, 0.0), parent_orientation)[1]
         constraint = pybullet.createConstraint(
             plant.body_id, self._hand, self._body, self._handle, _GRIPS[self._grip],
-            (0.0, 0.0, 0.0), parent_point, child_point, _IDENTITY, child_orientation,
+            (0.0, 0.0, 0.0), parent_point, child_point, IDENTITY_QUATERNION, child_orientation,
             physicsClientId=client)
         pybullet.changeConstraint(constraint, maxForce=max_force_n, physicsClientId=client)
         return constraint

@@ -26,10 +26,9 @@ import math
 
 import pybullet
 
+from sim_bridge.plant import IDENTITY_QUATERNION
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.validation import keys, mapping, real
-
-_IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
 
 def _as_point(field, value):
@@ -122,7 +121,7 @@ class Payload:
         point_com = plant.point_in_com_frame(index, self.offset_m)
         com_position, com_orientation = plant.com_pose(index)
         position = pybullet.multiplyTransforms(com_position, com_orientation, point_com,
-                                               _IDENTITY)[0]
+                                               IDENTITY_QUATERNION)[0]
         inertia = 0.4 * self.mass_kg * self.radius_m ** 2
         body = pybullet.createMultiBody(baseMass=self.mass_kg, baseCollisionShapeIndex=-1,
                                         baseVisualShapeIndex=-1, basePosition=position,
@@ -147,7 +146,8 @@ def _point_velocity(plant, index, com_orientation, point_com):
     state = pybullet.getLinkState(plant.body_id, index, computeLinkVelocity=True,
                                   computeForwardKinematics=True, physicsClientId=client)
     v, w = state[6], state[7]
-    r = pybullet.multiplyTransforms((0.0, 0.0, 0.0), com_orientation, point_com, _IDENTITY)[0]
+    r = pybullet.multiplyTransforms((0.0, 0.0, 0.0), com_orientation, point_com,
+                                    IDENTITY_QUATERNION)[0]
     linear = (v[0] + w[1] * r[2] - w[2] * r[1], v[1] + w[2] * r[0] - w[0] * r[2],
               v[2] + w[0] * r[1] - w[1] * r[0])
     return linear, w
@@ -199,7 +199,7 @@ class Disturbance:
         """Apply the force for the coming physics step (PyBullet clears it after a step)."""
         position, orientation = plant.link_frame_pose(link_index)
         point = pybullet.multiplyTransforms(position, orientation, self.point_local_m,
-                                            _IDENTITY)[0]
+                                            IDENTITY_QUATERNION)[0]
         pybullet.applyExternalForce(plant.body_id, link_index, self.force_world_n, point,
                                     pybullet.WORLD_FRAME, physicsClientId=plant.client_id)
 

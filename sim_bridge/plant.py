@@ -29,7 +29,8 @@ from takegaki_control.errors import ConfigError, ConfigTypeError, InputError, Mo
 from takegaki_control.validation import boolean, integer, real
 
 _MOVABLE = (pybullet.JOINT_REVOLUTE, pybullet.JOINT_PRISMATIC)
-_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+#: The identity rotation as a PyBullet quaternion (x, y, z, w).
+IDENTITY_QUATERNION = (0.0, 0.0, 0.0, 1.0)
 
 
 def substep_plan(period_s, max_step_s):
@@ -450,7 +451,8 @@ class Plant:
         position, orientation = self.inertial_frame(link)
         inverse = pybullet.invertTransform(position, orientation)
         return pybullet.multiplyTransforms(inverse[0], inverse[1],
-                                           [float(v) for v in point_local_m], _IDENTITY)[0]
+                                           [float(v) for v in point_local_m],
+                                           IDENTITY_QUATERNION)[0]
 
     def link_frame_pose(self, link):
         """World (position, quaternion) of a link's URDF frame at the true state.
@@ -480,7 +482,7 @@ class Plant:
         """World position of a point fixed in a link's URDF frame, m, shape (3,)."""
         position, orientation = self.link_frame_pose(link)
         return np.array(pybullet.multiplyTransforms(
-            position, orientation, [float(v) for v in point_local_m], _IDENTITY)[0])
+            position, orientation, [float(v) for v in point_local_m], IDENTITY_QUATERNION)[0])
 
     def point_jacobian(self, link, point_local_m=(0.0, 0.0, 0.0), q=None):
         """Linear Jacobian ∂p/∂q of a point fixed in a link's URDF frame, shape (3, n).

@@ -50,6 +50,8 @@ import math
 
 import numpy as np
 
+from takegaki_control.validation import TWO_PI
+
 #: Resolution of the thesis's angle readings (§7.4(1)), rad.
 POTENTIOMETER_STEP_RAD = math.pi / 2048.0
 JOINT_BAND_STEPS = 2.0
@@ -63,7 +65,6 @@ EXPERIMENT_METRICS = (
     'handle_force_max_n', 'handle_force_rms_n',
     'torque_saturation_fraction', 'torque_saturation_fraction_max_joint',
 )
-TWO_PI = 2.0 * math.pi
 
 
 def _number(value):

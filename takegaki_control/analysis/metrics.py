@@ -38,9 +38,9 @@ import numpy as np
 
 from takegaki_control.analysis.experiment_metrics import EXPERIMENT_METRICS, experiment_metrics
 from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.ros.wire import ADAPTIVE_GAINS
 
 COMPONENT_METRICS = ('rms_error', 'max_error', 'final_error', 'settling_time_s', 'overshoot')
-ADAPTIVE_GAINS = ('K1', 'K2', 'K3', 'k')
 RUN_METRICS = (
     'duration_s', 'effort_saturation_fraction', 'lyapunov_max_increase', 'cycle.p50_s',
     'cycle.p99_s', 'cycle.max_s', 'missed_cycles', 'max_abs_torque_nm', 'finite',

@@ -80,7 +80,6 @@ SCENARIO_FILE = 'scenario.yaml'
 TOPICS = (wire.JOINT_STATES, wire.TRUE_JOINT_STATES, wire.JOINT_COMMANDS, wire.TASK_STATE,
           wire.REFERENCE, wire.ADAPTIVE_GAINS_TOPIC, wire.CRANK_JOINT_STATES, wire.DIAGNOSTICS,
           wire.PARAMETER_EVENTS)
-TWO_PI = 2.0 * math.pi
 
 # rcl_interfaces/ParameterType -> the ParameterValue field holding the value.
 _PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',

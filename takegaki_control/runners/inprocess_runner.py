@@ -21,7 +21,6 @@ of (3-36) (§3.4); for (3-19) regulation with a step reference dH/dt =
 """
 
 from dataclasses import dataclass
-import math
 import os
 import time
 
@@ -39,8 +38,6 @@ from takegaki_control.runners.joint_order import joint_permutation
 from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle)
-
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass

@@ -13,8 +13,8 @@ import sys
 import threading
 
 from takegaki_control.errors import ConfigError, TakegakiError
+from takegaki_control.resources import PACKAGE
 
-PACKAGE = 'takegaki_control'
 #: Node name -> Python module run with ``python -m`` (the console scripts' targets).
 NODE_MODULES = {
     'recorder': 'takegaki_control.ros.recorder_node',
