@@ -26,16 +26,15 @@ import math
 
 import pybullet
 
+from sim_bridge.plant import IDENTITY_QUATERNION
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.validation import as_real, check_keys, check_mapping
-
-_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+from takegaki_control.validation import keys, mapping, real
 
 
 def _as_point(field, value):
     if isinstance(value, (str, bytes)) or not hasattr(value, '__len__') or len(value) != 3:
         raise ConfigError(field, value, 'expected three finite numbers (x, y, z)')
-    return tuple(as_real(f'{field}[{i}]', v) for i, v in enumerate(value))
+    return tuple(real(f'{field}[{i}]', v) for i, v in enumerate(value))
 
 
 def _as_link(field, value):
@@ -89,13 +88,14 @@ class Payload:
     def __post_init__(self):
         """Validate every field."""
         f = self.field
-        object.__setattr__(self, 'time_s', as_real(f'{f}.time_s', self.time_s, minimum=0.0))
+        object.__setattr__(self, 'time_s', real(f'{f}.time_s', self.time_s, minimum=0.0))
         object.__setattr__(self, 'link', _as_link(f'{f}.link', self.link))
-        object.__setattr__(self, 'mass_kg', as_real(f'{f}.mass_kg', self.mass_kg, 0.0, True))
+        object.__setattr__(self, 'mass_kg', real(f'{f}.mass_kg', self.mass_kg, 0.0, strict=True))
         object.__setattr__(self, 'offset_m', _as_point(f'{f}.offset_m', self.offset_m))
-        object.__setattr__(self, 'radius_m', as_real(f'{f}.radius_m', self.radius_m, 0.0, True))
+        object.__setattr__(self, 'radius_m',
+                           real(f'{f}.radius_m', self.radius_m, 0.0, strict=True))
         object.__setattr__(self, 'max_force_n',
-                           as_real(f'{f}.max_force_n', self.max_force_n, 0.0, True))
+                           real(f'{f}.max_force_n', self.max_force_n, 0.0, strict=True))
 
     @classmethod
     def thesis_fig_6_13(cls):
@@ -121,7 +121,7 @@ class Payload:
         point_com = plant.point_in_com_frame(index, self.offset_m)
         com_position, com_orientation = plant.com_pose(index)
         position = pybullet.multiplyTransforms(com_position, com_orientation, point_com,
-                                               _IDENTITY)[0]
+                                               IDENTITY_QUATERNION)[0]
         inertia = 0.4 * self.mass_kg * self.radius_m ** 2
         body = pybullet.createMultiBody(baseMass=self.mass_kg, baseCollisionShapeIndex=-1,
                                         baseVisualShapeIndex=-1, basePosition=position,
@@ -146,7 +146,8 @@ def _point_velocity(plant, index, com_orientation, point_com):
     state = pybullet.getLinkState(plant.body_id, index, computeLinkVelocity=True,
                                   computeForwardKinematics=True, physicsClientId=client)
     v, w = state[6], state[7]
-    r = pybullet.multiplyTransforms((0.0, 0.0, 0.0), com_orientation, point_com, _IDENTITY)[0]
+    r = pybullet.multiplyTransforms((0.0, 0.0, 0.0), com_orientation, point_com,
+                                    IDENTITY_QUATERNION)[0]
     linear = (v[0] + w[1] * r[2] - w[2] * r[1], v[1] + w[2] * r[0] - w[0] * r[2],
               v[2] + w[0] * r[1] - w[1] * r[0])
     return linear, w
@@ -180,9 +181,9 @@ class Disturbance:
     def __post_init__(self):
         """Validate every field."""
         f = self.field
-        object.__setattr__(self, 'time_s', as_real(f'{f}.time_s', self.time_s, minimum=0.0))
+        object.__setattr__(self, 'time_s', real(f'{f}.time_s', self.time_s, minimum=0.0))
         object.__setattr__(self, 'duration_s',
-                           as_real(f'{f}.duration_s', self.duration_s, 0.0, True))
+                           real(f'{f}.duration_s', self.duration_s, 0.0, strict=True))
         object.__setattr__(self, 'link', _as_link(f'{f}.link', self.link))
         object.__setattr__(self, 'force_world_n',
                            _as_point(f'{f}.force_world_n', self.force_world_n))
@@ -198,7 +199,7 @@ class Disturbance:
         """Apply the force for the coming physics step (PyBullet clears it after a step)."""
         position, orientation = plant.link_frame_pose(link_index)
         point = pybullet.multiplyTransforms(position, orientation, self.point_local_m,
-                                            _IDENTITY)[0]
+                                            IDENTITY_QUATERNION)[0]
         pybullet.applyExternalForce(plant.body_id, link_index, self.force_world_n, point,
                                     pybullet.WORLD_FRAME, physicsClientId=plant.client_id)
 
@@ -243,14 +244,13 @@ class EventSchedule:
         events = []
         for i, entry in enumerate(config):
             entry_field = f'{field}[{i}]'
-            check_mapping(entry_field, entry)
-            entry = dict(entry)
+            entry = mapping(entry_field, entry, required=True)
             kind = entry.pop('type', None)
             if kind not in _KINDS:
                 raise ConfigError(f'{entry_field}.type', kind,
                                   f'expected one of {sorted(_KINDS)}')
             event_class = _KINDS[kind]
-            check_keys(entry_field, entry, event_class.KEYS)
+            keys(entry_field, entry, event_class.KEYS)
             for key in event_class.REQUIRED:
                 if key not in entry:
                     raise ConfigError(f'{entry_field}.{key}', None,

@@ -17,7 +17,7 @@ import threading
 import time
 
 from conftest import domain_range
-from node_processes import finish as finish_node, start_node
+from node_processes import finish as finish_node, ros_node, start_node
 import numpy as np
 import pytest
 
@@ -27,15 +27,13 @@ diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
 from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from sim_bridge.bridge_config import BridgeConfig  # noqa: E402
-from sim_bridge.bridge_node import stamp_ns, time_message  # noqa: E402
 from takegaki_control import RobotModel  # noqa: E402
 from takegaki_control.errors import ModelError  # noqa: E402
+from takegaki_control.ros.wire import stamp_ns, stamp_parts  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SI_URDF = os.path.join(REPO, 'config', 'urdf', 'si_4dof.urdf')
@@ -53,12 +51,6 @@ ERROR = diagnostic_msgs.DiagnosticStatus.ERROR
 
 
 # -- without ROS ---------------------------------------------------------------------------
-
-def test_stamps_round_trip_in_integer_nanoseconds():
-    """Sim time t_k = k·P goes to a message stamp and back exactly."""
-    for k in (0, 1, 999, 1000, 123456789):
-        assert stamp_ns(time_message(k * PERIOD_NS)) == k * PERIOD_NS
-
 
 with open(SI_URDF, encoding='utf-8') as _stream:
     SI_TEXT = _stream.read()
@@ -173,24 +165,6 @@ class ServoStandIn:
         return {kv.key: kv.value for kv in status.values}
 
 
-@contextlib.contextmanager
-def ros_node(domain_id):
-    """A private rclpy context on ``domain_id`` with one node and an executor."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(f'bridge_test_{domain_id}', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        executor.shutdown(timeout_sec=0.0)
-        node.destroy_node()
-        context.try_shutdown()
-
-
 def spin_until(executor, condition, process, timeout_s, what):
     """Spin until ``condition()``; fail if the bridge exits first or the timeout passes."""
     deadline = time.monotonic() + timeout_s
@@ -274,7 +248,7 @@ def tamper_stale_and_rejected(k, message, command):
     """At STALE_STEP a huge command stamped for step k - 1 first; at REJECTED_STEP only junk."""
     if k == STALE_STEP:
         stale = JointState(name=list(command.name), effort=[100.0] * len(command.name))
-        stale.header.stamp = time_message((k - 1) * PERIOD_NS)
+        stale.header.stamp.sec, stale.header.stamp.nanosec = stamp_parts((k - 1) * PERIOD_NS)
         return [stale, command]
     if k == REJECTED_STEP:
         junk = JointState(name=['no_such_joint'] + list(command.name[1:]),

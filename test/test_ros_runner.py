@@ -32,16 +32,15 @@ import threading
 import time
 
 from conftest import domain_range, ROOT
+from node_processes import ros_node, stop
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from takegaki_control import cli  # noqa: E402
@@ -49,9 +48,10 @@ from takegaki_control.analysis import TimeSeries  # noqa: E402
 from takegaki_control.bag import bag_info, read_bag  # noqa: E402
 from takegaki_control.errors import ConfigError  # noqa: E402
 from takegaki_control.ros.node_runtime import LOCKSTEP_QOS, RELIABLE_QOS  # noqa: E402
+from takegaki_control.ros.wire import stamp_ns  # noqa: E402
 from takegaki_control.runners import processes, ros_parameters, ros_runner  # noqa: E402
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_SCENARIO,  # noqa: E402
-                                                 series_from_bag, stamp_ns)
+                                                 series_from_bag)
 from takegaki_control.runners.domains import DOMAIN_ID_POOL, reserved_domain  # noqa: E402
 from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
 from takegaki_control.runners.ros_runner import run_ros, run_scenario_ros  # noqa: E402
@@ -220,7 +220,7 @@ class Tuner(threading.Thread):
     def run(self):
         """The thread: forward and tune, keep any error for the test."""
         try:
-            with self._node() as (node, executor):
+            with ros_node(self.domain_id, 'tuner') as (node, executor):
                 self._tune(node, executor)
         except Exception as error:  # noqa: B902 - reported by the test
             self.error = error
@@ -231,21 +231,6 @@ class Tuner(threading.Thread):
             assert time.monotonic() < deadline, 'no answer from the servo parameter services'
             executor.spin_once(timeout_sec=0.01)
         return future.result()
-
-    @contextlib.contextmanager
-    def _node(self):
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=self.domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node('tuner', context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        try:
-            yield node, executor
-        finally:
-            executor.shutdown(timeout_sec=0.0)
-            node.destroy_node()
-            context.try_shutdown()
 
     def _tune(self, node, executor):
         held = collections.deque()
@@ -582,17 +567,20 @@ def test_ctrl_c_stops_every_node_and_finalises_the_bag(tmp_path_factory):
         runner.send_signal(signal.SIGINT)
         _, stderr = runner.communicate(timeout=WAIT_S)
     finally:
-        if runner.poll() is None:
-            runner.kill()
-            runner.communicate()
+        stop(runner)
+    _assert_interrupted_cleanly(runner, stderr, out, INTERRUPT_DOMAIN)
+
+
+def _assert_interrupted_cleanly(runner, stderr, out, domain_id):
+    """Exit 130 saying so, no node left on ``domain_id`` within 10 s, a readable bag in out."""
     assert runner.returncode == 130, stderr
     assert 'interrupted' in stderr
     deadline = time.monotonic() + 10.0
-    while _processes_on_domain(INTERRUPT_DOMAIN):
-        assert time.monotonic() < deadline, _processes_on_domain(INTERRUPT_DOMAIN)
+    while _processes_on_domain(domain_id):
+        assert time.monotonic() < deadline, _processes_on_domain(domain_id)
         time.sleep(0.1)
-    info = bag_info(out / 'bag')
-    assert info.message_count > 0
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert bag_info(out / 'bag').message_count > 0
     assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
 
 
@@ -745,9 +733,7 @@ def test_two_runs_started_at_once_both_finish_with_their_own_bags(tmp_path_facto
         outputs = [runner.communicate(timeout=2 * WAIT_S) for runner in runners]
     finally:
         for runner in runners:
-            if runner.poll() is None:
-                runner.kill()
-                runner.communicate()
+            stop(runner)
     for runner, (_, stderr) in zip(runners, outputs):
         assert runner.returncode in (0, 1), stderr  # 1: a pass criterion failed
     domains = []
@@ -798,14 +784,5 @@ def test_sigint_stops_a_run_started_in_the_background_of_a_script(tmp_path_facto
         if shell.poll() is None:
             with contextlib.suppress(ProcessLookupError, TypeError):
                 os.kill(pid, signal.SIGKILL)  # its nodes get SIGTERM (PR_SET_PDEATHSIG)
-            shell.kill()
-            shell.communicate()
-    assert shell.returncode == 130, stderr
-    assert 'interrupted' in stderr
-    deadline = time.monotonic() + 10.0
-    while _processes_on_domain(IGNORED_SIGINT_DOMAIN):
-        assert time.monotonic() < deadline, _processes_on_domain(IGNORED_SIGINT_DOMAIN)
-        time.sleep(0.1)
-    assert (out / 'bag' / 'metadata.yaml').is_file()
-    assert bag_info(out / 'bag').message_count > 0
-    assert sum(1 for _ in read_bag(out / 'bag', topics=['/joint_states'])) > 0
+        stop(shell)
+    _assert_interrupted_cleanly(shell, stderr, out, IGNORED_SIGINT_DOMAIN)

@@ -30,7 +30,7 @@ It is the arm, not an imperfection of its hardware: a comparison run on
 import numpy as np
 
 from sim_bridge.devices.channel_device import broadcast, ChannelDevice
-from takegaki_control.validation import as_channel_array
+from takegaki_control.validation import channel_array
 
 
 class RotorInertia(ChannelDevice):
@@ -51,8 +51,8 @@ class RotorInertia(ChannelDevice):
 
     def __init__(self, inertia_kg_m2=0.0, channel_count=None, field='rotor_inertia'):
         self._field = field
-        inertia = as_channel_array(f'{field}.inertia_kg_m2', inertia_kg_m2, channel_count,
-                                   minimum=0.0)
+        inertia = channel_array(f'{field}.inertia_kg_m2', inertia_kg_m2, channel_count,
+                                minimum=0.0)
         self._parameters = (inertia,)
         self._count = None
         count = self._check_count(channel_count)
