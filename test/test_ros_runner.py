@@ -542,13 +542,21 @@ def test_realtime_500hz_records_latency_statistics(realtime_run):
 # -- Ctrl-C ---------------------------------------------------------------------------------
 
 def _processes_on_domain(domain_id):
-    """Pids of this user's processes whose environment has ROS_DOMAIN_ID=domain_id."""
+    """Pids of the processes of this network namespace with ROS_DOMAIN_ID=domain_id.
+
+    Only this namespace's: the same test run at the same time under another
+    ``tools/isolated`` namespace (another checkout) uses the same domain, and its
+    nodes are neither this run's to pause nor to wait for.
+    """
     wanted = f'ROS_DOMAIN_ID={domain_id}'.encode()
+    network = os.readlink('/proc/self/ns/net')
     found = []
     for entry in os.listdir('/proc'):
         if not entry.isdigit() or int(entry) == os.getpid():
             continue
         try:
+            if os.readlink(f'/proc/{entry}/ns/net') != network:
+                continue
             with open(f'/proc/{entry}/environ', 'rb') as stream:
                 if wanted in stream.read().split(b'\0'):
                     found.append(int(entry))
