@@ -626,23 +626,37 @@ def _wait_for_stepping(out, deadline, runner=None):
     return True
 
 
+def _shared_memory_ports(domain_id):
+    """The Fast DDS shared-memory port segments the node processes on ``domain_id`` map."""
+    ports = set()
+    for pid in _processes_on_domain(domain_id):
+        try:
+            with open(f'/proc/{pid}/maps', encoding='utf-8', errors='replace') as stream:
+                ports.update(line.split()[-1] for line in stream if '/fastrtps_port' in line)
+        except OSError:
+            continue
+    return ports
+
+
 PAUSE_S = 2.0
 
 
 @pytest.mark.skipif(not os.path.isdir('/proc'), reason='needs /proc to find the recorder')
-@pytest.mark.xfail(strict=False, reason='about 1 run in 10 a writer delivers only its first '
-                   'sample to the frozen recorder (UDPv4 only and SingleThreadedExecutor alike); '
-                   'open in issue 8, root cause not yet found')
 def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
     """The recorder stopped (SIGSTOP) for 2 s once stepping starts: its bag still has every cycle.
 
     The lock-step writers keep every sample until the recorder acknowledged
     it, and bridge and servo wait for those acknowledgements before they
     exit; with the former keep-last-10 writers such a run kept 519 of 2001.
+    No node maps a Fast DDS shared-memory port: over shared memory the
+    writers regenerated the frozen recorder's port, and about 1 run in 10 a
+    writer process was left pushing into a segment nobody listened to (its
+    writers delivered only what came before the pause).
     """
     scenario = Scenario.from_file(FIG6_5).variant({'duration_s': 2.0}, name='fig6_5_paused')
     out = tmp_path_factory.mktemp('paused') / 'run'
     paused = []
+    shared_memory_ports = set()
 
     def pause():
         if not _wait_for_stepping(out, time.monotonic() + WAIT_S):
@@ -653,6 +667,7 @@ def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
         os.kill(pid, signal.SIGSTOP)
         try:
             paused.append(pid)
+            shared_memory_ports.update(_shared_memory_ports(PAUSED_DOMAIN))
             time.sleep(PAUSE_S)
         finally:
             os.kill(pid, signal.SIGCONT)
@@ -662,6 +677,7 @@ def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
     result = run_ros(scenario, str(out), domain_id=PAUSED_DOMAIN)
     thread.join(timeout=WAIT_S)
     assert paused, 'the recorder was never paused'
+    assert not shared_memory_ports, shared_memory_ports
     counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
     for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
                   '/clock'):
@@ -682,6 +698,25 @@ def _bound_port(domain_id):
         holder.close()
         return None
     return holder
+
+
+def test_nodes_get_the_loopback_udp_profile_unless_the_environment_names_one(
+        tmp_path, monkeypatch):
+    """The nodes' environment names the written Fast DDS profile: UDPv4 127.0.0.1 only."""
+    import xml.etree.ElementTree as ElementTree
+    path = ros_runner.write_fastdds_profile(str(tmp_path / 'fastdds.xml'))
+    namespace = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    participant = ElementTree.parse(path).getroot().find('f:participant', namespace)
+    assert participant.get('is_default_profile') == 'true'
+    locators = participant.findall('f:rtps/f:defaultUnicastLocatorList/f:locator/*', namespace)
+    assert [(locator.tag.split('}')[1], locator.findtext('f:address', namespaces=namespace))
+            for locator in locators] == [('udpv4', '127.0.0.1')]
+    monkeypatch.delenv(ros_runner.FASTDDS_PROFILE_VARIABLE, raising=False)
+    environment = ros_runner.node_environment(5, fastdds_profile=path)
+    assert environment[ros_runner.FASTDDS_PROFILE_VARIABLE] == os.path.abspath(path)
+    monkeypatch.setenv(ros_runner.FASTDDS_PROFILE_VARIABLE, '/etc/own.xml')
+    environment = ros_runner.node_environment(5, fastdds_profile=path)
+    assert environment[ros_runner.FASTDDS_PROFILE_VARIABLE] == '/etc/own.xml'
 
 
 def test_a_run_skips_a_domain_held_elsewhere_and_refuses_to_share_it():
