@@ -25,6 +25,29 @@ NODE_MODULES = {
 STOP_TIMEOUT_S = 15.0
 _LOG_TAIL_LINES = 25
 _PR_SET_PDEATHSIG = 1
+#: The environment variable through which Fast DDS 2.x loads a default XML profile.
+FASTDDS_PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+#: Fast DDS profile of the nodes: user data on UDPv4 over the loopback only. With
+#: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps installs its own shared-memory and
+#: UDPv4 transports (FASTDDS_BUILTIN_TRANSPORTS is then ignored); default unicast locators
+#: given here make the participants announce, and so be reached on, UDPv4 alone.
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<!-- Written by takegaki_control.runners.ros_runner: the nodes' data over UDPv4 on the
+     loopback, not shared memory (a frozen reader's shared-memory port can be orphaned). -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="takegaki_loopback_udp" is_default_profile="true">
+    <rtps>
+      <defaultUnicastLocatorList>
+        <locator>
+          <udpv4>
+            <address>127.0.0.1</address>
+          </udpv4>
+        </locator>
+      </defaultUnicastLocatorList>
+    </rtps>
+  </participant>
+</profiles>
+"""
 
 
 class RosRunError(TakegakiError):
@@ -86,11 +109,27 @@ def node_command(name, launcher='python'):
     raise ConfigError('launcher', launcher, "expected 'python' or 'ament'")
 
 
-def node_environment(domain_id, launcher='python'):
-    """The environment of a node process: private domain, localhost discovery."""
+def write_fastdds_profile(path):
+    """Write :data:`FASTDDS_PROFILE` to ``path``; return ``path``."""
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write(FASTDDS_PROFILE)
+    return path
+
+
+def node_environment(domain_id, launcher='python', fastdds_profile=None):
+    """The environment of a node process: private domain, localhost discovery.
+
+    Args:
+        domain_id: ``ROS_DOMAIN_ID``.
+        launcher: As :func:`node_command`.
+        fastdds_profile: Fast DDS XML profile file (:func:`write_fastdds_profile`),
+            unless the environment names one already (``FASTRTPS_DEFAULT_PROFILES_FILE``).
+    """
     environment = dict(os.environ)
     environment['ROS_DOMAIN_ID'] = str(int(domain_id))
     environment['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if fastdds_profile and not environment.get(FASTDDS_PROFILE_VARIABLE):
+        environment[FASTDDS_PROFILE_VARIABLE] = os.path.abspath(fastdds_profile)
     environment['PYTHONUNBUFFERED'] = '1'
     if launcher == 'python':
         # The package this runner came from, even in a source checkout.
