@@ -71,12 +71,8 @@ class Backlash(ChannelDevice):
         gap = channel_array(f'{field}.gap_rad', gap_rad, channel_count, minimum=0.0)
         inertia = channel_array(f'{field}.motor_inertia_kgm2', motor_inertia_kgm2,
                                 channel_count, minimum=0.0, strict=True)
-        self._parameters = (gap, inertia)
-        self._count = None
         self._started = False
-        count = self._check_count(channel_count)
-        if count is not None:
-            self.reset(count)
+        self._set_parameters((gap, inertia), channel_count)
 
     def reset(self, channel_count):
         """Size the model for ``channel_count`` joints; the next call engages afresh."""

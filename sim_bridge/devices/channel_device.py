@@ -86,6 +86,14 @@ class ChannelDevice:
         """Return the parameters as a mapping :meth:`from_config` accepts."""
         return dict(zip(self.KEYS, (as_list_or_scalar(a) for a in self._parameters)))
 
+    def _set_parameters(self, parameters, channel_count):
+        """Keep the per-channel ``parameters``; size the device now if the count is known."""
+        self._parameters = parameters
+        self._count = None
+        count = self._check_count(channel_count)
+        if count is not None:
+            self.reset(count)
+
     def _check_count(self, channel_count):
         keys = self.PARAMETER_KEYS or self.KEYS
         return common_channel_count(

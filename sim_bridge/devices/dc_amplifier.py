@@ -60,11 +60,7 @@ class DcAmplifier(ChannelDevice):
         tau = channel_array(f'{field}.time_constant_s', time_constant_s, channel_count,
                             minimum=0.0)
         self._limited = current_limit_a is not None
-        self._parameters = (k_t, limit, tau)
-        count = self._check_count(channel_count)
-        self._count = None
-        if count is not None:
-            self.reset(count)
+        self._set_parameters((k_t, limit, tau), channel_count)
 
     def to_config(self):
         """Return the parameters as a mapping :meth:`from_config` accepts."""

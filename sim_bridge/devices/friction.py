@@ -63,11 +63,7 @@ class Friction(ChannelDevice):
                                 channel_count, minimum=0.0)
         smoothing = channel_array(f'{field}.smoothing_rad_s', smoothing_rad_s,
                                   channel_count, minimum=0.0, strict=True)
-        self._parameters = (coulomb, viscous, smoothing)
-        self._count = None
-        count = self._check_count(channel_count)
-        if count is not None:
-            self.reset(count)
+        self._set_parameters((coulomb, viscous, smoothing), channel_count)
 
     def reset(self, channel_count):
         """Size the model for ``channel_count`` joints."""

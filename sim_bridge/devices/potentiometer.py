@@ -47,11 +47,7 @@ class Potentiometer(ChannelDevice):
                               minimum=0.0)
         offset = channel_array(f'{field}.offset_rad', offset_rad, channel_count)
         self._seed = integer(f'{field}.seed', seed, minimum=0)
-        self._parameters = (resolution, noise, offset)
-        self._count = None
-        count = self._check_count(channel_count)
-        if count is not None:
-            self.reset(count)
+        self._set_parameters((resolution, noise, offset), channel_count)
 
     def to_config(self):
         """Return the parameters as a mapping :meth:`from_config` accepts."""

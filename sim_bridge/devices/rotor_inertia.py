@@ -53,11 +53,7 @@ class RotorInertia(ChannelDevice):
         self._field = field
         inertia = channel_array(f'{field}.inertia_kg_m2', inertia_kg_m2, channel_count,
                                 minimum=0.0)
-        self._parameters = (inertia,)
-        self._count = None
-        count = self._check_count(channel_count)
-        if count is not None:
-            self.reset(count)
+        self._set_parameters((inertia,), channel_count)
 
     def reset(self, channel_count):
         """Size the model for ``channel_count`` joints."""

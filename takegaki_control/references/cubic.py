@@ -13,11 +13,7 @@ class CubicReference(RestToRestReference):
     For τ ≥ T the reference is constant: ȳ = target, ẏ̄ = ÿ̄ = 0. ÿ̄ jumps
     by ±6Δy/T² at τ = 0 and τ = T.
 
-    Args:
-        start: ȳ at ``start_time_s``, shape (m,).
-        target: Final value, shape (m,).
-        duration_s: T, s.
-        start_time_s: Servo time at which the motion starts, s.
+    Args: those of :class:`~takegaki_control.references.base.RestToRestReference`.
     """
 
     def _moving(self, elapsed_s):

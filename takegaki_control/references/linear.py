@@ -1,7 +1,6 @@
 """Linear reference with velocity of Fig. 6-6 (SPEC §2.4)."""
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from takegaki_control.references.base import ReferenceSample, RestToRestReference
 
@@ -12,19 +11,11 @@ class LinearReference(RestToRestReference):
     τ = t − ``start_time_s``. The velocity jumps at τ = 0 and τ = T, as in
     Fig. 6-6; ÿ̄ is 0 throughout.
 
-    Args:
-        start: ȳ at ``start_time_s``, shape (m,).
-        target: Final value, shape (m,).
-        duration_s: T, s.
-        start_time_s: Servo time at which the motion starts, s.
+    Args: those of :class:`~takegaki_control.references.base.RestToRestReference`.
     """
 
-    def __init__(self, start: ArrayLike, target: ArrayLike, duration_s: float,
-                 start_time_s: float = 0.0) -> None:
-        super().__init__(start, target, duration_s, start_time_s)
-        self._velocity = self._delta / self._duration_s
-
     def _moving(self, elapsed_s):
-        position = np.multiply(self._velocity, elapsed_s)
+        velocity = self._delta / self._duration_s
+        position = np.multiply(velocity, elapsed_s)
         position += self._start
-        return ReferenceSample(position, self._velocity.copy(), np.zeros(self.size))
+        return ReferenceSample(position, velocity, np.zeros(self.size))
