@@ -702,10 +702,10 @@ def test_nodes_get_the_loopback_udp_profile_unless_the_environment_names_one(
     assert [(locator.tag.split('}')[1], locator.findtext('f:address', namespaces=namespace))
             for locator in locators] == [('udpv4', '127.0.0.1')]
     monkeypatch.delenv(processes.FASTDDS_PROFILE_VARIABLE, raising=False)
-    environment = processes.node_environment(5, fastdds_profile=path)
+    environment = processes.node_environment(LOCKSTEP_DOMAIN, fastdds_profile=path)
     assert environment[processes.FASTDDS_PROFILE_VARIABLE] == os.path.abspath(path)
     monkeypatch.setenv(processes.FASTDDS_PROFILE_VARIABLE, '/etc/own.xml')
-    environment = processes.node_environment(5, fastdds_profile=path)
+    environment = processes.node_environment(LOCKSTEP_DOMAIN, fastdds_profile=path)
     assert environment[processes.FASTDDS_PROFILE_VARIABLE] == '/etc/own.xml'
 
 
