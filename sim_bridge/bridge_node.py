@@ -19,7 +19,8 @@ which the node feeds with commands and timer events and which calls back to
 publish.
 
 Lock-step (``lockstep:=true``, the default): for each step k the node
-publishes ``/clock`` t_k, then the state of step k stamped t_k = k·P, and
+publishes ``/clock`` t_k, then the state of step k stamped t_k = k·P (the
+crank reading of step k, stamped t_k too, before it), and
 waits for the command stamped exactly t_k; that command is held over one
 servo period P of plant time, then step k + 1 is published. A command with
 another stamp is stale (counted, ignored); if none answers within
@@ -255,7 +256,12 @@ class BridgeNode(Node):
     # -- publishing -----------------------------------------------------------------------
 
     def _publish_state(self):
-        """Publish /clock, then the readings of the current step, stamped t_k."""
+        """Publish /clock, then the readings of the current step, stamped t_k.
+
+        The crank reading goes out before the joint state of the same step, so
+        a real-time servo's latest reading is usually of the state's instant; a
+        lock-step servo pairs the two by stamp whatever their arrival order.
+        """
         stamp = _time_message(self._stepper.time_ns)
         reading = self._arm.read_sensors()
         self._clock_message.clock = stamp
@@ -265,14 +271,14 @@ class BridgeNode(Node):
         state.position = reading.joint_positions.tolist()
         if self.config.publish_velocity:
             state.velocity = self._plant.velocities.tolist()
-        self._state_publisher.publish(state)
-        if self._crank_publisher is not None:
+        if self._crank_publisher is not None:  # before the state: the servo pairs by stamp
             crank_state = self._crank_state
             crank_state.header.stamp = stamp
             crank_state.position = [float(reading.crank_angle)]
             if self.config.publish_velocity:
                 crank_state.velocity = [float(self._crank.velocity)]
             self._crank_publisher.publish(crank_state)
+        self._state_publisher.publish(state)
         if self._true_state_publisher is not None:
             true_state = self._true_state
             true_state.header.stamp = stamp

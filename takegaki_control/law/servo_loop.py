@@ -6,14 +6,21 @@ joint order, steps the :class:`~takegaki_control.law.servo.Servo` and counts
 the cycle (:class:`~takegaki_control.law.cycle_statistics.CycleStatistics`)
 and its watchdog (:class:`~takegaki_control.law.servo_watchdog.ServoWatchdog`).
 A state it cannot use is rejected with a reason and counted; nothing raises.
+
+A task that reads the crank steps each state with the crank reading of the
+same stamp (:class:`~takegaki_control.law.crank_pairing.CrankPairing`, issue
+10): in lock-step the node offers the state to :meth:`ServoLoop.hold` first and
+steps it when :meth:`ServoLoop.crank_reading` releases it; in real time the
+latest reading is used and a stamp mismatch counted.
 """
 
 import math
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
 from takegaki_control.errors import InputError
+from takegaki_control.law.crank_pairing import CrankPairing
 from takegaki_control.law.cycle_statistics import CycleStatistics
 from takegaki_control.law.joint_state_input import JointStateReader
 from takegaki_control.law.servo import Servo, ServoRecord
@@ -31,15 +38,19 @@ class ServoLoop:
         joint_names: The model's joint names, in its order.
         watchdog_timeout_s: Longest age of the last valid state, s; 0 = off.
         max_stamp_lead_s: Longest lead of a stamp over the node clock, s; 0 = off.
+        lockstep: Pair states and crank readings by exact stamp (hold a state until
+            its reading comes); False: use the latest reading, count a mismatch.
     """
 
     def __init__(self, servo: Servo, joint_names: Sequence[str], watchdog_timeout_s: float,
-                 max_stamp_lead_s: float) -> None:
+                 max_stamp_lead_s: float, lockstep: bool = False) -> None:
         self.reader = JointStateReader(joint_names)
+        self.pairing = CrankPairing(lockstep)
         self.statistics = CycleStatistics()
         self.watchdog = ServoWatchdog(watchdog_timeout_s)
         self.max_stamp_lead_s = max_stamp_lead_s
         self.measured: dict[str, float] = {}
+        self.released: Any = None
         self.last_q: Optional[np.ndarray] = None
         self._q: Optional[np.ndarray] = None
         self.last_rejection: Optional[str] = None
@@ -71,10 +82,12 @@ class ServoLoop:
             q, q_dot = self.reader.read(names, position, velocity, self._measured_velocity)
             measured = None
             if self.needs:
-                missing = [name for name in self.needs if name not in self.measured]
-                if missing:
-                    raise InputError('crank/joint_states', None, f'no reading yet for {missing}')
-                measured = self.measured
+                measured = self.pairing.reading_for(stamp_ns)
+                if measured is None:
+                    raise InputError('crank/joint_states', None,
+                                     f'no crank reading stamped {t_s!r} s for {list(self.needs)}'
+                                     if self.pairing.lockstep else
+                                     f'no reading yet for {list(self.needs)}')
             torque, record = self.servo.step(t_s, q, q_dot, measured)
         except InputError as error:
             self.reject(error.field, str(error))
@@ -118,16 +131,45 @@ class ServoLoop:
                              f"{lead_s:.3f} s ahead of this node's clock (max_stamp_lead_s = "
                              f'{limit_s:g}); under use_sim_time, is /clock published?')
 
-    def crank_reading(self, names: Sequence[str], position: Sequence[float]) -> bool:
+    def hold(self, stamp_ns: int, payload: Any) -> bool:
+        """Lock-step: hold the state stamped ``stamp_ns`` until its crank reading comes.
+
+        Args:
+            stamp_ns: The state's stamp, ns.
+            payload: Given back by :attr:`released` once the reading of that stamp came.
+
+        Returns:
+            bool: True if the state is held (do not step it now); False if it may
+            step now (no crank, real time, or its reading is here). A held state
+            superseded by this one (its reading never came) is rejected, counted.
+        """
+        if not self.needs:
+            return False
+        held, superseded = self.pairing.hold(stamp_ns, payload)
+        if superseded is not None:
+            self.reject('crank/joint_states.header.stamp',
+                        'crank/joint_states: no reading stamped as the held state before the '
+                        'next state; the held state is dropped')
+        return held
+
+    def crank_reading(self, names: Sequence[str], position: Sequence[float],
+                      stamp_ns: Optional[int] = None) -> bool:
         """Take the crank readings the task needs from a ``crank/joint_states`` message.
 
         Each needed component is read from the joint of its name, else from
-        :data:`CRANK_JOINT`, else from the only joint.
+        :data:`CRANK_JOINT`, else from the only joint. If the reading completes
+        the held state (:meth:`hold`), that state's payload becomes :attr:`released`.
+
+        Args:
+            names, position: The message's fields.
+            stamp_ns: Its stamp, ns (None: unstamped, pairs with any state).
 
         Returns:
             bool: True if every needed reading was taken; False if one was
             rejected (counted, :attr:`last_rejection`).
         """
+        self.released = None
+        values: dict[str, float] = {}
         names = list(names)
         for component in self.needs:
             if component in names:
@@ -146,7 +188,9 @@ class ServoLoop:
                             'crank/joint_states.position: expected a finite reading for '
                             f'{names[index]!r}')
                 return False
-            self.measured[component] = float(position[index])
+            values[component] = float(position[index])
+        self.measured = values
+        self.released = self.pairing.add(stamp_ns, values)
         return True
 
     def safe_command(self) -> Optional[np.ndarray]:

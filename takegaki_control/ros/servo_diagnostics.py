@@ -25,7 +25,8 @@ class StatusContent:
     values: tuple
 
 
-def control_loop_status(statistics, watchdog_state, waiting, servo_names):
+def control_loop_status(statistics, watchdog_state, waiting, servo_names,
+                        crank_mismatches=None):
     """The ``control loop`` status of the current window.
 
     Args:
@@ -33,6 +34,8 @@ def control_loop_status(statistics, watchdog_state, waiting, servo_names):
         watchdog_state: ``ServoWatchdog.state``.
         waiting: No valid state yet.
         servo_names: The task component names.
+        crank_mismatches: Real time, with a crank: states stepped with a crank
+            reading of another stamp, over the run (None: no crank, not reported).
 
     Returns:
         StatusContent: ERROR for a tripped watchdog or a non-finite law torque,
@@ -88,6 +91,8 @@ def control_loop_status(statistics, watchdog_state, waiting, servo_names):
         'last_rejection': stats.last_rejection,
         'servo_system': ', '.join(servo_names),
     }
+    if crank_mismatches is not None:
+        values['crank_stamp_mismatches_total'] = crank_mismatches
     for field, count in sorted(stats.rejected_by_field.items()):
         values[f'{wire.KEY_REJECTED_PREFIX}{field}'] = count
     return StatusContent(level, message,

@@ -13,6 +13,10 @@ malformed, partial, non-finite, implausible (``plausibility``) or stale
 (``time_base``) state is rejected with a reason, counted in ``/diagnostics``
 and not answered, so the bridge holds or its watchdog acts; a cycle whose
 law torque is not finite is answered with the safe g(x) and reported ERROR.
+A task reading the crank steps each state with the ``/crank/joint_states``
+reading of the same stamp (:class:`~takegaki_control.law.crank_pairing.CrankPairing`):
+in lock-step a state waits for it (never a stale reading); in real time the
+latest reading is used and a stamp mismatch counted in ``/diagnostics``.
 
 Parameters are declared once from :data:`takegaki_control.ros.servo_parameters.TABLE`;
 every set is validated once, as a whole, by
@@ -196,7 +200,7 @@ class ServoNode(Node):
                     JointState, wire.relative(wire.ADAPTIVE_GAINS_TOPIC), self._output_qos)
         if self._loop is None:
             self._loop = ServoLoop(servo, self.joint_names, values['watchdog_timeout_s'],
-                                   values['max_stamp_lead_s'])
+                                   values['max_stamp_lead_s'], lockstep=values['lockstep'])
         else:
             self._loop.use(servo)
         if self._loop.needs and self._crank_subscription is None:
@@ -223,6 +227,16 @@ class ServoNode(Node):
 
     def _on_joint_state(self, msg):
         started_ns = time.perf_counter_ns()
+        loop = self._loop
+        rejected = loop.statistics.rejected_total
+        held = loop.hold(wire.stamp_ns(msg.header.stamp), (msg, started_ns))
+        if loop.statistics.rejected_total != rejected:  # a held state dropped
+            self._warn_rejection()
+        if not held:  # else lock-step: stepped when the crank reading of its stamp comes
+            self._cycle(msg, started_ns)
+
+    def _cycle(self, msg, started_ns):
+        """Step one state, answer it and count the cycle."""
         stamp = msg.header.stamp
         stamp_ns = wire.stamp_ns(stamp)
         loop = self._loop
@@ -291,8 +305,11 @@ class ServoNode(Node):
                                   throttle_duration_sec=1.0)
 
     def _on_crank_state(self, msg):
-        if not self._loop.crank_reading(msg.name, msg.position):
+        loop = self._loop
+        if not loop.crank_reading(msg.name, msg.position, wire.stamp_ns(msg.header.stamp)):
             self._warn_rejection()
+        elif loop.released is not None:  # the held state of this stamp: step it now
+            self._cycle(*loop.released)
 
     def _on_target(self, msg):
         try:
@@ -339,8 +356,9 @@ class ServoNode(Node):
     def diagnostic_status(self):
         """The node's DiagnosticStatus for the current window (cycles since the last one)."""
         loop = self._loop
-        content = control_loop_status(loop.statistics, loop.watchdog.state,
-                                      loop.watchdog.last_valid_ns is None, self.servo.names)
+        content = control_loop_status(
+            loop.statistics, loop.watchdog.state, loop.watchdog.last_valid_ns is None,
+            self.servo.names, loop.pairing.mismatches_total if loop.needs else None)
         return _status(content, wire.status_name(self.get_name(), wire.SERVO_TASK),
                        self.model.base_link)
 
