@@ -49,17 +49,14 @@ def test_fig7_2_over_ros_equals_its_inprocess_run_sample_by_sample(tmp_path):
     assert np.max(np.abs(ros['q'] - ros['y_ref'])) > 1e-3  # a move, not a rest
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'not yet: over ROS the servo records no sample at t = 0 (30 samples against 31 in '
-    'process for 1.5 s) and the runs differ (1.5 s: joint angles by up to 0.22 rad, torques '
-    'by 10 N m after aligning; also without the rotor inertia, with the part-1 gains: 0.21 '
-    'rad, 2.3 N m): the crank reading timing of issue 10 (cycle k steps with crank(k-1))'))
 def test_fig7_6_over_ros_with_the_rotor_inertia_matches_its_inprocess_run(tmp_path):
-    """fig7_6 (crank, rotor inertia in the bridge, 1.5 s) over ROS = in process (not yet).
+    """fig7_6 (crank, rotor inertia in the bridge, 1.5 s) over ROS = in process, sample by sample.
 
     The bridge node gets the rotor inertia from its devices parameter; the crank reading
-    crosses DDS on its own topic. Joint angles, torques and the crank angle agree with the
-    in-process run sample by sample.
+    crosses DDS on its own topic and the servo steps each state with the reading of its
+    stamp (issue 10: before, the first state was rejected and cycle k used crank(k-1)).
+    Same samples and times (t = 0 included); joint angles, torques, y and the crank angle
+    within 1e-9.
     """
     scenario = Scenario.from_file(FIG7_6).variant({'duration_s': 1.5})
     assert scenario.devices.enabled('rotor_inertia')
@@ -67,6 +64,9 @@ def test_fig7_6_over_ros_with_the_rotor_inertia_matches_its_inprocess_run(tmp_pa
     ros = series_from_bag(result.bag_dir, scenario)
     local = run_inprocess(scenario).series
     assert len(ros) == len(local) == scenario.cycles + 1
+    np.testing.assert_allclose(ros.t_s, local.t_s, rtol=0.0, atol=1e-12)
     assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
     assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
+    assert np.max(np.abs(ros['y'] - local['y'])) <= 1e-9
     assert np.max(np.abs(ros['crank_angle'] - local['crank_angle'])) <= 1e-9
+    assert np.ptp(local['crank_angle']) > 1e-2  # the crank turns: a stale reading would show

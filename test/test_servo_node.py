@@ -465,28 +465,37 @@ def test_params_file_through_rcl_and_startup_error(harness, model):
     assert error.value.field == 'W'
 
 
-def test_crank_component_uses_the_crank_reading(harness, model):
-    """A crank component waits for /crank/joint_states, then steps with measured = crank."""
+def test_crank_component_steps_each_state_with_the_crank_reading_of_its_stamp(harness, model):
+    """Lock-step: a state waits for /crank/joint_states of its stamp, then steps with it.
+
+    A reading of another stamp does not release it (never a stale reading, issue 10);
+    the reading of its stamp, arriving after the state, does.
+    """
     values = dict(BASE, servo_system='[x, y, z, crank]', target=[])
     h = harness(values)
     crank = h.node.create_publisher(JointState, 'crank/joint_states', RELIABLE_QOS)
     assert h.spin_until(lambda: crank.get_subscription_count() > 0)
+
+    def reading(t_s, angle):
+        message = JointState(name=['crank'], position=[angle])
+        message.header.stamp.sec, message.header.stamp.nanosec = int(t_s), 0
+        crank.publish(message)
+
+    reading(0.0, 0.3)
     h.publish_state(1.0)
-    h.latest_diagnostics(lambda v: v.get('rejected.crank/joint_states') == '1')
-    assert not h.commands
-    crank.publish(JointState(name=['crank'], position=[0.7]))
+    reading(2.0, 0.5)  # another stamp: the state stays held
+    assert not h.spin_until(lambda: bool(h.commands), timeout_s=0.5)
+    reading(1.0, 0.7)
+    assert h.spin_until(lambda: bool(h.commands) and bool(h.tasks))
     expected = _servo(model, values)
-    for cycle in range(1, 50):  # the reading and the states travel on different topics
-        h.publish_state(1.0 + 0.01 * cycle)
-        if h.spin_until(lambda: bool(h.commands) and bool(h.tasks), timeout_s=0.2):
-            break
-    assert h.commands, 'the crank reading never arrived'
-    stamp = h.commands[0].header.stamp
-    stamp_s = stamp.sec + stamp.nanosec * 1e-9  # the first state answered
-    torque, record = expected.step(stamp_s, Q_A, Q_DOT_A, {'crank': 0.7})
+    torque, _ = expected.step(1.0, Q_A, Q_DOT_A, {'crank': 0.7})
+    assert h.commands[0].header.stamp.sec == 1 and h.commands[0].header.stamp.nanosec == 0
     np.testing.assert_allclose(h.commands[0].effort, torque, rtol=0.0, atol=1e-12)
     assert list(h.tasks[-1].name) == ['x', 'y', 'z', 'crank']
     assert h.tasks[-1].position[3] == 0.7
+    stamp_s, command = h.step(2.0)  # its reading came first: answered at once
+    torque, _ = expected.step(2.0, Q_A, Q_DOT_A, {'crank': 0.5})
+    np.testing.assert_allclose(command.effort, torque, rtol=0.0, atol=1e-12)
 
 
 def _run_until_ready(params_file, domain_id):
