@@ -47,3 +47,12 @@ def test_a_parameter_change_names_the_last_state_before_it():
     assert _values(parameters_status(('W',), 5_000))[wire.KEY_APPLIES_AFTER] == '5000'
     content = parameters_status(('Q2', 'W'), None)
     assert _values(content) == {wire.KEY_CHANGED: 'Q2 W', wire.KEY_APPLIES_AFTER: '-1'}
+
+
+def test_crank_stamp_mismatches_are_reported_only_with_a_crank():
+    """crank_stamp_mismatches_total appears with a crank (its count), not without one."""
+    stats = CycleStatistics()
+    assert 'crank_stamp_mismatches_total' not in _values(
+        control_loop_status(stats, 'ok', False, ('x',)))
+    values = _values(control_loop_status(stats, 'ok', False, ('crank',), crank_mismatches=3))
+    assert values['crank_stamp_mismatches_total'] == '3'
