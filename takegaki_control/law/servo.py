@@ -10,6 +10,10 @@ tracking (y_ref_dot feedforward) and (4-15) integral action. With an
 adaptive section the bracket becomes (5-4), K1 de + K2 e - K3 y_ref_ddot - k,
 with K1..k adapted by (5-11). Nothing here inverts the inertia matrix or J.
 
+With a ``computed_torque`` section the servo runs instead the computed-torque
+baseline of :mod:`~takegaki_control.law.computed_torque` (inverse dynamics
+from the full model, for comparison only; never the default).
+
 Safety (docs/servo_node.md, "Plausibility and faults"): states, sensor
 readings and targets outside :mod:`~takegaki_control.law.plausibility`'s bounds
 raise ``InputError``; stamps follow :class:`~takegaki_control.law.time_base.TimeBase`
@@ -29,6 +33,7 @@ from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.adaptation import AdaptiveCompensator
+from takegaki_control.law.computed_torque import ComputedTorqueLaw
 from takegaki_control.law.integral_action import IntegralAction
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
 from takegaki_control.law.servo_config import AdaptiveConfig, Gains, ServoConfig
@@ -137,6 +142,11 @@ class Servo:
         self.integral = IntegralAction(config.integral, self.task.dimension)
         self.adaptive = (None if config.adaptive is None
                          else AdaptiveCompensator(config.adaptive))
+        if config.computed_torque is not None and self._joint_map is None:
+            raise ConfigError('system', config.system,
+                              'computed_torque needs a joint servo system')
+        self.computed_torque = (None if config.computed_torque is None
+                                else ComputedTorqueLaw(config.computed_torque, self._joint_map))
         self.reference: Optional[Reference] = None
         self._pending_target: Optional[np.ndarray] = None
         self._bias_cache = None
@@ -332,7 +342,14 @@ class Servo:
         reference = cast(Reference, self.reference)  # set by _reference_sample
         switch_on_s = self.integral.switch_on_s(reference.start_time_s, reference.duration_s)
         integral_on = t_s >= switch_on_s
-        if self.adaptive is None:
+        if self.computed_torque is not None:
+            joint_error, joint_error_rate, joint_acceleration = self.computed_torque.joint_errors(
+                error, y_dot - sample.velocity, sample.acceleration)
+            torque_unclamped = self.computed_torque.torque(
+                kinematics, joint_velocity, joint_error, joint_error_rate, joint_acceleration)
+            potential_energy = 0.5 * float(
+                joint_error @ self.computed_torque.config.Kp @ joint_error)
+        elif self.adaptive is None:
             task_force = gains.W @ error + gains.Q2 @ error_rate  # (3-19), (4-3)
             stiffness = gains.W
         else:
@@ -341,11 +358,12 @@ class Servo:
             task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
                                                   acceleration_on)  # (5-4)
             stiffness = self.adaptive.K2
-        potential_energy = 0.5 * float(error @ stiffness @ error)  # before (5-11) moves K2
-        if self.integral.started:
-            task_force = task_force + gains.S @ self.integral.value  # (4-15)
-        torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
-                            - gains.Q1 @ joint_velocity)
+        if self.computed_torque is None:
+            potential_energy = 0.5 * float(error @ stiffness @ error)  # before (5-11) moves K2
+            if self.integral.started:
+                task_force = task_force + gains.S @ self.integral.value  # (4-15)
+            torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
+                                - gains.Q1 @ joint_velocity)
         fault = None
         if not all(map(math.isfinite, torque_unclamped.tolist())):
             # Defence in depth: the bounds should make this unreachable; never pass it on.

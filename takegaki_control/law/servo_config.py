@@ -215,6 +215,44 @@ class AdaptiveConfig:
 
 
 @dataclass(frozen=True)
+class ComputedTorqueConfig:
+    """Gains of the computed-torque baseline (``law.computed_torque``), joint space.
+
+    Attributes:
+        Kp: (n x n) joint stiffness, 1/s^2 (it multiplies the joint error into an
+            acceleration, which R(x) turns into torque).
+        Kv: (n x n) joint damping, 1/s.
+    """
+
+    Kp: np.ndarray
+    Kv: np.ndarray
+
+    KEYS = ('Kp', 'Kv')
+
+    @classmethod
+    def from_dict(cls, values: Optional[Mapping[str, Any]], joint_size: int,
+                  prefix: str = 'computed_torque') -> 'ComputedTorqueConfig':
+        """Parse ``{Kp, Kv}`` (diagonal lists or matrices); missing ones are zero."""
+        values = mapping(prefix, values, cls.KEYS)
+        return cls(**{name: gain_matrix(f'{prefix}.{name}', values.get(name, 0.0), joint_size,
+                                        GAIN_MAX) for name in cls.KEYS})
+
+
+def _check_computed_torque(config, task, prefix):
+    """Refuse what the computed-torque law cannot honour (a named field each)."""
+    if config.adaptive is not None:
+        raise ConfigError(f'{prefix}.computed_torque', 'computed_torque',
+                          'give either adaptive or computed_torque, not both')
+    if joint_space_map(task) is None:
+        raise ConfigError(f'{prefix}.system', config.system,
+                          'computed_torque needs a joint servo system (components that are '
+                          'an invertible linear map of the joints)')
+    if np.any(config.gains.S):
+        raise ConfigError(f'{prefix}.gains.S', config.gains.S.tolist(),
+                          'computed_torque has no integral action; leave S zero')
+
+
+@dataclass(frozen=True)
 class ServoConfig:
     """Everything a Servo needs besides the robot model.
 
@@ -236,6 +274,11 @@ class ServoConfig:
             can be switched on and off without re-entering the fixed gains);
             Q1 and S still act.
         effort_limits: (n,) torque limits overriding the URDF's, or None.
+        computed_torque: ``ComputedTorqueConfig`` or None. With it the law is the
+            computed-torque baseline (``law.computed_torque``, the thesis's
+            "method 2", for comparison only): it needs a joint servo system and
+            the arm's full inertial parameters; W, Q1, Q2, S, ``gravity_bias``
+            and ``velocity.feedforward`` are not used.
     """
 
     system: Union[str, Sequence[Any]]
@@ -249,9 +292,10 @@ class ServoConfig:
     integral: IntegralConfig = IntegralConfig(start='never')
     adaptive: Optional[AdaptiveConfig] = None
     effort_limits: Optional[np.ndarray] = None
+    computed_torque: Optional[ComputedTorqueConfig] = None
 
     KEYS = ('system', 'cylinder_centre', 'gains', 'reference', 'gravity_bias', 'velocity',
-            'integral', 'adaptive', 'effort_limits')
+            'integral', 'adaptive', 'effort_limits', 'computed_torque')
 
     @classmethod
     def from_dict(cls, values: Optional[Mapping[str, Any]], model: RobotModel,
@@ -261,7 +305,8 @@ class ServoConfig:
         Keys: ``system``, ``cylinder_centre``, ``gains`` {W, Q1, Q2, S},
         ``reference`` {kind, target|delta, ...}, ``gravity_bias``,
         ``velocity`` {source, cutoff_hz, feedforward}, ``integral`` {start,
-        limit}, ``adaptive`` {...}, ``effort_limits``.
+        limit}, ``adaptive`` {...}, ``effort_limits``, ``computed_torque``
+        {Kp, Kv}.
         """
         values = mapping(prefix, values, cls.KEYS)
         system = values.get('system', 'joint')
@@ -280,6 +325,7 @@ class ServoConfig:
                               'must be true or false')
         adaptive = values.get('adaptive')
         effort_limits = values.get('effort_limits')
+        computed_torque = values.get('computed_torque')
         config = cls(
             system=system,
             cylinder_centre=centre,
@@ -298,7 +344,11 @@ class ServoConfig:
                 adaptive, m, f'{prefix}.adaptive'),
             effort_limits=None if effort_limits is None else float_vector(
                 f'{prefix}.effort_limits', effort_limits, n, minimum=0.0),
+            computed_torque=None if computed_torque is None else ComputedTorqueConfig.from_dict(
+                computed_torque, n, f'{prefix}.computed_torque'),
         )
+        if config.computed_torque is not None:
+            _check_computed_torque(config, task, prefix)
         if config.effort_limits is not None and np.any(config.effort_limits
                                                        > model.effort_limits):
             raise ConfigError(f'{prefix}.effort_limits', config.effort_limits.tolist(),

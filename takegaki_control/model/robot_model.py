@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ModelError
 from takegaki_control.model.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
+from takegaki_control.model.inverse_dynamics import inverse_dynamics
 from takegaki_control.model.kinematics import Kinematics
 from takegaki_control.model.urdf import MOVABLE_TYPES, parse_urdf, UrdfRobot
 
@@ -242,6 +243,14 @@ class RobotModel:
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia matrix R(x) (for analysis only, never in a law)."""
         return self.kinematics(q).mass_matrix()
+
+    def inverse_dynamics(self, q: ArrayLike, q_dot: ArrayLike, q_ddot: ArrayLike,
+                         gravity: bool = True) -> np.ndarray:
+        """R(x) q_ddot + C(x, q_dot) q_dot (+ g(x)) by Newton-Euler (computed torque only).
+
+        Uses every body's full inertial parameters, which the thesis's laws never need.
+        """
+        return inverse_dynamics(self.kinematics(q), q_dot, q_ddot, gravity)
 
     def __repr__(self) -> str:
         """Summarise the chain."""
