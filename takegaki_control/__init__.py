@@ -9,10 +9,11 @@ ROS 2 nodes are thin adapters in ``*_node`` modules.
 from takegaki_control.errors import (ConfigError, ConfigTypeError, FieldError, InputError,
                                      ModelError, TakegakiError)
 from takegaki_control.law.adaptation import AdaptiveCompensator
+from takegaki_control.law.computed_torque import ComputedTorqueLaw
 from takegaki_control.law.integral_action import IntegralAction
 from takegaki_control.law.servo import Servo, ServoRecord
-from takegaki_control.law.servo_config import (AdaptiveConfig, Gains, IntegralConfig,
-                                               ReferenceConfig, ServoConfig)
+from takegaki_control.law.servo_config import (AdaptiveConfig, ComputedTorqueConfig, Gains,
+                                               IntegralConfig, ReferenceConfig, ServoConfig)
 from takegaki_control.law.velocity_estimator import VelocityEstimator
 from takegaki_control.model.kinematics import Kinematics
 from takegaki_control.model.robot_model import RobotModel
@@ -24,8 +25,8 @@ from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, J
                                    TaskCoordinate, TaskSpace)
 
 __all__ = [
-    'AdaptiveCompensator', 'AdaptiveConfig', 'CircleReference', 'ConfigError',
-    'ConfigTypeError', 'CrankCarrotReference', 'CubicReference', 'Cylindrical', 'FieldError',
+    'AdaptiveCompensator', 'AdaptiveConfig', 'CircleReference', 'ComputedTorqueConfig',
+    'ComputedTorqueLaw', 'ConfigError', 'ConfigTypeError', 'CrankCarrotReference', 'CubicReference', 'Cylindrical', 'FieldError',
     'Gains', 'HandOrientation', 'HandPosition', 'InputError', 'IntegralAction',
     'IntegralConfig', 'JointCoordinate', 'Kinematics', 'LinearJointMap', 'LinearReference',
     'make_reference', 'MeasuredCrankAngle', 'ModelError', 'preset_components', 'RampReference',

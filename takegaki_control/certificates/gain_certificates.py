@@ -66,6 +66,13 @@ NOT_JOINT_REASON = ('(3-40) and 3.5 are conditions of the joint PD law (3-36); t
                     'compensates g(x) at the current state and whose H = 1/2 x_dot^T R x_dot + '
                     '1/2 e^T W e never increases for any W, Q >= 0 (SPEC 2.2)')
 
+COMPUTED_TORQUE_REASON = (
+    'the law is the computed-torque baseline (servo.computed_torque), not one of the '
+    "thesis's: (3-40), 3.5, (4-20) and (4-13) are conditions of (3-36), (4-15) and (3-19), "
+    'and none applies to it (its own exact-model closed loop is e_ddot + Kv e_dot + Kp e = 0, '
+    'stable for Kp, Kv > 0, but nothing is certified for a model error)')
+CHECK_NAMES = ('(3-40)', '(3-34)', '(4-20)', '(4-13)')
+
 
 def _run(name, timings, function, *args, **kwargs):
     """Run one check; a numerical failure becomes its 'error' entry, config errors raise."""
@@ -113,7 +120,9 @@ def check_gains(config, max_boxes=None, resolution_rad=None):
     timings, checks = {}, {}
     potential = TrigPotential(model)
     names = list(space.names)
-    if joint_map is None or bias == 'current':
+    if servo.computed_torque is not None:
+        checks = {name: {'skipped': COMPUTED_TORQUE_REASON} for name in CHECK_NAMES}
+    elif joint_map is None or bias == 'current':
         reason = NOT_JOINT_REASON if joint_map is None else CURRENT_BIAS_REASON
         checks['(3-40)'] = {'skipped': reason}
         checks['(3-34)'] = {'skipped': reason}
@@ -122,7 +131,8 @@ def check_gains(config, max_boxes=None, resolution_rad=None):
                                      timings, names, bias)
         checks['(3-34)'] = _region(model, gains, joint_map, target, options, potential,
                                    timings, bias)
-    checks.update(_linearised(model, space, gains, configuration, bias, timings))
+    if servo.computed_torque is None:
+        checks.update(_linearised(model, space, gains, configuration, bias, timings))
     ran = [check for check in checks.values() if 'skipped' not in check]
     passed = bool(ran) and all(_passed(check) for check in ran)
     return {

@@ -120,7 +120,7 @@ def _from_scenario(values, base_dir, source):
     """A scenario, read by the reader of ``takegaki run`` (``Scenario.from_dict``)."""
     scenario = Scenario.from_dict(values, base_dir=base_dir, source_path=source)
     section = values['servo']
-    if 'W' not in (section.get('gains') or {}):
+    if 'W' not in (section.get('gains') or {}) and 'computed_torque' not in section:
         raise ConfigError('servo.gains.W', None, 'W is needed for every check')
     goal = None
     if 'reference' in section:
