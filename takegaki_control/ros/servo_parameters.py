@@ -13,8 +13,9 @@ import math
 import numpy as np
 from takegaki_control.errors import ConfigError, TakegakiError
 from takegaki_control.law.plausibility import GAIN_MAX
-from takegaki_control.law.servo_config import (AdaptiveConfig, GRAVITY_BIAS, INTEGRAL_STARTS,
-                                               ServoConfig, VELOCITY_SOURCES)
+from takegaki_control.law.servo_config import (AdaptiveConfig, ComputedTorqueConfig,
+                                               GRAVITY_BIAS, INTEGRAL_STARTS, ServoConfig,
+                                               VELOCITY_SOURCES)
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.references import REFERENCE_KINDS
 from takegaki_control.references.factory import reference_parameters
@@ -169,6 +170,18 @@ PARAMETERS = (
     _p('k3_cutoff', 'bool', False, '',
        'cut the acceleration compensation for t > T/2 (Fig. 7-8)', apply='adaptive',
        section=('adaptive', 'k3_cutoff')),
+    # The computed-torque baseline (law/computed_torque.py; comparison only, never the default).
+    _p('computed_torque_enabled', 'bool', False, '',
+       'use the computed-torque baseline u = R(x)(x_ref_ddot + Kv de + Kp e) + C x_dot + '
+       "g(x) (needs the arm's full inertial parameters and a joint servo system; W, Q1, Q2, "
+       'S unused, S must be zero; no thesis certificate applies) instead of the thesis\'s '
+       'laws', section=('computed_torque',)),
+    _p('Kp', 'double_array', [], '1/s^2',
+       'computed-torque joint stiffness Kp', **_GAIN_BOUNDS, section=('computed_torque', 'Kp'),
+       constraints=_GAIN.format(count='n')),
+    _p('Kv', 'double_array', [], '1/s',
+       'computed-torque joint damping Kv', **_GAIN_BOUNDS, section=('computed_torque', 'Kv'),
+       constraints=_GAIN.format(count='n')),
     # The node.
     _p('watchdog_timeout_s', 'double', 0.5, 's',
        'no valid state for this long (node clock) -> diagnostics ERROR and the safe command '
@@ -333,7 +346,13 @@ def _section(p, task_size, joint_size):
         section['effort_limits'] = list(p['effort_limits'])
     if p['adaptive_enabled']:
         section['adaptive'] = _adaptive_section(p, task_size)
+    if p['computed_torque_enabled']:
+        section['computed_torque'] = _computed_torque_section(p, joint_size)
     return section
+
+
+def _computed_torque_section(p, joint_size):
+    return {name: _matrix(p[name], joint_size) for name in ('Kp', 'Kv')}
 
 
 def _adaptive_section(p, task_size):
@@ -461,6 +480,9 @@ def config_from_checked(p, model, names=None):
             # Disabled, but checked all the same, so enabling it later cannot fail on them.
             AdaptiveConfig.from_dict(_adaptive_section(p, len(names)), len(names),
                                      'servo.adaptive')
+        if 'computed_torque' not in section:
+            ComputedTorqueConfig.from_dict(_computed_torque_section(p, model.dof), model.dof,
+                                           'servo.computed_torque')
         return ServoConfig.from_dict(section, model)
     except TakegakiError as error:
         name = parameter_for_field(error.field)
@@ -515,6 +537,7 @@ def parameters_from_config(config):
         'effort_limits': ([] if config.effort_limits is None
                           else config.effort_limits.tolist()),
         'adaptive_enabled': config.adaptive is not None,
+        'computed_torque_enabled': config.computed_torque is not None,
     }
     values['apply_delta'] = bool(values['delta'])
     adaptive = config.adaptive
@@ -527,6 +550,9 @@ def parameters_from_config(config):
             'lambda1': adaptive.lambda1.tolist(), 'lambda2': adaptive.lambda2.tolist(),
             'k3_cutoff': adaptive.k3_cutoff,
         })
+    if config.computed_torque is not None:
+        values['Kp'] = _diagonal_or_flat(config.computed_torque.Kp)
+        values['Kv'] = _diagonal_or_flat(config.computed_torque.Kv)
     return values
 
 
