@@ -5,7 +5,9 @@ servo and physics steps) of one cubic joint reference; the error is the
 RMS over the run of |x - x_ref| (rad, joint space).
 """
 
-from conftest import SI_URDF
+import os
+
+from conftest import ROOT, SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, RobotModel, Servo, ServoConfig
@@ -128,3 +130,17 @@ def test_check_gains_says_the_thesis_certificates_do_not_apply():
     assert all(check == {'skipped': COMPUTED_TORQUE_REASON}
                for check in result['checks'].values())
     assert result['verdict'] == 'nothing checked' and not result['passed']
+
+
+def test_any_joint_scenario_compares_it_through_a_compare_section():
+    """A shipped joint scenario (fig7_7, adaptive) gets a computed-torque compare run."""
+    scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig7_7.yaml'))
+    compare = {'label': 'computed_torque', 'servo': {
+        'adaptive': None, 'computed_torque': {'Kp': [400] * 6, 'Kv': [40] * 6}}}
+    compared = Scenario.from_dict(dict(scenario.raw, compare=compare)).compared()
+    assert compared.servo.computed_torque is not None and compared.servo.adaptive is None
+    assert scenario.servo.computed_torque is None  # never the default
+    with pytest.raises(ConfigError) as caught:
+        Scenario.from_dict(dict(scenario.raw, compare={'servo': {
+            'computed_torque': {'Kp': [400] * 6}}}))
+    assert caught.value.field == 'compare.servo.computed_torque'
