@@ -26,8 +26,9 @@ from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, J
 
 __all__ = [
     'AdaptiveCompensator', 'AdaptiveConfig', 'CircleReference', 'ComputedTorqueConfig',
-    'ComputedTorqueLaw', 'ConfigError', 'ConfigTypeError', 'CrankCarrotReference', 'CubicReference', 'Cylindrical', 'FieldError',
-    'Gains', 'HandOrientation', 'HandPosition', 'InputError', 'IntegralAction',
+    'ComputedTorqueLaw', 'ConfigError', 'ConfigTypeError', 'CrankCarrotReference',
+    'CubicReference', 'Cylindrical', 'FieldError', 'Gains', 'HandOrientation', 'HandPosition',
+    'InputError', 'IntegralAction',
     'IntegralConfig', 'JointCoordinate', 'Kinematics', 'LinearJointMap', 'LinearReference',
     'make_reference', 'MeasuredCrankAngle', 'ModelError', 'preset_components', 'RampReference',
     'Reference', 'REFERENCE_KINDS', 'ReferenceConfig', 'ReferenceSample', 'RobotModel', 'Servo',
