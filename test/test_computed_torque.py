@@ -5,12 +5,13 @@ servo and physics steps) of one cubic joint reference; the error is the
 RMS over the run of |x - x_ref| (rad, joint space).
 """
 
+from dataclasses import replace
 import os
 
 from conftest import ROOT, SI_URDF
 import numpy as np
 import pytest
-from takegaki_control import ConfigError, RobotModel, Servo, ServoConfig
+from takegaki_control import ComputedTorqueConfig, ConfigError, RobotModel, Servo, ServoConfig
 from takegaki_control.certificates.gain_certificates import check_gains, COMPUTED_TORQUE_REASON
 from takegaki_control.ros.servo_parameters import config_from_parameters, parameters_from_config
 from takegaki_control.runners.inprocess_runner import run_inprocess
@@ -144,3 +145,13 @@ def test_any_joint_scenario_compares_it_through_a_compare_section():
         Scenario.from_dict(dict(scenario.raw, compare={'servo': {
             'computed_torque': {'Kp': [400] * 6}}}))
     assert caught.value.field == 'compare.servo.computed_torque'
+
+
+def test_servo_refuses_a_task_space_system_built_around_the_parser():
+    """A ServoConfig given computed_torque by hand on a non-joint system is refused by Servo."""
+    model = RobotModel.from_urdf(SI_URDF)
+    config = ServoConfig.from_dict({'system': HAND_SYSTEM, 'gains': {'W': [1.0] * 4}}, model)
+    config = replace(config, computed_torque=ComputedTorqueConfig(np.eye(4), np.eye(4)))
+    with pytest.raises(ConfigError) as caught:
+        Servo(model, config)
+    assert caught.value.field == 'system'

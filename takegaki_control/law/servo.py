@@ -142,11 +142,12 @@ class Servo:
         self.integral = IntegralAction(config.integral, self.task.dimension)
         self.adaptive = (None if config.adaptive is None
                          else AdaptiveCompensator(config.adaptive))
-        if config.computed_torque is not None and self._joint_map is None:
-            raise ConfigError('system', config.system,
-                              'computed_torque needs a joint servo system')
-        self.computed_torque = (None if config.computed_torque is None
-                                else ComputedTorqueLaw(config.computed_torque, self._joint_map))
+        self.computed_torque: Optional[ComputedTorqueLaw] = None
+        if config.computed_torque is not None:
+            if self._joint_map is None:
+                raise ConfigError('system', config.system,
+                                  'computed_torque needs a joint servo system')
+            self.computed_torque = ComputedTorqueLaw(config.computed_torque, self._joint_map)
         self.reference: Optional[Reference] = None
         self._pending_target: Optional[np.ndarray] = None
         self._bias_cache = None
