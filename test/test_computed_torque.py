@@ -14,6 +14,7 @@ import pytest
 from takegaki_control import ComputedTorqueConfig, ConfigError, RobotModel, Servo, ServoConfig
 from takegaki_control.certificates.gain_certificates import check_gains, COMPUTED_TORQUE_REASON
 from takegaki_control.ros.servo_parameters import config_from_parameters, parameters_from_config
+from takegaki_control.ros.servo_tuning import ServoTuning
 from takegaki_control.runners.inprocess_runner import run_inprocess
 from takegaki_control.runners.scenario import Scenario
 
@@ -155,3 +156,15 @@ def test_servo_refuses_a_task_space_system_built_around_the_parser():
     with pytest.raises(ConfigError) as caught:
         Servo(model, config)
     assert caught.value.field == 'system'
+
+
+def test_switching_it_on_live_rebuilds_the_servo():
+    """A live parameter change to computed_torque_enabled + Kp, Kv is a rebuild with the law."""
+    model = RobotModel.from_urdf(SI_URDF)
+    tuning = ServoTuning({'servo_system': 'joint', 'W': [30.0] * 4}, model)
+    assert tuning.config.computed_torque is None
+    change = tuning.propose({'computed_torque_enabled': True, 'Kp': [100.0] * 4,
+                             'Kv': [20.0] * 4})
+    assert change.rebuilds
+    np.testing.assert_array_equal(change.config.computed_torque.Kp, 100.0 * np.eye(4))
+    assert Servo(model, change.config).computed_torque is not None
