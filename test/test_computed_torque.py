@@ -5,6 +5,7 @@ servo and physics steps) of one cubic joint reference; the error is the
 RMS over the run of |x - x_ref| (rad, joint space).
 """
 
+import copy
 from dataclasses import replace
 import os
 
@@ -16,14 +17,15 @@ from takegaki_control.certificates.gain_certificates import check_gains, COMPUTE
 from takegaki_control.ros.servo_parameters import config_from_parameters, parameters_from_config
 from takegaki_control.ros.servo_tuning import ServoTuning
 from takegaki_control.runners.inprocess_runner import run_inprocess
-from takegaki_control.runners.scenario import Scenario
+from takegaki_control.runners.scenario import deep_merge, Scenario
 
+FIG6_13 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_13.yaml')
+CYLINDRICAL_SYSTEM = ['r', 'phi', 'z', {'name': 'theta4',
+                                       'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}]
 START = [0.0, -0.3, 1.2, 1.57]  # absolute link angles, as fig6_5 ... fig6_13
 REFERENCE = {'kind': 'cubic', 'delta': [0.8, 0.5, -0.6, 0.4], 'duration_s': 1.0}
 PAYLOAD = {'type': 'payload', 'time_s': 0.0, 'link': 'link4', 'mass_kg': 2.0,
            'offset_m': [0.0, 0.0, -0.15]}  # as fig6_13: in the plant, not in the model
-HAND_SYSTEM = ['x', 'y', 'z', {'name': 'theta4',
-                               'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}]
 LAWS = {
     # (4-3): u = g(x) - W e - Q2 (x_dot - x_ref_dot)
     'tracking': {'gains': {'W': [400, 400, 200, 50], 'Q2': [40, 40, 20, 5]}},
@@ -37,10 +39,12 @@ LAWS = {
 
 
 def _scenario(servo, events=(), system='joint'):
+    size = 3 if system == 'cartesian' else 4
+    reference = REFERENCE if system == 'joint' else dict(REFERENCE, delta=[0.01] * size)
     return {'name': 'computed_torque',
             'arm': {'urdf': SI_URDF, 'initial_positions': START,
                     'initial_positions_frame': 'absolute'},
-            'servo': dict(servo, system=system, reference=REFERENCE),
+            'servo': dict(servo, system=system, reference=reference),
             'period_s': 0.001, 'physics_step_s': 0.001, 'duration_s': 2.0,
             'events': list(events)}
 
@@ -94,7 +98,8 @@ def test_torque_is_the_inverse_dynamics_of_the_commanded_acceleration():
     ({'computed_torque': {'Kp': [1.0, 2.0]}}, 'joint', 'servo.computed_torque.Kp'),
     ({'computed_torque': {'Kd': [1.0] * 4}}, 'joint', 'servo.computed_torque.Kd'),
     ({'computed_torque': {'Kv': [-1.0] * 4}}, 'joint', 'servo.computed_torque.Kv'),
-    ({'computed_torque': {'Kp': [1.0] * 4}}, HAND_SYSTEM, 'servo.system'),
+    ({'computed_torque': {'Kp': [1.0] * 4}}, 'cartesian', 'servo.system'),
+    ({'computed_torque': {'Kp': [1.0] * 4}}, CYLINDRICAL_SYSTEM, 'servo.system'),
     ({'computed_torque': {'Kp': [1.0] * 4}, 'gains': {'S': [1.0] * 4}}, 'joint',
      'servo.gains.S'),
     (dict(LAWS['adaptive'], computed_torque={'Kp': [1.0] * 4}), 'joint',
@@ -148,10 +153,10 @@ def test_any_joint_scenario_compares_it_through_a_compare_section():
     assert caught.value.field == 'compare.servo.computed_torque'
 
 
-def test_servo_refuses_a_task_space_system_built_around_the_parser():
-    """A ServoConfig given computed_torque by hand on a non-joint system is refused by Servo."""
+def test_servo_refuses_a_non_square_system_built_around_the_parser():
+    """A ServoConfig given computed_torque by hand on a 3-component system is refused by Servo."""
     model = RobotModel.from_urdf(SI_URDF)
-    config = ServoConfig.from_dict({'system': HAND_SYSTEM, 'gains': {'W': [1.0] * 4}}, model)
+    config = ServoConfig.from_dict({'system': 'cartesian', 'gains': {'W': [1.0] * 3}}, model)
     config = replace(config, computed_torque=ComputedTorqueConfig(np.eye(4), np.eye(4)))
     with pytest.raises(ConfigError) as caught:
         Servo(model, config)
@@ -168,3 +173,34 @@ def test_switching_it_on_live_rebuilds_the_servo():
     assert change.rebuilds
     np.testing.assert_array_equal(change.config.computed_torque.Kp, 100.0 * np.eye(4))
     assert Servo(model, change.config).computed_torque is not None
+
+
+def _fig6_13(servo, payload):
+    """fig6_13.yaml (task space x, y, z, theta4 on S.I) with its servo section changed."""
+    raw = copy.deepcopy(Scenario.from_file(FIG6_13).raw)
+    for section in ('compare', 'pass_criteria'):
+        raw.pop(section)
+    raw['servo'] = deep_merge(raw['servo'], servo)
+    if not payload:
+        raw['events'] = []
+    series = run_inprocess(Scenario.from_dict(raw)).series
+    error = series['y'] - series['y_ref']
+    return (float(np.sqrt(np.mean(np.sum(error ** 2, axis=1)))),
+            float(np.max(np.abs(error[-1]))))
+
+
+def test_task_space_reference_by_inverse_kinematics_on_fig6_13():
+    """On fig6_13's task-space move: exact model >= 10x better than (4-3); payload: adaptive wins.
+
+    The reference is mapped to the joints by inverse kinematics each cycle;
+    fig6_13's own adaptive law (5-4)/(5-11) carries the unknown 2 kg load
+    better than computed torque, whose model lacks it.
+    """
+    computed = {'adaptive': None, 'computed_torque': {'Kp': [400] * 4, 'Kv': [40] * 4}}
+    tracking = {'adaptive': None, 'gains': {'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5]}}
+    exact = _fig6_13(computed, payload=False)
+    assert exact[0] < 0.1 * _fig6_13(tracking, payload=False)[0]
+    assert exact[1] < 1e-6
+    loaded, adaptive = _fig6_13(computed, payload=True), _fig6_13({}, payload=True)
+    assert loaded[0] > 100.0 * exact[0]
+    assert adaptive[0] < 0.5 * loaded[0] and adaptive[1] < 0.1 * loaded[1]

@@ -36,7 +36,8 @@ from takegaki_control.law.adaptation import AdaptiveCompensator
 from takegaki_control.law.computed_torque import ComputedTorqueLaw
 from takegaki_control.law.integral_action import IntegralAction
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
-from takegaki_control.law.servo_config import AdaptiveConfig, Gains, ServoConfig
+from takegaki_control.law.servo_config import (AdaptiveConfig, computed_torque_problem, Gains,
+                                               ServoConfig)
 from takegaki_control.law.time_base import TimeBase
 from takegaki_control.law.velocity_estimator import VelocityEstimator
 from takegaki_control.model.kinematics import Kinematics
@@ -144,10 +145,11 @@ class Servo:
                          else AdaptiveCompensator(config.adaptive))
         self.computed_torque: Optional[ComputedTorqueLaw] = None
         if config.computed_torque is not None:
-            if self._joint_map is None:
-                raise ConfigError('system', config.system,
-                                  'computed_torque needs a joint servo system')
-            self.computed_torque = ComputedTorqueLaw(config.computed_torque, self._joint_map)
+            problem = computed_torque_problem(self.task)
+            if problem is not None:
+                raise ConfigError('system', config.system, problem)
+            self.computed_torque = ComputedTorqueLaw(config.computed_torque, self.task,
+                                                     self._joint_map)
         self.reference: Optional[Reference] = None
         self._pending_target: Optional[np.ndarray] = None
         self._bias_cache = None
@@ -233,6 +235,8 @@ class Servo:
         self.integral.reset()
         if self.adaptive is not None:
             self.adaptive.reset()
+        if self.computed_torque is not None:
+            self.computed_torque.reset()
 
     def _joint_velocity(self, t_s, q, q_dot):
         if q_dot is not None:
@@ -345,7 +349,8 @@ class Servo:
         integral_on = t_s >= switch_on_s
         if self.computed_torque is not None:
             joint_error, joint_error_rate, joint_acceleration = self.computed_torque.joint_errors(
-                error, y_dot - sample.velocity, sample.acceleration)
+                q, joint_velocity, error, y_dot - sample.velocity, sample.position,
+                sample.velocity, sample.acceleration)
             torque_unclamped = self.computed_torque.torque(
                 kinematics, joint_velocity, joint_error, joint_error_rate, joint_acceleration)
             potential_energy = 0.5 * float(

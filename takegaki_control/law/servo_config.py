@@ -238,15 +238,27 @@ class ComputedTorqueConfig:
                                         GAIN_MAX) for name in cls.KEYS})
 
 
+def computed_torque_problem(task: TaskSpace) -> Optional[str]:
+    """Why the computed-torque law cannot map this servo system's reference to joints, or None."""
+    if joint_space_map(task) is not None:
+        return None
+    if task.dimension != task.model.dof:
+        return (f'computed_torque needs as many task components as joints ({task.model.dof}), '
+                f'got {task.dimension}')
+    if task.periodic.any() or task.needs_measurements:
+        return ('computed_torque maps the reference by inverse kinematics, which takes no '
+                'periodic (phi) or measured (crank) component')
+    return None
+
+
 def _check_computed_torque(config, task, prefix):
     """Refuse what the computed-torque law cannot honour (a named field each)."""
     if config.adaptive is not None:
         raise ConfigError(f'{prefix}.computed_torque', 'computed_torque',
                           'give either adaptive or computed_torque, not both')
-    if joint_space_map(task) is None:
-        raise ConfigError(f'{prefix}.system', config.system,
-                          'computed_torque needs a joint servo system (components that are '
-                          'an invertible linear map of the joints)')
+    problem = computed_torque_problem(task)
+    if problem is not None:
+        raise ConfigError(f'{prefix}.system', config.system, problem)
     if np.any(config.gains.S):
         raise ConfigError(f'{prefix}.gains.S', config.gains.S.tolist(),
                           'computed_torque has no integral action; leave S zero')
@@ -276,8 +288,10 @@ class ServoConfig:
         effort_limits: (n,) torque limits overriding the URDF's, or None.
         computed_torque: ``ComputedTorqueConfig`` or None. With it the law is the
             computed-torque baseline (``law.computed_torque``, the thesis's
-            "method 2", for comparison only): it needs a joint servo system and
-            the arm's full inertial parameters; W, Q1, Q2, S, ``gravity_bias``
+            "method 2", for comparison only): it needs the arm's full inertial
+            parameters and a joint servo system or a square one without
+            periodic or measured components (the reference is then mapped to
+            the joints by inverse kinematics); W, Q1, Q2, S, ``gravity_bias``
             and ``velocity.feedforward`` are not used.
     """
 

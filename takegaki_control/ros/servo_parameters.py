@@ -173,9 +173,9 @@ PARAMETERS = (
     # The computed-torque baseline (law/computed_torque.py; comparison only, never the default).
     _p('computed_torque_enabled', 'bool', False, '',
        'use the computed-torque baseline u = R(x)(x_ref_ddot + Kv de + Kp e) + C x_dot + '
-       "g(x) (needs the arm's full inertial parameters and a joint servo system; W, Q1, Q2, "
-       'S unused, S must be zero; no thesis certificate applies) instead of the laws of '
-       'the thesis', section=('computed_torque',)),
+       "g(x) (needs the arm's full inertial parameters and m = n components, none periodic "
+       'or measured; W, Q1, Q2 unused, S must be zero; no thesis certificate applies) '
+       'instead of the laws of the thesis', section=('computed_torque',)),
     _p('Kp', 'double_array', [], '1/s^2',
        'computed-torque joint stiffness Kp', **_GAIN_BOUNDS, section=('computed_torque', 'Kp'),
        constraints=_GAIN.format(count='n')),
