@@ -204,3 +204,25 @@ def test_task_space_reference_by_inverse_kinematics_on_fig6_13():
     loaded, adaptive = _fig6_13(computed, payload=True), _fig6_13({}, payload=True)
     assert loaded[0] > 100.0 * exact[0]
     assert adaptive[0] < 0.5 * loaded[0] and adaptive[1] < 0.1 * loaded[1]
+
+
+def test_a_reference_without_joint_image_commands_the_safe_torque(monkeypatch):
+    """Where the inverse kinematics fails the cycle is a fault commanding g(x), never NaN."""
+    import takegaki_control.law.computed_torque as computed_torque
+
+    def fail(task, target, start):
+        raise ConfigError('target', list(target), 'inverse kinematics did not reach it')
+
+    model = RobotModel.from_urdf(SI_URDF)
+    config = ServoConfig.from_dict(
+        {'system': ['x', 'y', 'z', 'joint4'],
+         'computed_torque': {'Kp': [1.0] * 4, 'Kv': [1.0] * 4},
+         'reference': {'kind': 'step', 'delta': [0.0] * 4}}, model)
+    servo = Servo(model, config)
+    q = np.array([0.1, -0.4, 0.9, 0.3])
+    torque, record = servo.step(0.0, q, np.zeros(4))
+    assert record.fault is None
+    monkeypatch.setattr(computed_torque, 'joint_positions', fail)
+    torque, record = servo.step(0.001, q, np.zeros(4))
+    assert record.fault is not None
+    np.testing.assert_allclose(torque, servo.safe_torque(q))
