@@ -20,8 +20,8 @@ from takegaki_control.runners.inprocess_runner import run_inprocess
 from takegaki_control.runners.scenario import deep_merge, Scenario
 
 FIG6_13 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_13.yaml')
-CYLINDRICAL_SYSTEM = ['r', 'phi', 'z', {'name': 'theta4',
-                                       'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}]
+THETA4 = {'name': 'theta4', 'weights': {'joint2': 1, 'joint3': 1, 'joint4': 1}}
+CYLINDRICAL_SYSTEM = ['r', 'phi', 'z', THETA4]
 START = [0.0, -0.3, 1.2, 1.57]  # absolute link angles, as fig6_5 ... fig6_13
 REFERENCE = {'kind': 'cubic', 'delta': [0.8, 0.5, -0.6, 0.4], 'duration_s': 1.0}
 PAYLOAD = {'type': 'payload', 'time_s': 0.0, 'link': 'link4', 'mass_kg': 2.0,
