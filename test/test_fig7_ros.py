@@ -28,6 +28,23 @@ FIG7_6 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_6.yaml')
 FIG7_2_DOMAIN, FIG7_6_DOMAIN = domain_range(__file__)[:2]
 
 
+def _same_samples_over_ros(scenario, tmp_path, domain_id):
+    """Run ``scenario`` over ROS and in process; assert equal times, q, torque and y.
+
+    Returns:
+        tuple: (ROS series, in-process series).
+    """
+    result = run_ros(scenario, str(tmp_path / 'run'), domain_id=domain_id)
+    ros = series_from_bag(result.bag_dir, scenario)
+    local = run_inprocess(scenario).series
+    assert len(ros) == len(local) == scenario.cycles + 1
+    np.testing.assert_allclose(ros.t_s, local.t_s, rtol=0.0, atol=1e-12)
+    assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
+    assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
+    assert np.max(np.abs(ros['y'] - local['y'])) <= 1e-9
+    return ros, local
+
+
 def test_fig7_2_over_ros_equals_its_inprocess_run_sample_by_sample(tmp_path):
     """fig7_2 (hardware emulated, 1 s) over ROS lock-step = in process, sample by sample.
 
@@ -38,14 +55,7 @@ def test_fig7_2_over_ros_equals_its_inprocess_run_sample_by_sample(tmp_path):
     scenario = Scenario.from_file(FIG7_2).variant({'duration_s': 1.0})
     assert scenario.devices.enabled('potentiometer')
     assert scenario.computation_delay_cycles == 1
-    result = run_ros(scenario, str(tmp_path / 'run'), domain_id=FIG7_2_DOMAIN)
-    ros = series_from_bag(result.bag_dir, scenario)
-    local = run_inprocess(scenario).series
-    assert len(ros) == len(local) == scenario.cycles + 1
-    np.testing.assert_allclose(ros.t_s, local.t_s, rtol=0.0, atol=1e-12)
-    assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
-    assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
-    assert np.max(np.abs(ros['y'] - local['y'])) <= 1e-9
+    ros, local = _same_samples_over_ros(scenario, tmp_path, FIG7_2_DOMAIN)
     assert np.max(np.abs(ros['q'] - ros['y_ref'])) > 1e-3  # a move, not a rest
 
 
@@ -60,13 +70,6 @@ def test_fig7_6_over_ros_with_the_rotor_inertia_matches_its_inprocess_run(tmp_pa
     """
     scenario = Scenario.from_file(FIG7_6).variant({'duration_s': 1.5})
     assert scenario.devices.enabled('rotor_inertia')
-    result = run_ros(scenario, str(tmp_path / 'run'), domain_id=FIG7_6_DOMAIN)
-    ros = series_from_bag(result.bag_dir, scenario)
-    local = run_inprocess(scenario).series
-    assert len(ros) == len(local) == scenario.cycles + 1
-    np.testing.assert_allclose(ros.t_s, local.t_s, rtol=0.0, atol=1e-12)
-    assert np.max(np.abs(ros['q'] - local['q'])) <= 1e-9
-    assert np.max(np.abs(ros['torque'] - local['torque'])) <= 1e-9
-    assert np.max(np.abs(ros['y'] - local['y'])) <= 1e-9
+    ros, local = _same_samples_over_ros(scenario, tmp_path, FIG7_6_DOMAIN)
     assert np.max(np.abs(ros['crank_angle'] - local['crank_angle'])) <= 1e-9
     assert np.ptp(local['crank_angle']) > 1e-2  # the crank turns: a stale reading would show
