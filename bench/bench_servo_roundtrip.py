@@ -26,7 +26,7 @@ the answer callback stamps; EventsExecutor by default, as the bridge) with
 the garbage collector off while measuring. ``--repeat`` runs (a)-(c) again
 and prints the medians. Every DDS process runs with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; the echo runs use
-``ROS_DOMAIN_ID`` 231, the servo runs 232 (sequentially).
+``ROS_DOMAIN_ID`` 99, the servo runs 100 (sequentially).
 
 Run: ``.venv/bin/python bench/bench_servo_roundtrip.py [--seconds 10] [--rate-hz 1000]
 [--repeat 3]``
@@ -66,7 +66,7 @@ START_POSITIONS = (0.0, -0.3, 1.2, 1.57)
 SWAY_RAD, SWAY_HZ = 0.01, 0.5
 #: First stamp (s); stamps are FIRST_STAMP_S + k / rate.
 FIRST_STAMP_S = 1.0
-ECHO_DOMAIN_ID, SERVO_DOMAIN_ID = 231, 232
+ECHO_DOMAIN_ID, SERVO_DOMAIN_ID = 99, 100
 
 PROBE_PERIOD_S = 0.05
 STOP_TIMEOUT_S = 5.0

@@ -9,7 +9,7 @@ node's extra round trip is its own work.
 
 Run (started by ``bench/bench_servo_roundtrip.py``)::
 
-    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=231 \
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=99 \
         .venv/bin/python bench/echo_node.py [--lockstep]
 """
 

@@ -77,14 +77,14 @@ def test_a_malformed_parameter_is_rejected_and_the_node_keeps_serving():
 
 @pytest.mark.parametrize('text', ['300', '233', '-1', 'abc', '5x', '1e2'])
 def test_a_domain_id_the_middleware_cannot_use_is_named_with_the_range(text):
-    """ROS_DOMAIN_ID outside 0-232 or not a whole number: a reason quoting it and the range."""
+    """ROS_DOMAIN_ID outside 0-101 or not a whole number: a reason quoting it and the range."""
     reason = domain_id_problem({'ROS_DOMAIN_ID': text})
     assert reason is not None and repr(text) in reason and f'0-{MAX_DOMAIN_ID}' in reason
 
 
 @pytest.mark.parametrize('text', ['', '0', '42', '101', str(MAX_DOMAIN_ID)])
 def test_a_usable_domain_id_passes(text):
-    """Unset, empty and 0-232 are accepted (empty is the middleware's default domain)."""
+    """Unset, empty and 0-101 are accepted (empty is the middleware's default domain)."""
     assert domain_id_problem({'ROS_DOMAIN_ID': text}) is None
     assert domain_id_problem({}) is None
 

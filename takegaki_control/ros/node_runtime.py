@@ -28,10 +28,10 @@ from rclpy.signals import SignalHandlerOptions
 from takegaki_control.errors import EXIT_CONFIG_ERROR, EXIT_OK, TakegakiError
 from takegaki_control.ros.parameter_table import descriptor_fields
 
-#: Largest ``ROS_DOMAIN_ID`` the middleware can use: Fast DDS's ports 7400 + 250 d + ...
-#: must stay below 65536 (Cyclone DDS stops at 230). 0-101 also keeps clear of Linux's
-#: ephemeral ports.
-MAX_DOMAIN_ID = 232
+#: Largest ``ROS_DOMAIN_ID`` a node starts on: above 101 the DDS ports (7400 + 250 d + ...)
+#: fall into Linux's ephemeral port range, where a port another socket holds makes
+#: discovery fall back or come late (Fast DDS refuses domains above 232 outright).
+MAX_DOMAIN_ID = 101
 
 #: Reliable keep-last 10: states, commands and clock in lock-step, targets and
 #: diagnostics; a reliable writer also serves best-effort readers. A keep-last writer
@@ -407,15 +407,15 @@ def domain_id_problem(environ=None):
 
     Unset or empty is the middleware's default domain (0). rcl itself accepts
     ``-1`` silently (as the default domain) and leaves a domain over
-    :data:`MAX_DOMAIN_ID` to fail inside the middleware without a reason.
+    :data:`MAX_DOMAIN_ID` to the middleware (which fails above 232 without a reason).
     """
     environ = os.environ if environ is None else environ
     text = environ.get('ROS_DOMAIN_ID', '')
     if not text.strip():
         return None
     if not re.fullmatch(r'[0-9]+', text.strip()) or int(text) > MAX_DOMAIN_ID:
-        return (f'ROS_DOMAIN_ID={text!r}: expected a whole number 0-{MAX_DOMAIN_ID} (the '
-                "middleware's port range; 0-101 keeps clear of Linux's ephemeral ports)")
+        return (f'ROS_DOMAIN_ID={text!r}: expected a whole number 0-{MAX_DOMAIN_ID} (above, '
+                "the DDS ports fall into Linux's ephemeral port range)")
     return None
 
 
