@@ -26,11 +26,11 @@ TEST_DOMAINS = {
     'test_servo_node.py': range(12, 32),
     'test_recorder_node.py': range(32, 38),
     'test_bridge_node.py': range(38, 59),
-    'test_launch.py': range(59, 61),
-    'test_servo_node_safety.py': range(61, 63),
-    'test_cli.py': range(63, 69),
-    'test_ros_runner.py': range(69, 77),
-    'test_fig7_ros.py': range(77, 79),
+    'test_launch.py': range(59, 60),
+    'test_servo_node_safety.py': range(60, 62),
+    'test_cli.py': range(62, 67),
+    'test_ros_runner.py': range(67, 74),
+    'test_fig7_ros.py': range(74, 79),
 }
 
 

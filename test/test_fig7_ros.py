@@ -25,7 +25,9 @@ pytestmark = pytest.mark.ros
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 FIG7_2 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_2.yaml')
 FIG7_6 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_6.yaml')
-FIG7_2_DOMAIN, FIG7_6_DOMAIN = domain_range(__file__)[:2]
+FIG7_7 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_7.yaml')
+FIG7_8 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_8.yaml')
+FIG7_2_DOMAIN, FIG7_6_DOMAIN, FIG7_7_DOMAIN, FIG7_8_DOMAIN = domain_range(__file__)[:4]
 
 
 def _same_samples_over_ros(scenario, tmp_path, domain_id):
@@ -73,3 +75,43 @@ def test_fig7_6_over_ros_with_the_rotor_inertia_matches_its_inprocess_run(tmp_pa
     ros, local = _same_samples_over_ros(scenario, tmp_path, FIG7_6_DOMAIN)
     assert np.max(np.abs(ros['crank_angle'] - local['crank_angle'])) <= 1e-9
     assert np.ptp(local['crank_angle']) > 1e-2  # the crank turns: a stale reading would show
+
+
+def _adaptive_gains(series, name):
+    """(samples, m, m) of one adaptive gain (K1, K2, K3) or (samples, m) of k in a series."""
+    return np.asarray(series[name])
+
+
+def test_fig7_7_over_ros_adapts_k3_as_its_inprocess_run(tmp_path):
+    """fig7_7 (K3 adapted, hardware emulated, 1.2 s) over ROS = in process, sample by sample.
+
+    The adaptation rates, Lambda and the initial gains reach the servo node as parameters:
+    same times, joint angles, torques and y within 1e-9, and the adapted K3 the servo
+    published each cycle equals the in-process one (within 1e-9 of its range), K3 moving.
+    """
+    scenario = Scenario.from_file(FIG7_7).variant({'duration_s': 1.2})
+    assert scenario.servo.adaptive.gamma_beta[2] > 0.0
+    ros, local = _same_samples_over_ros(scenario, tmp_path, FIG7_7_DOMAIN)
+    k3_ros, k3_local = _adaptive_gains(ros, 'K3'), _adaptive_gains(local, 'K3')
+    assert np.ptp(k3_local) > 1e-3  # K3 adapts: rates lost on the way would show
+    assert np.max(np.abs(k3_ros - k3_local)) <= 1e-9 * max(1.0, np.ptp(k3_local))
+
+
+def test_fig7_8_over_ros_adapts_k3_and_k_and_cuts_k3_after_t_half(tmp_path):
+    """fig7_8 (K3 and k adapted, K3 cut for t > T/2; 1.2 s) over ROS = in process.
+
+    The run passes T/2 = 0.8 s, so the cut-off acts on both: same samples as in
+    process (q, torque, y within 1e-9), the same K3 and k each cycle, K3 frozen after
+    T/2 and k still adapting there.
+    """
+    scenario = Scenario.from_file(FIG7_8).variant({'duration_s': 1.2})
+    assert scenario.servo.adaptive.k3_cutoff
+    ros, local = _same_samples_over_ros(scenario, tmp_path, FIG7_8_DOMAIN)
+    for name in ('K3', 'k'):
+        gain_ros, gain_local = _adaptive_gains(ros, name), _adaptive_gains(local, name)
+        assert np.ptp(gain_local) > 1e-3, name
+        assert np.max(np.abs(gain_ros - gain_local)) <= 1e-9 * max(1.0, np.ptp(gain_local))
+    after = ros.t_s > 0.8 + 1e-9
+    k3_after = _adaptive_gains(ros, 'K3')[after]
+    assert np.max(np.abs(k3_after - k3_after[0])) == 0.0  # cut off: no adaptation after T/2
+    assert np.ptp(_adaptive_gains(ros, 'k')[after]) > 0.0
