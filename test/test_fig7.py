@@ -264,3 +264,40 @@ def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():
     assert (emulated['fig7_8']['error_at_reference_end']
             < 0.5 * emulated['fig7_7']['error_at_reference_end'])
     assert math.isfinite(emulated['fig7_8']['rms_error_norm'])
+
+
+#: (4-3) with fig7_2.yaml's W, Q2 in place of fig7_8's adaptive law (K2 = W, K1 = Q2).
+TRACKING_4_3 = {'servo': {'adaptive': None,
+                          'gains': {'W': [326, 197, 8.6, 23.7, 3.0, 2.97],
+                                    'Q2': [22.8, 13.8, 0.602, 1.07, 0.21, 0.0588]}}}
+
+
+def test_fig7_8_computed_torque_criteria_of_the_yaml_pass():
+    """fig7_8_computed_torque.yaml: with the unknown 2 kg payload, (5-4)/(5-11) beats it.
+
+    The shipped scenario's own criteria: computed torque's RMS error norm at least 3x the
+    adaptive law's (measured 0.683 vs 0.073 rad, 9.3x), neither saturating.
+    """
+    scenario = _scenario('fig7_8_computed_torque')
+    assert scenario.compared().servo.computed_torque is not None
+    metrics = _with_compare(scenario)
+    result = evaluate_criteria(metrics, scenario.pass_criteria, scenario.component_names)
+    assert result['passed'], result
+
+
+@pytest.mark.parametrize('hardware', ('emulated', 'ideal'))
+def test_fig7_8_computed_torque_with_the_exact_model_beats_4_3(hardware):
+    """Without the payload (the model exact), computed torque tracks better than (4-3).
+
+    RMS error norm over 2.4 s, same designed bandwidth (omega_n = 20 rad/s, zeta = 0.7):
+    emulated 0.0218 vs 0.132 rad, ideal 0.0014 vs 0.0175 rad; asked: at least 3x.
+    """
+    scenario = _scenario('fig7_8_computed_torque', {'events': []})
+    computed, tracking = scenario.compared(), scenario.variant(TRACKING_4_3)
+    if hardware == 'ideal':
+        computed, tracking = (run.variant({'devices': None,
+                                           'servo': {'velocity': {'source': 'measured'}}})
+                              for run in (computed, tracking))
+    rms = {name: _experiment(run)[1]['run']['experiment']['rms_error_norm']
+           for name, run in (('computed', computed), ('tracking', tracking))}
+    assert rms['tracking'] > 3.0 * rms['computed'], rms

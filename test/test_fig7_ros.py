@@ -27,7 +27,9 @@ FIG7_2 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_2.yaml')
 FIG7_6 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_6.yaml')
 FIG7_7 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_7.yaml')
 FIG7_8 = os.path.join(ROOT, 'config', 'scenarios', 'fig7_8.yaml')
-FIG7_2_DOMAIN, FIG7_6_DOMAIN, FIG7_7_DOMAIN, FIG7_8_DOMAIN = domain_range(__file__)[:4]
+FIG7_8_CT = os.path.join(ROOT, 'config', 'scenarios', 'fig7_8_computed_torque.yaml')
+(FIG7_2_DOMAIN, FIG7_6_DOMAIN, FIG7_7_DOMAIN, FIG7_8_DOMAIN,
+ COMPUTED_TORQUE_DOMAIN) = domain_range(__file__)[:5]
 
 
 def _same_samples_over_ros(scenario, tmp_path, domain_id):
@@ -115,3 +117,17 @@ def test_fig7_8_over_ros_adapts_k3_and_k_and_cuts_k3_after_t_half(tmp_path):
     k3_after = _adaptive_gains(ros, 'K3')[after]
     assert np.max(np.abs(k3_after - k3_after[0])) == 0.0  # cut off: no adaptation after T/2
     assert np.ptp(_adaptive_gains(ros, 'k')[after]) > 0.0
+
+
+def test_computed_torque_with_an_unknown_payload_over_ros_equals_its_inprocess_run(tmp_path):
+    """fig7_8_computed_torque's comparison run (computed torque, 1.0 s) over ROS = in process.
+
+    The servo node runs the computed-torque law from its computed_torque_* parameters
+    and the bridge attaches the 2 kg payload the model lacks: same times, joint angles,
+    torques and y within 1e-9; the payload shows (the arm drops below the reference).
+    """
+    scenario = Scenario.from_file(FIG7_8_CT).compared().variant({'duration_s': 1.0})
+    assert scenario.servo.computed_torque is not None and scenario.servo.adaptive is None
+    assert scenario.raw.get('events')
+    ros, local = _same_samples_over_ros(scenario, tmp_path, COMPUTED_TORQUE_DOMAIN)
+    assert np.max(np.abs(ros['q'] - ros['y_ref'])) > 0.05  # the unknown payload bends the arm
