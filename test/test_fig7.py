@@ -238,8 +238,10 @@ def test_fig7_7_8_on_ideal_hardware_adaptation_beats_none():
 
 @pytest.mark.xfail(strict=True, reason=(
     'not reproduced: RMS error norm emulated 7-8 0.248, 7-7 0.132, none 0.132 rad; ideal 7-8 '
-    '0.0130 > 7-7 0.0094 rad. Potentiometer noise differenced at 19.8 ms drives the light '
-    'wrist (joint 6) and the adaptation feeds on it; see fig7_7.yaml'))
+    '0.0130 > 7-7 0.0094 rad. The velocity differenced from the readings at 19.8 ms makes '
+    'the sampled loop of these gains unstable (spectral radius 1.106 at x(0), 1.189 with k), '
+    'friction bounds it to a limit cycle of the wrist that the noise excites; see fig7_7.yaml '
+    'and the two tests below'))
 def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
     """The thesis's ordering 7-8 < 7-7 < none in RMS error (not reproduced).
 
@@ -251,6 +253,85 @@ def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
             < emulated['none']['rms_error_norm'])
     ideal = _adaptive_runs(ideal=True)
     assert ideal['fig7_8']['rms_error_norm'] < ideal['fig7_7']['rms_error_norm']
+
+
+#: The drives' losses emulated (amplifier, friction, backlash), the joint angles and
+#: velocities read exactly: what the 1981 arm had but for its potentiometers.
+LOSSES_ONLY = {'devices': {'potentiometer': None}, 'servo': {'velocity': {'source': 'measured'}}}
+
+
+def test_fig7_7_8_ordering_holds_with_the_drive_losses_and_exact_readings():
+    """With the drive losses emulated but exact readings, 7-8 < 7-7 < none holds.
+
+    Amplifier, friction and backlash on, no potentiometer, true joint velocity: RMS error
+    norm 7-8 0.0152 < 7-7 0.0381 < none 0.0403 rad (k compensates the losses, as the thesis
+    says of Fig. 7-8). So the losses are not what breaks the ordering; the readings are.
+    """
+    rms = {name: _experiment(run.variant(LOSSES_ONLY))[1]['run']['experiment']['rms_error_norm']
+           for name, run in (('fig7_8', _scenario('fig7_8')), ('fig7_7', _scenario('fig7_7')),
+                             ('none', _scenario('fig7_7', NO_ADAPTATION)))}
+    assert rms['fig7_8'] < 0.5 * rms['fig7_7'] < 0.5 * rms['none'], rms
+
+
+def _sampled_loop_radius(scenario, q, differenced, k_rates):
+    """Spectral radius of the linearised, sampled, coupled closed loop of (5-4) at ``q``.
+
+    Plant R(q) e_ddot + (dg/dq) e = u (the gravity term along the reference cancels the
+    rest), torque held over the period P (zero-order hold, no friction); u = -K2 e - K1 v
+    + k with v the true error rate or (e_k - e_k-1) / P, and k_k+1 = k_k - P (a e + b v),
+    (a, b) the k rows of (5-11)(iv)/(5-15) (zeros: no adaptation, k's unit modes dropped).
+    K3 is left out (it multiplies the reference acceleration, not the state).
+    """
+    model, adaptive, period_s = scenario.model, scenario.servo.adaptive, scenario.period_s
+    n = model.dof
+    inertia = model.mass_matrix(q)
+    stiffness = np.column_stack([(model.gravity(q + step) - model.gravity(q - step)) / 2e-6
+                                 for step in np.eye(n) * 1e-6])
+    inverse = np.linalg.inv(inertia)
+    augmented = np.zeros((3 * n, 3 * n))
+    augmented[:n, n:2 * n] = np.eye(n)
+    augmented[n:2 * n, :n] = -inverse @ stiffness
+    augmented[n:2 * n, 2 * n:] = inverse
+    scaled = augmented * period_s / 2 ** 10  # exp by scaling and squaring
+    transition, term = np.eye(3 * n), np.eye(3 * n)
+    for order in range(1, 25):
+        term = term @ scaled / order
+        transition = transition + term
+    for _ in range(10):
+        transition = transition @ transition
+    phi, gamma = transition[:2 * n, :2 * n], transition[:2 * n, 2 * n:]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    # state (e_k, v_k, e_k-1, k_k)
+    e, v, previous, k = (np.hstack([eye if i == j else zero for j in range(4)]) for i in range(4))
+    rate = (e - previous) / period_s if differenced else v
+    torque = -adaptive.K2 @ e - adaptive.K1 @ rate + k
+    a, b = k_rates
+    loop = np.vstack([phi @ np.vstack([e, v]) + gamma @ torque, e, k - period_s * (a * e + b * rate)])
+    eigenvalues = np.linalg.eigvals(loop)
+    if a == 0.0 and b == 0.0:
+        eigenvalues = eigenvalues[np.abs(eigenvalues - 1.0) > 1e-9]
+    return float(np.max(np.abs(eigenvalues)))
+
+
+def test_fig7_8_differenced_readings_make_its_sampled_loop_unstable():
+    """Why the ordering fails: differencing at 19.8 ms makes the loop unstable, k more so.
+
+    fig7_8's K1, K2 (fig7_2.yaml's rule, made for 9.8 ms) at x(0), 19.8 ms, linearised and
+    coupled, no friction: spectral radius 0.976 with the true velocity, 1.106 with the
+    differenced one (the backward difference lags half a period), 1.189 with k adapting at
+    fig7_8's rates. Friction bounds the unstable mode to a limit cycle of the wrist (joint 6:
+    0.017 rad RMS without noise, 0.12 with it), and k, an integral of that error, feeds on it.
+    """
+    scenario = _scenario('fig7_8')
+    adaptive = scenario.servo.adaptive
+    ratio = adaptive.lambda1[0] / adaptive.lambda2[0]
+    k_rates = (adaptive.gamma_beta[3] * ratio,
+               adaptive.gamma_alpha[3] + adaptive.gamma_beta[3] / adaptive.lambda2[0])
+    q = np.zeros(scenario.model.dof)
+    true_velocity = _sampled_loop_radius(scenario, q, False, (0.0, 0.0))
+    differenced = _sampled_loop_radius(scenario, q, True, (0.0, 0.0))
+    with_k = _sampled_loop_radius(scenario, q, True, k_rates)
+    assert true_velocity < 0.99 and differenced > 1.05 and with_k > differenced + 0.05
 
 
 def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():

@@ -28,12 +28,35 @@
 # So on ideal hardware K3 adaptation beats none (1.9x) and k brings |e(T)|
 # down 2.4x against none, but fig7_8 does not beat fig7_7 in RMS (0.0130 vs
 # 0.0094): with no drive losses on the ideal arm there is little for k to
-# compensate (the thesis blames 7-7's lag on the losses). On the emulated
-# arm the potentiometer noise, differenced at 19.8 ms, dominates: joint 6's
-# RMS error is 0.12 rad in every variant (0.017 without noise and no
-# adaptation), and the adaptation feeds on it (fig7_8 joint 6: 0.24 rad).
-# The thesis's ordering 7-8 < 7-7 < none is not reproduced; see test_fig7.py
-# (xfail, strict) for the checks that say so.
+# compensate (the thesis blames 7-7's lag on the losses).
+# Why the ordering 7-8 < 7-7 < none fails on the emulated arm (issue 10,
+# test_fig7.py): not the drive losses, not the noise alone, but the
+# differenced velocity. RMS error norm none / 7-7 / 7-8, rad:
+#   losses only (amplifier, friction, backlash), exact q and q_dot:
+#     0.0403 / 0.0381 / 0.0152 (the ordering holds);
+#   + velocity differenced from exact q (no quantisation, no noise):
+#     0.0402 / 0.0374 / 0.1445 (joint 6: 0.138);
+#   + quantisation pi/2048: 0.0406 / 0.0791 / 0.2149;
+#   + noise 0.5 mrad (this scenario): 0.132 / 0.132 / 0.248.
+# Linearised, coupled, sampled at 19.8 ms at x(0) without friction, these
+# K1, K2 (the rule of fig7_2.yaml, made for 9.8 ms) have spectral radius
+# 0.976 with the true velocity, 1.106 with the backward difference (half a
+# period of lag) and 1.189 with k adapting: the loop is unstable, friction
+# holds it to a limit cycle of the wrist that the readings excite, and k,
+# an integral of the error (43.9 N m/(rad s) on every joint at these rates),
+# grows it. The thesis computed velocity by plain differences too and says
+# so (§7.5: noisy, worse at long cycles), so no filter is added here.
+# The thesis's literal "K1 = W, K2 = Q" (W damping, Q stiffness) is no way
+# out: emulated RMS 2.27 / 1.88 / 1.51 rad (no tracking at all), ideal
+# diverges (joint 6 past 30 rad/s).
+# With the rotor inertia of fig7_6.yaml and our rule applied to R + J_r at
+# 19.8 ms (W = 1226, 497, 32.3, 852, 24.0, 122; K1 = 46.4, 18.8, 1.23,
+# 32.3, 0.91, 4.62) the differenced loop is stable (radius 0.930) and the
+# errors drop 14x: none / 7-7 / 7-8 emulated 0.0094 / 0.0096 / 0.0055,
+# ideal 0.0042 / 0.0037 / 0.0041 at rates x 0.1; at the thesis's own rates
+# 7-7 beats none on both (0.0079, 0.0025) but k is unstable (radius 1.04
+# with the true velocity; 7-8 diverges at joint 5). Not adopted: 7-7 does
+# not beat none there at x 0.1, and 7-8's gain at T over 7-7 vanishes.
 #
 # Rotor inertia (issue 10 part 2): with J_r of fig7_6.yaml on, the thesis's
 # own K1 = Q, K2 = W of 7-2, its rates and the one-cycle delay diverge on
