@@ -306,7 +306,8 @@ def _sampled_loop_radius(scenario, q, differenced, k_rates):
     rate = (e - previous) / period_s if differenced else v
     torque = -adaptive.K2 @ e - adaptive.K1 @ rate + k
     a, b = k_rates
-    loop = np.vstack([phi @ np.vstack([e, v]) + gamma @ torque, e, k - period_s * (a * e + b * rate)])
+    loop = np.vstack([phi @ np.vstack([e, v]) + gamma @ torque, e,
+                      k - period_s * (a * e + b * rate)])
     eigenvalues = np.linalg.eigvals(loop)
     if a == 0.0 and b == 0.0:
         eigenvalues = eigenvalues[np.abs(eigenvalues - 1.0) > 1e-9]
