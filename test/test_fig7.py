@@ -273,7 +273,7 @@ def test_fig7_7_8_ordering_holds_with_the_drive_losses_and_exact_readings():
     assert rms['fig7_8'] < 0.5 * rms['fig7_7'] < 0.5 * rms['none'], rms
 
 
-def _sampled_loop_radius(scenario, q, differenced, k_rates):
+def _sampled_loop_radius(scenario, q, differenced, k_rates, rotor_inertia=None):
     """Spectral radius of the linearised, sampled, coupled closed loop of (5-4) at ``q``.
 
     Plant R(q) e_ddot + (dg/dq) e = u (the gravity term along the reference cancels the
@@ -281,10 +281,13 @@ def _sampled_loop_radius(scenario, q, differenced, k_rates):
     + k with v the true error rate or (e_k - e_k-1) / P, and k_k+1 = k_k - P (a e + b v),
     (a, b) the k rows of (5-11)(iv)/(5-15) (zeros: no adaptation, k's unit modes dropped).
     K3 is left out (it multiplies the reference acceleration, not the state).
+    ``rotor_inertia`` (n,) kg m^2 is added to R's diagonal (the drives' J_m N^2).
     """
     model, adaptive, period_s = scenario.model, scenario.servo.adaptive, scenario.period_s
     n = model.dof
     inertia = model.mass_matrix(q)
+    if rotor_inertia is not None:
+        inertia = inertia + np.diag(rotor_inertia)
     stiffness = np.column_stack([(model.gravity(q + step) - model.gravity(q - step)) / 2e-6
                                  for step in np.eye(n) * 1e-6])
     inverse = np.linalg.inv(inertia)
@@ -314,6 +317,13 @@ def _sampled_loop_radius(scenario, q, differenced, k_rates):
     return float(np.max(np.abs(eigenvalues)))
 
 
+def _k_rates(adaptive, scale=1.0):
+    """(a, b) of k's update k_dot = -(a e + b e_dot), (5-11)(iv) with f of (5-15)."""
+    ratio = adaptive.lambda1[0] / adaptive.lambda2[0]
+    return (scale * adaptive.gamma_beta[3] * ratio,
+            scale * (adaptive.gamma_alpha[3] + adaptive.gamma_beta[3] / adaptive.lambda2[0]))
+
+
 def test_fig7_8_differenced_readings_make_its_sampled_loop_unstable():
     """Why the ordering fails: differencing at 19.8 ms makes the loop unstable, k more so.
 
@@ -324,15 +334,36 @@ def test_fig7_8_differenced_readings_make_its_sampled_loop_unstable():
     0.017 rad RMS without noise, 0.12 with it), and k, an integral of that error, feeds on it.
     """
     scenario = _scenario('fig7_8')
-    adaptive = scenario.servo.adaptive
-    ratio = adaptive.lambda1[0] / adaptive.lambda2[0]
-    k_rates = (adaptive.gamma_beta[3] * ratio,
-               adaptive.gamma_alpha[3] + adaptive.gamma_beta[3] / adaptive.lambda2[0])
+    k_rates = _k_rates(scenario.servo.adaptive)
     q = np.zeros(scenario.model.dof)
     true_velocity = _sampled_loop_radius(scenario, q, False, (0.0, 0.0))
     differenced = _sampled_loop_radius(scenario, q, True, (0.0, 0.0))
     with_k = _sampled_loop_radius(scenario, q, True, k_rates)
     assert true_velocity < 0.99 and differenced > 1.05 and with_k > differenced + 0.05
+
+
+#: fig7_2.yaml's gain rule applied to R + J_r (J_r of fig7_6.yaml) at 19.8 ms on 7-8's path.
+RULE_WITH_ROTOR_INERTIA = {'servo': {'adaptive': {
+    'K2': [1226, 497, 32.3, 852, 24.0, 122], 'K1': [46.4, 18.8, 1.23, 32.3, 0.91, 4.62],
+    'gamma_beta': [0, 0, 549, 2745]}}}  # the thesis's own rates
+
+
+def test_fig7_8_with_the_rotor_inertia_the_differenced_loop_is_stable_but_not_k_at_thesis_rates():
+    """With the drives' rotor inertia the differenced 19.8 ms loop is stable; k's rates decide.
+
+    J_r of fig7_6.yaml and fig7_2.yaml's rule applied to R + J_r: linearised radius 0.930 at
+    x(0) with the differenced velocity (without J_r: 1.106), so the light wrist, not the
+    law, is what the readings destabilise. k at the thesis's own rates: 1.08 (unstable;
+    fig7_8 so diverges at joint 5), at x 0.1: 0.9993. (Not adopted, fig7_7.yaml says why.)
+    """
+    scenario = _scenario('fig7_8', RULE_WITH_ROTOR_INERTIA)
+    q = np.zeros(scenario.model.dof)
+    thesis_rates = _k_rates(scenario.servo.adaptive)
+    tenth = _k_rates(scenario.servo.adaptive, 0.1)
+    radius = {name: _sampled_loop_radius(scenario, q, True, rates, ROTOR_INERTIA_KG_M2)
+              for name, rates in (('none', (0.0, 0.0)), ('thesis', thesis_rates),
+                                  ('tenth', tenth))}
+    assert radius['none'] < 0.95 and radius['thesis'] > 1.05 and radius['tenth'] < 1.0, radius
 
 
 def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():

@@ -59,8 +59,12 @@
 # errors drop 14x: none / 7-7 / 7-8 emulated 0.0094 / 0.0096 / 0.0055,
 # ideal 0.0042 / 0.0037 / 0.0041 at rates x 0.1; at the thesis's own rates
 # 7-7 beats none on both (0.0079, 0.0025) but k is unstable (radius 1.04
-# with the true velocity; 7-8 diverges at joint 5). Not adopted: 7-7 does
-# not beat none there at x 0.1, and 7-8's gain at T over 7-7 vanishes.
+# with the true velocity; 7-8 diverges at joint 5). The linearised loop
+# with k is stable up to rates x 0.30; at x 0.15 (gain margin 2) none /
+# 7-7 / 7-8 are 0.0094 / 0.0092 / 0.0050 emulated (7-7 ahead by 2 %) and
+# 0.0042 / 0.0035 / 0.0041 ideal. Not adopted: the ordering rests on a 2 %
+# margin (or on rates at the stability limit), 7-8 never beats 7-7 on ideal
+# hardware, and 7-8's gain at T over 7-7 vanishes (0.0041 both).
 #
 # Rotor inertia (issue 10 part 2): with J_r of fig7_6.yaml on, the thesis's
 # own K1 = Q, K2 = W of 7-2, its rates and the one-cycle delay diverge on
