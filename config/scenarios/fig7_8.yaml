@@ -45,7 +45,10 @@
 # holds it to a limit cycle of the wrist that the readings excite, and k,
 # an integral of the error (43.9 N m/(rad s) on every joint at these rates),
 # grows it. The thesis computed velocity by plain differences too and says
-# so (§7.5: noisy, worse at long cycles), so no filter is added here.
+# so (§7.5: noisy, worse at long cycles), and states no filter or dead
+# zone, so none is added here. A filter would not help anyway: its lag is
+# the problem (low-pass on the differenced velocity, none / 7-7 / 7-8:
+# 10 Hz 0.258 / 0.457 / 0.811, 5 Hz 0.741 / 0.910 / 1.63 rad).
 # The thesis's literal "K1 = W, K2 = Q" (W damping, Q stiffness) is no way
 # out: emulated RMS 2.27 / 1.88 / 1.51 rad (no tracking at all), ideal
 # diverges (joint 6 past 30 rad/s).
