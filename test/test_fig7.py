@@ -238,8 +238,10 @@ def test_fig7_7_8_on_ideal_hardware_adaptation_beats_none():
 
 @pytest.mark.xfail(strict=True, reason=(
     'not reproduced: RMS error norm emulated 7-8 0.248, 7-7 0.132, none 0.132 rad; ideal 7-8 '
-    '0.0130 > 7-7 0.0094 rad. Potentiometer noise differenced at 19.8 ms drives the light '
-    'wrist (joint 6) and the adaptation feeds on it; see fig7_7.yaml'))
+    '0.0130 > 7-7 0.0094 rad. The velocity differenced from the readings at 19.8 ms makes '
+    'the sampled loop of these gains unstable (spectral radius 1.106 at x(0), 1.189 with k), '
+    'friction bounds it to a limit cycle of the wrist that the noise excites; see fig7_7.yaml '
+    'and the two tests below'))
 def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
     """The thesis's ordering 7-8 < 7-7 < none in RMS error (not reproduced).
 
@@ -253,6 +255,117 @@ def test_fig7_8_beats_fig7_7_beats_no_adaptation_with_emulation_on():
     assert ideal['fig7_8']['rms_error_norm'] < ideal['fig7_7']['rms_error_norm']
 
 
+#: The drives' losses emulated (amplifier, friction, backlash), the joint angles and
+#: velocities read exactly: what the 1981 arm had but for its potentiometers.
+LOSSES_ONLY = {'devices': {'potentiometer': None}, 'servo': {'velocity': {'source': 'measured'}}}
+
+
+def test_fig7_7_8_ordering_holds_with_the_drive_losses_and_exact_readings():
+    """With the drive losses emulated but exact readings, 7-8 < 7-7 < none holds.
+
+    Amplifier, friction and backlash on, no potentiometer, true joint velocity: RMS error
+    norm 7-8 0.0152 < 7-7 0.0381 < none 0.0403 rad (k compensates the losses, as the thesis
+    says of Fig. 7-8). So the losses are not what breaks the ordering; the readings are.
+    """
+    rms = {name: _experiment(run.variant(LOSSES_ONLY))[1]['run']['experiment']['rms_error_norm']
+           for name, run in (('fig7_8', _scenario('fig7_8')), ('fig7_7', _scenario('fig7_7')),
+                             ('none', _scenario('fig7_7', NO_ADAPTATION)))}
+    assert rms['fig7_8'] < 0.5 * rms['fig7_7'] < 0.5 * rms['none'], rms
+
+
+def _sampled_loop_radius(scenario, q, differenced, k_rates, rotor_inertia=None):
+    """Spectral radius of the linearised, sampled, coupled closed loop of (5-4) at ``q``.
+
+    Plant R(q) e_ddot + (dg/dq) e = u (the gravity term along the reference cancels the
+    rest), torque held over the period P (zero-order hold, no friction); u = -K2 e - K1 v
+    + k with v the true error rate or (e_k - e_k-1) / P, and k_k+1 = k_k - P (a e + b v),
+    (a, b) the k rows of (5-11)(iv)/(5-15) (zeros: no adaptation, k's unit modes dropped).
+    K3 is left out (it multiplies the reference acceleration, not the state).
+    ``rotor_inertia`` (n,) kg m^2 is added to R's diagonal (the drives' J_m N^2).
+    """
+    model, adaptive, period_s = scenario.model, scenario.servo.adaptive, scenario.period_s
+    n = model.dof
+    inertia = model.mass_matrix(q)
+    if rotor_inertia is not None:
+        inertia = inertia + np.diag(rotor_inertia)
+    stiffness = np.column_stack([(model.gravity(q + step) - model.gravity(q - step)) / 2e-6
+                                 for step in np.eye(n) * 1e-6])
+    inverse = np.linalg.inv(inertia)
+    augmented = np.zeros((3 * n, 3 * n))
+    augmented[:n, n:2 * n] = np.eye(n)
+    augmented[n:2 * n, :n] = -inverse @ stiffness
+    augmented[n:2 * n, 2 * n:] = inverse
+    scaled = augmented * period_s / 2 ** 10  # exp by scaling and squaring
+    transition, term = np.eye(3 * n), np.eye(3 * n)
+    for order in range(1, 25):
+        term = term @ scaled / order
+        transition = transition + term
+    for _ in range(10):
+        transition = transition @ transition
+    phi, gamma = transition[:2 * n, :2 * n], transition[:2 * n, 2 * n:]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    # state (e_k, v_k, e_k-1, k_k)
+    e, v, previous, k = (np.hstack([eye if i == j else zero for j in range(4)]) for i in range(4))
+    rate = (e - previous) / period_s if differenced else v
+    torque = -adaptive.K2 @ e - adaptive.K1 @ rate + k
+    a, b = k_rates
+    loop = np.vstack([phi @ np.vstack([e, v]) + gamma @ torque, e,
+                      k - period_s * (a * e + b * rate)])
+    eigenvalues = np.linalg.eigvals(loop)
+    if a == 0.0 and b == 0.0:
+        eigenvalues = eigenvalues[np.abs(eigenvalues - 1.0) > 1e-9]
+    return float(np.max(np.abs(eigenvalues)))
+
+
+def _k_rates(adaptive, scale=1.0):
+    """(a, b) of k's update k_dot = -(a e + b e_dot), (5-11)(iv) with f of (5-15)."""
+    ratio = adaptive.lambda1[0] / adaptive.lambda2[0]
+    return (scale * adaptive.gamma_beta[3] * ratio,
+            scale * (adaptive.gamma_alpha[3] + adaptive.gamma_beta[3] / adaptive.lambda2[0]))
+
+
+def test_fig7_8_differenced_readings_make_its_sampled_loop_unstable():
+    """Why the ordering fails: differencing at 19.8 ms makes the loop unstable, k more so.
+
+    fig7_8's K1, K2 (fig7_2.yaml's rule, made for 9.8 ms) at x(0), 19.8 ms, linearised and
+    coupled, no friction: spectral radius 0.976 with the true velocity, 1.106 with the
+    differenced one (the backward difference lags half a period), 1.189 with k adapting at
+    fig7_8's rates. Friction bounds the unstable mode to a limit cycle of the wrist (joint 6:
+    0.017 rad RMS without noise, 0.12 with it), and k, an integral of that error, feeds on it.
+    """
+    scenario = _scenario('fig7_8')
+    k_rates = _k_rates(scenario.servo.adaptive)
+    q = np.zeros(scenario.model.dof)
+    true_velocity = _sampled_loop_radius(scenario, q, False, (0.0, 0.0))
+    differenced = _sampled_loop_radius(scenario, q, True, (0.0, 0.0))
+    with_k = _sampled_loop_radius(scenario, q, True, k_rates)
+    assert true_velocity < 0.99 and differenced > 1.05 and with_k > differenced + 0.05
+
+
+#: fig7_2.yaml's gain rule applied to R + J_r (J_r of fig7_6.yaml) at 19.8 ms on 7-8's path.
+RULE_WITH_ROTOR_INERTIA = {'servo': {'adaptive': {
+    'K2': [1226, 497, 32.3, 852, 24.0, 122], 'K1': [46.4, 18.8, 1.23, 32.3, 0.91, 4.62],
+    'gamma_beta': [0, 0, 549, 2745]}}}  # the thesis's own rates
+
+
+def test_fig7_8_with_the_rotor_inertia_the_differenced_loop_is_stable_but_not_k_at_thesis_rates():
+    """With the drives' rotor inertia the differenced 19.8 ms loop is stable; k's rates decide.
+
+    J_r of fig7_6.yaml and fig7_2.yaml's rule applied to R + J_r: linearised radius 0.930 at
+    x(0) with the differenced velocity (without J_r: 1.106), so the light wrist, not the
+    law, is what the readings destabilise. k at the thesis's own rates: 1.08 (unstable;
+    fig7_8 so diverges at joint 5), at x 0.1: 0.9993. (Not adopted, fig7_7.yaml says why.)
+    """
+    scenario = _scenario('fig7_8', RULE_WITH_ROTOR_INERTIA)
+    q = np.zeros(scenario.model.dof)
+    thesis_rates = _k_rates(scenario.servo.adaptive)
+    tenth = _k_rates(scenario.servo.adaptive, 0.1)
+    radius = {name: _sampled_loop_radius(scenario, q, True, rates, ROTOR_INERTIA_KG_M2)
+              for name, rates in (('none', (0.0, 0.0)), ('thesis', thesis_rates),
+                                  ('tenth', tenth))}
+    assert radius['none'] < 0.95 and radius['thesis'] > 1.05 and radius['tenth'] < 1.0, radius
+
+
 def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():
     """7-8 has less error at T than 7-7 with emulation on.
 
@@ -264,3 +377,40 @@ def test_fig7_8_has_less_error_at_t_than_fig7_7_with_emulation_on():
     assert (emulated['fig7_8']['error_at_reference_end']
             < 0.5 * emulated['fig7_7']['error_at_reference_end'])
     assert math.isfinite(emulated['fig7_8']['rms_error_norm'])
+
+
+#: (4-3) with fig7_2.yaml's W, Q2 in place of fig7_8's adaptive law (K2 = W, K1 = Q2).
+TRACKING_4_3 = {'servo': {'adaptive': None,
+                          'gains': {'W': [326, 197, 8.6, 23.7, 3.0, 2.97],
+                                    'Q2': [22.8, 13.8, 0.602, 1.07, 0.21, 0.0588]}}}
+
+
+def test_fig7_8_computed_torque_criteria_of_the_yaml_pass():
+    """fig7_8_computed_torque.yaml: with the unknown 2 kg payload, (5-4)/(5-11) beats it.
+
+    The shipped scenario's own criteria: computed torque's RMS error norm at least 3x the
+    adaptive law's (measured 0.683 vs 0.073 rad, 9.3x), neither saturating.
+    """
+    scenario = _scenario('fig7_8_computed_torque')
+    assert scenario.compared().servo.computed_torque is not None
+    metrics = _with_compare(scenario)
+    result = evaluate_criteria(metrics, scenario.pass_criteria, scenario.component_names)
+    assert result['passed'], result
+
+
+@pytest.mark.parametrize('hardware', ('emulated', 'ideal'))
+def test_fig7_8_computed_torque_with_the_exact_model_beats_4_3(hardware):
+    """Without the payload (the model exact), computed torque tracks better than (4-3).
+
+    RMS error norm over 2.4 s, same designed bandwidth (omega_n = 20 rad/s, zeta = 0.7):
+    emulated 0.0218 vs 0.132 rad, ideal 0.0014 vs 0.0175 rad; asked: at least 3x.
+    """
+    scenario = _scenario('fig7_8_computed_torque', {'events': []})
+    computed, tracking = scenario.compared(), scenario.variant(TRACKING_4_3)
+    if hardware == 'ideal':
+        computed, tracking = (run.variant({'devices': None,
+                                           'servo': {'velocity': {'source': 'measured'}}})
+                              for run in (computed, tracking))
+    rms = {name: _experiment(run)[1]['run']['experiment']['rms_error_norm']
+           for name, run in (('computed', computed), ('tracking', tracking))}
+    assert rms['tracking'] > 3.0 * rms['computed'], rms
