@@ -16,6 +16,20 @@ Every run gets (:func:`write_figures`):
 - ``lyapunov.png``: H(t) and its kinetic and spring parts on a log axis (a
   linear axis hides the monotone tail).
 
+and, where the run has them (the 6-DOF experiments of §7.4):
+
+- ``crank.png`` (a ``crank_angle`` column, Fig. 7-6): the hand's X and Y
+  over time (Fig. 7-6(a)), the crank angle against its reference with the
+  full turn marked, the crank rate and the grip force on the handle.
+  ``xy_trace.png`` then draws the crank circle (centre and radius of the
+  scenario's crank) under the hand's trace (Fig. 7-6(b)).
+- ``gains.png`` (adaptive ``K1``, ``K2``, ``K3``, ``k`` columns, Figs. 6-10 …
+  6-13, 7-7, 7-8): each adapted gain's diagonal over time, the K3 cut-off at
+  T/2 marked (Fig. 7-8).
+- ``cup_tilt.png`` (a ``cup_tilt_rad`` column, or hand orientation and a cup,
+  Figs. 7-3 … 7-5): the liquid surface's tilt in the cup against the spill
+  threshold.
+
 Each figure's title names the thesis figure, the scenario and the law; a
 caption line gives the gains; every panel has a legend. What the figures say
 about the run besides the series (law, gains, limits, settling times) is a
@@ -37,7 +51,10 @@ import numpy as np
 from takegaki_control.analysis.metrics import DEFAULT_TOLERANCE, settling_band
 
 FIGURE_FILES = ('summary.png', 'response.png', 'errors.png', 'torques.png', 'xy_trace.png',
-                'lyapunov.png')
+                'lyapunov.png', 'crank.png', 'gains.png', 'cup_tilt.png')
+ADAPTIVE_GAINS = ('K1', 'K2', 'K3', 'k')
+#: Crank radius when a scenario's crank gives none (``sim_bridge.crank.THESIS_RADIUS_M``).
+CRANK_RADIUS_M = 0.175
 COMPARE_COLOUR = '0.45'
 LIMIT_COLOUR = 'firebrick'
 CAPTION_CHARS_PER_IN = 17  # 8 pt text
@@ -65,6 +82,14 @@ class FigureInfo:
             (None: not settled at the end); empty if unknown.
         compare_settling_time_s: The same for the comparison run.
         lyapunov_max_increase: ``lyapunov_max_increase`` of the metrics, J, or None.
+        crank_centre_world: (3,) centre of the crank the hand turns, m, or None.
+        crank_radius_m: Its radius, m, or None (no crank).
+        k3_cutoff_s: Time from which the acceleration compensation K3 is cut
+            off (Fig. 7-8: T/2 of the reference), s, or None.
+        cup_spill_threshold_rad: Liquid tilt at which the carried cup spills,
+            rad, or None (no cup).
+        cup_axis_hand: (3,) the cup's opening direction in the hand frame, to
+            compute its tilt from the hand's orientation, or None.
     """
 
     scenario: str = ''
@@ -79,6 +104,11 @@ class FigureInfo:
     settling_time_s: dict = field(default_factory=dict)
     compare_settling_time_s: dict = field(default_factory=dict)
     lyapunov_max_increase: float = None
+    crank_centre_world: tuple = None
+    crank_radius_m: float = None
+    k3_cutoff_s: float = None
+    cup_spill_threshold_rad: float = None
+    cup_axis_hand: tuple = None
 
     @classmethod
     def from_series(cls, series, metrics=None, tolerance=DEFAULT_TOLERANCE):
@@ -86,16 +116,24 @@ class FigureInfo:
 
         Args:
             series: ``TimeSeries`` (metadata ``scenario``, ``description``,
-                optional ``effort_limits_nm``).
+                optional ``effort_limits_nm``, ``crank`` = ``{centre_world,
+                radius_m}``, ``k3_cutoff_s``, ``cup`` = ``{spill_threshold_rad}``
+                or ``{radius_m, height_m, fill_m}``, optional ``axis_hand``).
             metrics: Output of ``compute_metrics`` (with ``compare``), or None.
             tolerance: Scalar or mapping component -> band, task units.
         """
         metadata = series.metadata
         name = metadata.get('scenario') or ''
         limits = metadata.get('effort_limits_nm')
+        crank = metadata.get('crank') or {}
+        centre = crank.get('centre_world')
         return cls(scenario=name,
                    thesis_figure=thesis_figure(name, metadata.get('description', '')),
                    effort_limits_nm=None if limits is None else tuple(limits),
+                   crank_centre_world=None if centre is None else tuple(centre),
+                   crank_radius_m=crank.get('radius_m'),
+                   k3_cutoff_s=metadata.get('k3_cutoff_s'),
+                   **_cup(metadata.get('cup')),
                    **_from_metrics(series.component_names, metrics, tolerance))
 
     @classmethod
@@ -125,17 +163,59 @@ class FigureInfo:
             label = scenario.compare_label
             note = scenario.compare.get('description') or compare_law
             caption += f'.  Compare "{label}": {note.strip()}'
+        cutoff = None
+        if servo.adaptive is not None and servo.adaptive.k3_cutoff:
+            duration_s = servo.reference.build(np.zeros(len(scenario.component_names)),
+                                               0.0).duration_s
+            if math.isfinite(duration_s):
+                cutoff = 0.5 * duration_s  # the servo starts its reference at t = 0
         return cls(scenario=scenario.name,
                    thesis_figure=thesis_figure(scenario.name, scenario.description),
                    law=law_name(scenario), compare_law=compare_law, compare_label=label,
                    caption=caption,
                    effort_limits_nm=tuple(float(v) for v in limits), limit_source=source,
+                   **_crank(scenario), k3_cutoff_s=cutoff,
+                   **_cup(getattr(scenario, 'cup', None)),
                    **_from_metrics(scenario.component_names, metrics,
                                    scenario.analysis['tolerance']))
 
     def band(self, name):
         """float: The tolerance band of component ``name``."""
         return float(self.tolerance.get(name, DEFAULT_TOLERANCE))
+
+
+def _crank(scenario):
+    """Crank centre and radius of a scenario, as ``sim_bridge.Crank`` places the crank.
+
+    Without ``centre_world`` the handle is at the hand at the initial
+    positions, the centre ``radius`` back along ``initial_angle_rad``.
+    """
+    crank = scenario.crank
+    if crank is None:
+        return {'crank_centre_world': None, 'crank_radius_m': None}
+    radius_m = float(crank.get('radius_m', CRANK_RADIUS_M))
+    centre = crank.get('centre_world')
+    if centre is None:
+        hand = scenario.model.kinematics(np.asarray(scenario.initial_positions,
+                                                    dtype=float)).hand_position
+        angle = float(crank.get('initial_angle_rad') or 0.0)
+        centre = np.asarray(hand, dtype=float) - radius_m * np.array(
+            [math.cos(angle), math.sin(angle), 0.0])
+    return {'crank_centre_world': tuple(float(v) for v in centre), 'crank_radius_m': radius_m}
+
+
+def _cup(cup):
+    """Spill threshold and cup axis of a cup mapping (``spill_threshold_rad`` or geometry)."""
+    if not cup:
+        return {'cup_spill_threshold_rad': None, 'cup_axis_hand': None}
+    from takegaki_control.analysis.cup_tilt import spill_threshold_rad
+
+    threshold = cup.get('spill_threshold_rad')
+    if threshold is None and all(key in cup for key in ('radius_m', 'height_m', 'fill_m')):
+        threshold = spill_threshold_rad(cup['radius_m'], cup['height_m'], cup['fill_m'])
+    axis = cup.get('axis_hand')
+    return {'cup_spill_threshold_rad': None if threshold is None else float(threshold),
+            'cup_axis_hand': None if axis is None else tuple(float(v) for v in axis)}
 
 
 def _from_metrics(names, metrics, tolerance):
@@ -576,8 +656,24 @@ def _reference_trace(series):
     return None
 
 
-def _draw_xy(axis, series, compare=None, labels=('run', 'compare')):
-    """The hand's X-Y trace, its reference, start and end; the comparison thick grey."""
+def _draw_crank_circle(axis, info):
+    """The circle the crank's handle runs on and its centre (Fig. 7-6(b)), if a crank."""
+    if info is None or info.crank_centre_world is None or not info.crank_radius_m:
+        return
+    centre, radius_m = info.crank_centre_world, info.crank_radius_m
+    angle = np.linspace(0.0, 2.0 * math.pi, 181)
+    axis.plot(centre[0] + radius_m * np.cos(angle), centre[1] + radius_m * np.sin(angle),
+              '--', color='C2', linewidth=1.2,
+              label=f'crank circle (r = {radius_m * 1e3:.0f} mm)')
+    axis.plot([centre[0]], [centre[1]], '+', color='C2', markersize=10, label='crank centre')
+
+
+def _draw_xy(axis, series, compare=None, labels=('run', 'compare'), info=None):
+    """The hand's X-Y trace, its reference, start and end; the comparison thick grey.
+
+    With a crank (``info.crank_centre_world``) its circle and centre as well.
+    """
+    _draw_crank_circle(axis, info)
     trace = _reference_trace(series)
     if trace is not None:
         x_ref, y_ref, centre = trace
@@ -633,6 +729,186 @@ def _draw_lyapunov(axis, series, info, compare=None, labels=('run', 'compare')):
     axis.set_xlabel('t [s]')
     axis.set_ylabel('H [J]')
     axis.grid(True, which='major', linewidth=0.3)
+    _legend(axis)
+
+
+def _has_crank(series):
+    return 'crank_angle' in series and np.any(np.isfinite(series['crank_angle']))
+
+
+def _crank_reference(series):
+    """The crank component's reference (the carrot), or None."""
+    if 'crank' in series.component_names and 'y_ref' in series:
+        return series['y_ref'][:, series.component_index('crank')]
+    return None
+
+
+def _draw_hand_xy_time(axis, series, compare=None, labels=('run', 'compare')):
+    """The hand's X and Y over time (Fig. 7-6(a)); the comparison thick grey."""
+    for k, name in enumerate('XY'):
+        if compare is not None and _has_hand(compare):
+            axis.plot(compare.t_s, compare['hand_position'][:, k], color=COMPARE_COLOUR,
+                      linewidth=2.6, alpha=0.7, label=f'{name} ({labels[1]})')
+        axis.plot(series.t_s, series['hand_position'][:, k], color=f'C{k}', linewidth=1.2,
+                  label=f'hand {name}')
+    axis.set_ylabel('hand [m]')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis)
+
+
+def _draw_crank_angle(axis, series, compare=None, labels=('run', 'compare')):
+    """Crank angle turned since the start, its reference, the full turn and when it is made."""
+    from takegaki_control.analysis.experiment_metrics import crank_turn_time
+
+    t_s, angle = series.t_s, series['crank_angle']
+    start = angle[np.flatnonzero(np.isfinite(angle))[0]]
+    reference = _crank_reference(series)
+    if reference is not None:
+        axis.plot(t_s, reference - start, 'k--', linewidth=0.9, label='reference φ̄ - φ(0)')
+    if compare is not None and _has_crank(compare):
+        other = compare['crank_angle']
+        axis.plot(compare.t_s, other - other[np.flatnonzero(np.isfinite(other))[0]],
+                  color=COMPARE_COLOUR, linewidth=2.6, alpha=0.7, label=labels[1])
+    axis.plot(t_s, angle - start, color='C0', linewidth=1.2, label=f'φ - φ(0) ({labels[0]})')
+    axis.axhline(2.0 * math.pi, color=LIMIT_COLOUR, linestyle=':', linewidth=1.0,
+                 label='one turn (2π)')
+    turn_s = crank_turn_time(t_s, angle) if np.all(np.isfinite(angle)) else None
+    if turn_s is not None:
+        axis.axvline(t_s[0] + turn_s, color='C0', linestyle=':', linewidth=1.2,
+                     label=f'turned in {turn_s:.2f} s')
+    axis.set_ylabel('crank φ [rad]')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis)
+
+
+def _crank_rate(series):
+    rate = series.get('crank_rate_rad_s')
+    if rate is not None:
+        return np.asarray(rate, dtype=float), 'true rate'
+    angle = series['crank_angle']
+    return np.gradient(angle, series.t_s), 'rate (differenced reading)'
+
+
+def _draw_crank_rate(axis, series, compare=None, labels=('run', 'compare')):
+    """The crank's rate with its mean and variation (``crank_rate_*`` of the metrics)."""
+    from takegaki_control.analysis.experiment_metrics import experiment_metrics
+
+    if compare is not None and _has_crank(compare):
+        axis.plot(compare.t_s, _crank_rate(compare)[0], color=COMPARE_COLOUR, linewidth=2.6,
+                  alpha=0.7, label=labels[1])
+    rate, what = _crank_rate(series)
+    axis.plot(series.t_s, rate, color='C0', linewidth=1.0, label=what)
+    metrics = experiment_metrics(series)
+    mean = metrics['crank_rate_mean_rad_s']
+    if mean is not None:
+        text = f'mean {mean:.3g} rad/s'
+        if metrics['crank_rate_cv'] is not None:
+            text += f', CV {metrics["crank_rate_cv"]:.2f}'
+        axis.axhline(mean, color='k', linestyle='--', linewidth=0.9, label=text)
+    axis.axhline(0.0, color='0.5', linewidth=0.6)
+    axis.set_ylabel('dφ/dt [rad/s]')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis)
+
+
+def _force_magnitude(series):
+    force = np.asarray(series['handle_force_n'], dtype=float).reshape(len(series), -1)
+    return np.sqrt(np.sum(force ** 2, axis=1))
+
+
+def _draw_handle_force(axis, series, compare=None, labels=('run', 'compare')):
+    """|F| of the grip on the crank's handle, with its maximum and RMS."""
+    if compare is not None and 'handle_force_n' in compare:
+        axis.plot(compare.t_s, _force_magnitude(compare), color=COMPARE_COLOUR, linewidth=2.6,
+                  alpha=0.7, label=labels[1])
+    magnitude = _force_magnitude(series)
+    finite = magnitude[np.isfinite(magnitude)]
+    label = '|F| at the handle'
+    if finite.size:
+        label += f' (max {finite.max():.3g} N, RMS {np.sqrt(np.mean(finite ** 2)):.3g} N)'
+    axis.plot(series.t_s, magnitude, color='C3', linewidth=1.0, label=label)
+    axis.set_ylabel('|F| [N]')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis)
+
+
+def _adaptive_values(series, name):
+    """(N, m) values of gain ``name``: the diagonal of a matrix gain, k as it is."""
+    values = np.asarray(series[name], dtype=float)
+    return np.diagonal(values, axis1=1, axis2=2) if values.ndim == 3 else values
+
+
+def _varies(values):
+    finite = values[np.all(np.isfinite(values), axis=1)]
+    return finite.size > 0 and bool(np.any(np.ptp(finite, axis=0) > 0.0))
+
+
+def _shown_gains(series):
+    """The adaptive gains to draw: those that change during the run, else all present."""
+    present = [name for name in ADAPTIVE_GAINS if name in series]
+    changing = [name for name in present if _varies(_adaptive_values(series, name))]
+    return changing or present
+
+
+def _draw_gain(axis, series, name, info):
+    """One adaptive gain over time: each diagonal entry (K1, K2, K3) or entry (k)."""
+    values = _adaptive_values(series, name)
+    names = series.component_names
+    for i in range(values.shape[1]):
+        label = names[i] if i < len(names) else f'{i + 1}'
+        axis.plot(series.t_s, values[:, i], color=f'C{i}', linewidth=1.1, label=label)
+    if name == 'K3' and info.k3_cutoff_s is not None:
+        axis.axvline(info.k3_cutoff_s, color=LIMIT_COLOUR, linestyle='--', linewidth=1.2,
+                     label=f'K3 cut off (t > T/2 = {info.k3_cutoff_s:g} s)')
+    what = 'k' if name == 'k' else f'diag {name}'
+    axis.set_ylabel(f'{what}{"" if _varies(values) else " (constant)"}')
+    axis.grid(True, linewidth=0.3)
+    _legend(axis, ncols=2 if values.shape[1] > 3 else 1)
+
+
+def cup_tilt(series, info=None):
+    """Tilt of the liquid surface in the carried cup per sample, rad, or None.
+
+    The series's ``cup_tilt_rad`` column, else, with the hand's orientation
+    (``hand_rotation``, (N, 3, 3), hand frame to world), ``hand_position`` and
+    the cup's axis in the hand frame (``info.cup_axis_hand``), the quasi-static
+    tilt of ``cup_tilt.liquid_tilt_rad``.
+    """
+    if 'cup_tilt_rad' in series:
+        return np.asarray(series['cup_tilt_rad'], dtype=float)
+    if (info is None or info.cup_axis_hand is None or 'hand_rotation' not in series
+            or 'hand_position' not in series or len(series) < 3):
+        return None
+    from takegaki_control.analysis.cup_tilt import hand_acceleration, liquid_tilt_rad
+
+    rotation = np.asarray(series['hand_rotation'], dtype=float)
+    axis_world = rotation @ np.asarray(info.cup_axis_hand, dtype=float)
+    return liquid_tilt_rad(axis_world, hand_acceleration(series.t_s, series['hand_position']))
+
+
+def _draw_cup_tilt(axis, series, info, compare=None, labels=('run', 'compare')):
+    """The liquid's tilt in the cup, degrees, against the spill threshold."""
+    if compare is not None:
+        other = cup_tilt(compare, info)
+        if other is not None:
+            axis.plot(compare.t_s, np.degrees(other), color=COMPARE_COLOUR, linewidth=2.6,
+                      alpha=0.7, label=labels[1])
+    tilt = np.degrees(cup_tilt(series, info))
+    peak = float(np.nanmax(tilt)) if np.any(np.isfinite(tilt)) else math.nan
+    axis.plot(series.t_s, tilt, color='C0', linewidth=1.2,
+              label=f'liquid tilt (peak {peak:.3g}°)')
+    threshold = info.cup_spill_threshold_rad
+    if threshold is not None:
+        limit = math.degrees(threshold)
+        axis.axhline(limit, color=LIMIT_COLOUR, linestyle='--', linewidth=1.2,
+                     label=f'spill threshold {limit:.3g}° (margin {limit - peak:.3g}°)')
+        spilled = tilt > limit
+        if np.any(spilled):
+            axis.plot(series.t_s[spilled], tilt[spilled], '.', color=LIMIT_COLOUR,
+                      markersize=3, label=f'above: {100.0 * np.mean(spilled):.1f} % of cycles')
+        axis.set_ylim(0.0, 1.15 * max(limit, peak if math.isfinite(peak) else 0.0))
+    axis.set_ylabel('tilt [deg]')
+    axis.grid(True, linewidth=0.3)
     _legend(axis)
 
 
@@ -712,7 +988,7 @@ def xy_trace_figure(series, compare=None, labels=('run', 'compare'), info=None):
     info = _info(series, info)
     figure = _figure(8.5, 6.8)
     axis = figure.subplots()
-    _draw_xy(axis, series, compare, labels)
+    _draw_xy(axis, series, compare, labels, info)
     _legend_outside((axis,))
     return _finish(figure, info, 'hand trace in the X-Y plane')
 
@@ -729,6 +1005,78 @@ def lyapunov_figure(series, compare=None, labels=('run', 'compare'), info=None):
     _draw_lyapunov(axis, series, info, compare, labels)
     _legend_outside((axis,))
     return _finish(figure, info, 'Lyapunov function H(t) (log)')
+
+
+def crank_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """A crank turned by the hand (Fig. 7-6; needs ``crank_angle``).
+
+    Panels: the hand's X and Y over time (Fig. 7-6(a), with ``hand_position``),
+    the crank angle turned against its reference with the full turn marked,
+    the crank rate with its mean and coefficient of variation, and the grip
+    force on the handle (with ``handle_force_n``).
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    panels = ([_draw_hand_xy_time] if _has_hand(series) else []) + [
+        _draw_crank_angle, _draw_crank_rate] + (
+        [_draw_handle_force] if 'handle_force_n' in series else [])
+    figure = _figure(11.0, 2.4 * len(panels) + 1.3)
+    axes = figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for axis, draw in zip(axes, panels):
+        draw(axis, series, compare, labels)
+    axes[-1].set_xlabel('t [s]')
+    _legend_outside(axes)
+    return _finish(figure, info, 'turning the crank: hand X, Y, crank angle, rate, grip force')
+
+
+def gains_figure(series, info=None):
+    """The adaptive gains over time (needs ``K1``, ``K2``, ``K3`` or ``k``).
+
+    One panel per gain that changes during the run (all present ones if none
+    does): the diagonal of K1, K2, K3, the entries of k; the K3 cut-off at
+    T/2 (``info.k3_cutoff_s``, Fig. 7-8) marked.
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    names = _shown_gains(series)
+    figure = _figure(11.0, 2.6 * len(names) + 1.3)
+    axes = figure.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for axis, name in zip(axes, names):
+        _draw_gain(axis, series, name, info)
+    axes[-1].set_xlabel('t [s]')
+    _legend_outside(axes)
+    return _finish(figure, info, 'adaptive gains (5-11) over time')
+
+
+def cup_tilt_figure(series, compare=None, labels=('run', 'compare'), info=None):
+    """The liquid's tilt in the carried cup against the spill threshold (Figs. 7-3 … 7-5).
+
+    Needs ``cup_tilt_rad``, or hand orientation and ``info.cup_axis_hand``
+    (:func:`cup_tilt`); the threshold is ``info.cup_spill_threshold_rad``.
+
+    Returns:
+        matplotlib.figure.Figure
+    """
+    info = _info(series, info)
+    figure = _figure(11.0, 4.2)
+    axis = figure.subplots()
+    _draw_cup_tilt(axis, series, info, compare, labels)
+    axis.set_xlabel('t [s]')
+    _legend_outside((axis,))
+    return _finish(figure, info, 'liquid tilt in the cup and the spill threshold')
+
+
+def _has_cup(series, info):
+    tilt = cup_tilt(series, info)
+    return tilt is not None and bool(np.any(np.isfinite(tilt)))
+
+
+def _has_gains(series):
+    return any(name in series for name in ADAPTIVE_GAINS)
 
 
 def _has_hand(series):
@@ -770,9 +1118,10 @@ def summary_figure(series, compare=None, labels=('run', 'compare'), info=None):
     bottom = [name for name, present in (('torques', 'torque' in series),
                                          ('lyapunov', _has_lyapunov(series)),
                                          ('xy', _has_hand(series))) if present]
-    columns = math.lcm(len(moving), len(groups), max(len(bottom), 1))
-    figure = _figure(15.0, 12.5)
-    grid = figure.add_gridspec(3 if bottom else 2, columns)
+    extra = _summary_extras(series, info)
+    columns = math.lcm(len(moving), len(groups), max(len(bottom), 1), max(len(extra), 1))
+    figure = _figure(15.0, 12.5 + (3.6 if extra else 0.0))
+    grid = figure.add_gridspec(2 + bool(bottom) + bool(extra), columns)
     rows = ((0, moving, 'response and reference'
              + (f' ({", ".join(held)} held: see errors)' if held else '')),
             (1, groups, '|error| (log), band, settling times'))
@@ -799,9 +1148,36 @@ def summary_figure(series, compare=None, labels=('run', 'compare'), info=None):
             _draw_lyapunov(axis, series, info, compare, labels)
             axis.set_title('H(t) (log)', fontsize=10)
         else:
-            _draw_xy(axis, series, compare, labels)
+            _draw_xy(axis, series, compare, labels, info)
             axis.set_title('hand in the X-Y plane', fontsize=10)
+    span = columns // max(len(extra), 1)
+    for k, (title, draw) in enumerate(extra):
+        axis = figure.add_subplot(grid[2 + bool(bottom), k * span:(k + 1) * span])
+        draw(axis, compare, labels)
+        axis.set_title(title, fontsize=10)
+        axis.set_xlabel('t [s]')
     return _finish(figure, info, 'summary')
+
+
+def _summary_extras(series, info):
+    """The summary's experiment row: [(title, draw(axis, compare, labels))]."""
+    extra = []
+    if _has_crank(series):
+        extra.append(('crank angle and one turn', lambda axis, compare, labels:
+                      _draw_crank_angle(axis, series, compare, labels)))
+        extra.append(('crank rate', lambda axis, compare, labels:
+                      _draw_crank_rate(axis, series, compare, labels)))
+        if 'handle_force_n' in series:
+            extra.append(('grip force on the handle', lambda axis, compare, labels:
+                          _draw_handle_force(axis, series, compare, labels)))
+    if _has_gains(series):
+        for name in _shown_gains(series)[-2:]:  # K3 and k where they adapt
+            extra.append((f'adaptive {name}', lambda axis, compare, labels, name=name:
+                          _draw_gain(axis, series, name, info)))
+    if _has_cup(series, info):
+        extra.append(('liquid tilt in the cup', lambda axis, compare, labels:
+                      _draw_cup_tilt(axis, series, info, compare, labels)))
+    return extra
 
 
 # --- writing --------------------------------------------------------------------------
@@ -831,6 +1207,21 @@ def plot_lyapunov(series, path, compare=None, labels=('run', 'compare'), info=No
     return _save(lyapunov_figure(series, compare, labels, info), path)
 
 
+def plot_crank(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`crank_figure` to ``path``; return ``path``."""
+    return _save(crank_figure(series, compare, labels, info), path)
+
+
+def plot_gains(series, path, info=None):
+    """Write :func:`gains_figure` to ``path``; return ``path``."""
+    return _save(gains_figure(series, info), path)
+
+
+def plot_cup_tilt(series, path, compare=None, labels=('run', 'compare'), info=None):
+    """Write :func:`cup_tilt_figure` to ``path``; return ``path``."""
+    return _save(cup_tilt_figure(series, compare, labels, info), path)
+
+
 def plot_summary(series, path, compare=None, labels=('run', 'compare'), info=None):
     """Write :func:`summary_figure` to ``path``; return ``path``."""
     return _save(summary_figure(series, compare, labels, info), path)
@@ -850,7 +1241,9 @@ def write_figures(series, out_dir, compare=None, labels=('run', 'compare'), info
         list of str: Paths written, in the order of ``FIGURE_FILES``:
         ``summary.png``, ``response.png``, ``errors.png``, ``torques.png``
         (with a ``torque`` column), ``xy_trace.png`` (with hand positions,
-        finite at one sample at least), ``lyapunov.png`` (with H).
+        finite at one sample at least), ``lyapunov.png`` (with H),
+        ``crank.png`` (with a ``crank_angle`` column), ``gains.png`` (with
+        adaptive gains), ``cup_tilt.png`` (with the cup's tilt, :func:`cup_tilt`).
     """
     os.makedirs(out_dir, exist_ok=True)
     info = _info(series, info)
@@ -864,5 +1257,10 @@ def write_figures(series, out_dir, compare=None, labels=('run', 'compare'), info
          lambda p: plot_xy_trace(series, p, compare_hand, labels, info)),
         ('lyapunov.png', _has_lyapunov(series),
          lambda p: plot_lyapunov(series, p, compare, labels, info)),
+        ('crank.png', _has_crank(series),
+         lambda p: plot_crank(series, p, compare, labels, info)),
+        ('gains.png', _has_gains(series), lambda p: plot_gains(series, p, info)),
+        ('cup_tilt.png', _has_cup(series, info),
+         lambda p: plot_cup_tilt(series, p, compare, labels, info)),
     ]
     return [write(os.path.join(out_dir, name)) for name, wanted, write in writers if wanted]
