@@ -13,13 +13,16 @@ import numpy as np
 import pytest
 
 from takegaki_control.analysis import compute_metrics, TimeSeries, write_run_outputs
-from takegaki_control.analysis.figures import (_same_curve, errors_figure, FIGURE_FILES,
-                                               FigureInfo, gains_caption, law_name,
-                                               lyapunov_figure, plot_errors, plot_lyapunov,
-                                               plot_response, plot_summary, plot_torques,
-                                               plot_xy_trace, response_figure, summary_figure,
-                                               thesis_figure, torques_figure, write_figures,
-                                               xy_trace_figure)
+from takegaki_control.analysis.cup_tilt import spill_threshold_rad
+from takegaki_control.analysis.experiment_metrics import crank_turn_time, experiment_metrics
+from takegaki_control.analysis.figures import (_same_curve, crank_figure, CRANK_RADIUS_M,
+                                               cup_tilt, cup_tilt_figure, errors_figure,
+                                               FIGURE_FILES, FigureInfo, gains_caption,
+                                               gains_figure, law_name, lyapunov_figure,
+                                               plot_errors, plot_lyapunov, plot_response,
+                                               plot_summary, plot_torques, plot_xy_trace,
+                                               response_figure, summary_figure, thesis_figure,
+                                               torques_figure, write_figures, xy_trace_figure)
 from takegaki_control.analysis.run_outputs import with_hand_trace
 from takegaki_control.runners.scenario import Scenario
 
@@ -305,7 +308,7 @@ def test_a_comparison_with_its_own_reference_gets_it_drawn():
 def test_write_figures_picks_what_the_series_supports(tmp_path):
     """Summary, response, errors always; torques, X-Y trace and H only with their columns."""
     full = write_figures(_circle_series(), str(tmp_path / 'full'))
-    assert [os.path.basename(p) for p in full] == list(FIGURE_FILES)
+    assert [os.path.basename(p) for p in full] == list(FIGURE_FILES[:6])
     series = _circle_series()
     bare = TimeSeries({'t_s': series.t_s, 'y': series['y'], 'y_ref': series['y_ref']},
                       series.component_names)
@@ -381,3 +384,210 @@ def test_a_state_lost_in_the_bag_leaves_a_gap_in_the_hand_trace_not_no_trace(tmp
     axis = xy_trace_figure(traced).axes[0]
     end = next(line for line in axis.get_lines() if line.get_label() == 'end')
     assert np.allclose([end.get_xdata()[0], end.get_ydata()[0]], hand[-1, :2])
+
+
+# --- the 6-DOF experiments of §7.4 ----------------------------------------------------
+
+CRANK_CENTRE = (0.36, 0.02, -0.54)
+
+
+def _with(series, columns=None, metadata=None):
+    """``series`` with extra columns and metadata."""
+    merged = {name: series[name] for name in series.columns}
+    merged.update(columns or {})
+    return TimeSeries(merged, series.component_names, series.joint_names,
+                      dict(series.metadata, **(metadata or {})))
+
+
+def _crank_series(radius_m=0.175, duration_s=12.0):
+    """A hand turning a crank of ``radius_m`` about CRANK_CENTRE, unevenly, a turn in ~10 s."""
+    t = np.linspace(0.0, duration_s, int(20 * duration_s) + 1)
+    angle = 2.0 * math.pi * t / 10.0 + 0.3 * np.sin(t)
+    rate = 2.0 * math.pi / 10.0 + 0.3 * np.cos(t)
+    centre = np.array(CRANK_CENTRE)
+    hand = np.column_stack([centre[0] + radius_m * np.cos(angle),
+                            centre[1] + radius_m * np.sin(angle), np.full_like(t, centre[2])])
+    force = np.column_stack([3.0 + np.sin(t), np.zeros_like(t), 4.0 * np.ones_like(t)])
+    y = np.column_stack([angle, hand[:, 2]])
+    y_ref = np.column_stack([angle + 0.35, np.full_like(t, centre[2])])
+    return TimeSeries({'t_s': t, 'y': y, 'y_ref': y_ref, 'hand_position': hand,
+                       'torque': np.zeros((t.size, 2)), 'lyapunov': np.exp(-t),
+                       'crank_angle': angle, 'crank_rate_rad_s': rate, 'handle_force_n': force},
+                      ('crank', 'z'), ('joint1', 'joint2'), {
+                          'scenario': 'fig7_6', 'component_units': {'crank': 'rad', 'z': 'm'},
+                          'crank': {'centre_world': list(CRANK_CENTRE), 'radius_m': radius_m}})
+
+
+def _adaptive_series(cutoff_s=None):
+    """Two joints with K1 constant, K3 and k adapting."""
+    series = _circle_series(duration_s=2.0)
+    count = len(series)
+    ramp = np.linspace(0.0, 1.0, count)
+    eye = np.eye(2)[None, :, :]
+    k3 = eye * np.column_stack([0.1 * ramp, -0.2 * ramp])[:, :, None]
+    columns = {'K1': np.repeat(2.0 * eye, count, axis=0), 'K2': np.repeat(3.0 * eye, count, 0),
+               'K3': k3, 'k': np.column_stack([ramp, 0.5 * ramp ** 2])}
+    return _with(series, columns, {'k3_cutoff_s': cutoff_s} if cutoff_s else None)
+
+
+def _labelled(axis, prefix):
+    return [line for line in axis.get_lines() if str(line.get_label()).startswith(prefix)]
+
+
+def test_crank_radius_default_is_the_bridges():
+    """A crank without radius_m is drawn with the bridge's default radius (the thesis's 0.175 m)."""
+    from sim_bridge.crank import THESIS_RADIUS_M
+    assert CRANK_RADIUS_M == THESIS_RADIUS_M
+
+
+@pytest.mark.parametrize('radius_m', [0.175, 0.25])
+def test_xy_trace_draws_the_crank_circle_from_the_scenario(radius_m):
+    """fig7_6: the crank circle has the scenario's radius, about the centre the bridge uses.
+
+    Without centre_world the bridge puts the handle at the hand at the initial
+    positions, the centre radius_m back along initial_angle_rad (0: -x).
+    """
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig7_6.yaml'))
+    if radius_m != 0.175:
+        scenario = scenario.variant({'crank': {'radius_m': radius_m}})
+    info = FigureInfo.from_scenario(scenario)
+    hand = scenario.model.kinematics(np.asarray(scenario.initial_positions)).hand_position
+    assert info.crank_radius_m == radius_m
+    assert np.allclose(info.crank_centre_world, hand - [radius_m, 0.0, 0.0])
+    axis = xy_trace_figure(_crank_series(radius_m), info=info).axes[0]
+    circle, = _labelled(axis, 'crank circle')
+    assert f'r = {radius_m * 1e3:.0f} mm' in circle.get_label()
+    x, y = circle.get_xdata(), circle.get_ydata()
+    assert np.hypot(x - info.crank_centre_world[0], y - info.crank_centre_world[1]) == (
+        pytest.approx(radius_m))
+    centre, = _labelled(axis, 'crank centre')
+    assert np.allclose([centre.get_xdata()[0], centre.get_ydata()[0]],
+                       info.crank_centre_world[:2])
+
+
+def test_no_crank_circle_without_a_crank():
+    """fig6_5 has no crank: no crank circle on its X-Y trace, no crank figure."""
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_5.yaml'))
+    info = FigureInfo.from_scenario(scenario)
+    assert info.crank_centre_world is None and info.crank_radius_m is None
+    axis = xy_trace_figure(_circle_series(), info=info).axes[0]
+    assert not _labelled(axis, 'crank')
+
+
+def test_crank_figure_shows_hand_xy_angle_turn_rate_and_force():
+    """crank.png: hand X, Y (Fig. 7-6(a)); angle, 2 pi, turn time; rate mean and CV; |F| max."""
+    series = _crank_series()
+    figure = crank_figure(series)
+    hand, angle, rate, force = figure.axes
+    x_line, = _labelled(hand, 'hand X')
+    assert np.allclose(x_line.get_ydata(), series['hand_position'][:, 0])
+    assert _horizontal(angle, 2.0 * math.pi)
+    turn_s = crank_turn_time(series.t_s, series['crank_angle'])
+    assert turn_s == pytest.approx(10.0, abs=0.6)
+    assert _vertical(angle, turn_s)
+    reference, = _labelled(angle, 'reference')
+    assert np.allclose(reference.get_ydata(), series['y_ref'][:, 0] - series['crank_angle'][0])
+    metrics = experiment_metrics(series)
+    mean_line = _horizontal(rate, metrics['crank_rate_mean_rad_s'])
+    assert mean_line and f'CV {metrics["crank_rate_cv"]:.2f}' in mean_line[0].get_label()
+    magnitude = np.linalg.norm(series['handle_force_n'], axis=1)
+    force_line, = _labelled(force, '|F|')
+    assert np.allclose(force_line.get_ydata(), magnitude)
+    assert f'max {magnitude.max():.3g} N' in force_line.get_label()
+
+
+def test_crank_and_gain_and_cup_figures_appear_only_with_their_data(tmp_path):
+    """write_figures: crank.png with crank_angle, gains.png with K*, cup_tilt.png with a tilt."""
+    def written(series, name, info=None):
+        return [os.path.basename(p) for p in write_figures(series, str(tmp_path / name),
+                                                           info=info)]
+
+    plain = written(_circle_series(), 'plain')
+    assert not {'crank.png', 'gains.png', 'cup_tilt.png'} & set(plain)
+    crank = written(_crank_series(), 'crank')
+    assert 'crank.png' in crank and 'gains.png' not in crank
+    adaptive = written(_adaptive_series(), 'gains')
+    assert 'gains.png' in adaptive and 'cup_tilt.png' not in adaptive
+    cupped = _with(_circle_series(), {'cup_tilt_rad': np.full(501, 0.1)},
+                   {'cup': {'radius_m': 0.03, 'height_m': 0.1, 'fill_m': 0.07}})
+    cup = written(cupped, 'cup')
+    assert 'cup_tilt.png' in cup
+    assert all(_is_png(str(tmp_path / 'cup' / name)) for name in cup)
+
+
+def test_gains_figure_draws_what_adapts_and_the_k3_cut_off():
+    """gains.png: K3 and k (K1, K2 constant: left out), their diagonals; the T/2 cut-off line."""
+    series = _adaptive_series(cutoff_s=0.8)
+    info = FigureInfo.from_series(series)
+    assert info.k3_cutoff_s == 0.8
+    figure = gains_figure(series, info=info)
+    k3, k = figure.axes
+    assert k3.get_ylabel() == 'diag K3' and k.get_ylabel() == 'k'
+    curves = [line for line in k3.get_lines() if len(line.get_xdata()) == len(series)]
+    assert np.allclose(curves[1].get_ydata(), series['K3'][:, 1, 1])
+    assert _vertical(k3, 0.8) and not _vertical(k, 0.8)
+    other = _adaptive_series()
+    k3_compared = gains_figure(series, compare=other, labels=('run', 'ideal'), info=info).axes[0]
+    dashed = [line for line in k3_compared.get_lines() if line.get_linestyle() == '--'
+              and len(line.get_xdata()) == len(other)]
+    assert len(dashed) == 2 and 'dashed: ideal' in _legend_texts(k3_compared)
+    constant = _adaptive_series()
+    columns = {name: constant[name] for name in constant.columns if name not in ('K3', 'k')}
+    fixed = TimeSeries(columns, constant.component_names, constant.joint_names)
+    assert [axis.get_ylabel() for axis in gains_figure(fixed).axes] == [
+        'diag K1 (constant)', 'diag K2 (constant)']
+
+
+@pytest.mark.parametrize('name, cutoff_s', [('fig7_8', 0.8), ('fig7_7', None),
+                                            ('fig6_10', None)])
+def test_the_k3_cut_off_is_t_over_2_of_the_scenarios_reference(name, cutoff_s):
+    """fig7_8 cuts K3 off after T/2 = 0.8 s; fig7_7 and fig6_10 do not."""
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, f'{name}.yaml'))
+    assert FigureInfo.from_scenario(scenario).k3_cutoff_s == cutoff_s
+
+
+def test_cup_tilt_figure_draws_the_tilt_against_the_spill_threshold():
+    """cup_tilt.png: the tilt in degrees, the threshold atan((H - h) / R), cycles above marked."""
+    series = _circle_series()
+    tilt = 0.8 * np.sin(series.t_s) ** 2  # above the 0.588 rad threshold at times
+    cupped = _with(series, {'cup_tilt_rad': tilt},
+                   {'cup': {'radius_m': 0.03, 'height_m': 0.1, 'fill_m': 0.08}})
+    info = FigureInfo.from_series(cupped)
+    threshold = spill_threshold_rad(0.03, 0.1, 0.08)
+    assert info.cup_spill_threshold_rad == pytest.approx(threshold)
+    axis = cup_tilt_figure(cupped, info=info).axes[0]
+    line, = _labelled(axis, 'liquid tilt')
+    assert np.allclose(line.get_ydata(), np.degrees(tilt))
+    limit, = _labelled(axis, 'spill threshold')
+    assert np.allclose(limit.get_ydata(), math.degrees(threshold))
+    above, = _labelled(axis, 'above')
+    assert len(above.get_xdata()) == int(np.sum(tilt > threshold))
+
+
+def test_cup_tilt_is_computed_from_the_hand_orientation():
+    """Without cup_tilt_rad: the hand's rotation, its acceleration and the cup axis give the tilt.
+
+    A cup held upright, accelerating at a = 2 m/s^2 along x: tilt atan(a / g).
+    """
+    t = np.linspace(0.0, 1.0, 101)
+    hand = np.column_stack([0.5 * 2.0 * t ** 2, np.zeros_like(t), np.zeros_like(t)])
+    rotation = np.repeat(np.eye(3)[None], t.size, axis=0)
+    series = TimeSeries({'t_s': t, 'y': hand[:, :1], 'y_ref': hand[:, :1],
+                         'hand_position': hand, 'hand_rotation': rotation}, ('x',))
+    info = FigureInfo(cup_axis_hand=(0.0, 0.0, 1.0), cup_spill_threshold_rad=0.5)
+    tilt = cup_tilt(series, info)
+    assert tilt.shape == t.shape
+    # numpy.gradient is one-sided at the two ends of each pass: the interior is exact
+    assert tilt[2:-2] == pytest.approx(np.full(t.size - 4, math.atan(2.0 / 9.8)))
+    assert cup_tilt(series, FigureInfo()) is None
+    assert cup_tilt(series) is None
+
+
+def test_summary_gets_an_experiment_row_with_the_crank_or_the_gains():
+    """Summary: crank angle, rate and grip force panels with a crank; K3 and k when adapting."""
+    titles = [axis.get_title() for axis in summary_figure(_crank_series()).axes]
+    assert {'crank angle and one turn', 'crank rate', 'grip force on the handle'} <= set(titles)
+    titles = [axis.get_title() for axis in summary_figure(_adaptive_series()).axes]
+    assert {'adaptive K3', 'adaptive k'} <= set(titles)
+    titles = [axis.get_title() for axis in summary_figure(_circle_series()).axes]
+    assert not [title for title in titles if 'crank' in title or 'adaptive' in title]

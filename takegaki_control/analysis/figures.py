@@ -662,10 +662,12 @@ def _draw_crank_circle(axis, info):
         return
     centre, radius_m = info.crank_centre_world, info.crank_radius_m
     angle = np.linspace(0.0, 2.0 * math.pi, 181)
+    # on top of the hand's trace: a point grip keeps the hand on it
     axis.plot(centre[0] + radius_m * np.cos(angle), centre[1] + radius_m * np.sin(angle),
-              '--', color='C2', linewidth=1.2,
+              '--', color='C2', linewidth=1.4, zorder=3,
               label=f'crank circle (r = {radius_m * 1e3:.0f} mm)')
-    axis.plot([centre[0]], [centre[1]], '+', color='C2', markersize=10, label='crank centre')
+    axis.plot([centre[0]], [centre[1]], '+', color='C2', markersize=10, zorder=3,
+              label='crank centre')
 
 
 def _draw_xy(axis, series, compare=None, labels=('run', 'compare'), info=None):
@@ -850,13 +852,25 @@ def _shown_gains(series):
     return changing or present
 
 
-def _draw_gain(axis, series, name, info):
-    """One adaptive gain over time: each diagonal entry (K1, K2, K3) or entry (k)."""
+def _draw_gain(axis, series, name, info, compare=None, labels=('run', 'compare')):
+    """One adaptive gain over time: each diagonal entry (K1, K2, K3) or entry (k).
+
+    A comparison run that adapts the same gain is drawn dashed in the same colours.
+    """
     values = _adaptive_values(series, name)
     names = series.component_names
+    other = None
+    if compare is not None and name in compare:
+        other = _adaptive_values(compare, name)
+        if other.shape[1] != values.shape[1]:
+            other = None
     for i in range(values.shape[1]):
         label = names[i] if i < len(names) else f'{i + 1}'
+        if other is not None:
+            axis.plot(compare.t_s, other[:, i], '--', color=f'C{i}', linewidth=0.9, alpha=0.75)
         axis.plot(series.t_s, values[:, i], color=f'C{i}', linewidth=1.1, label=label)
+    if other is not None:
+        axis.plot([], [], '--', color='0.3', linewidth=0.9, label=f'dashed: {labels[1]}')
     if name == 'K3' and info.k3_cutoff_s is not None:
         axis.axvline(info.k3_cutoff_s, color=LIMIT_COLOUR, linestyle='--', linewidth=1.2,
                      label=f'K3 cut off (t > T/2 = {info.k3_cutoff_s:g} s)')
@@ -1031,12 +1045,13 @@ def crank_figure(series, compare=None, labels=('run', 'compare'), info=None):
     return _finish(figure, info, 'turning the crank: hand X, Y, crank angle, rate, grip force')
 
 
-def gains_figure(series, info=None):
+def gains_figure(series, compare=None, labels=('run', 'compare'), info=None):
     """The adaptive gains over time (needs ``K1``, ``K2``, ``K3`` or ``k``).
 
     One panel per gain that changes during the run (all present ones if none
     does): the diagonal of K1, K2, K3, the entries of k; the K3 cut-off at
-    T/2 (``info.k3_cutoff_s``, Fig. 7-8) marked.
+    T/2 (``info.k3_cutoff_s``, Fig. 7-8) marked; a comparison run's gains
+    (where it adapts them too) dashed.
 
     Returns:
         matplotlib.figure.Figure
@@ -1046,7 +1061,7 @@ def gains_figure(series, info=None):
     figure = _figure(11.0, 2.6 * len(names) + 1.3)
     axes = figure.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
     for axis, name in zip(axes, names):
-        _draw_gain(axis, series, name, info)
+        _draw_gain(axis, series, name, info, compare, labels)
     axes[-1].set_xlabel('t [s]')
     _legend_outside(axes)
     return _finish(figure, info, 'adaptive gains (5-11) over time')
@@ -1173,7 +1188,7 @@ def _summary_extras(series, info):
     if _has_gains(series):
         for name in _shown_gains(series)[-2:]:  # K3 and k where they adapt
             extra.append((f'adaptive {name}', lambda axis, compare, labels, name=name:
-                          _draw_gain(axis, series, name, info)))
+                          _draw_gain(axis, series, name, info, compare, labels)))
     if _has_cup(series, info):
         extra.append(('liquid tilt in the cup', lambda axis, compare, labels:
                       _draw_cup_tilt(axis, series, info, compare, labels)))
@@ -1212,9 +1227,9 @@ def plot_crank(series, path, compare=None, labels=('run', 'compare'), info=None)
     return _save(crank_figure(series, compare, labels, info), path)
 
 
-def plot_gains(series, path, info=None):
+def plot_gains(series, path, compare=None, labels=('run', 'compare'), info=None):
     """Write :func:`gains_figure` to ``path``; return ``path``."""
-    return _save(gains_figure(series, info), path)
+    return _save(gains_figure(series, compare, labels, info), path)
 
 
 def plot_cup_tilt(series, path, compare=None, labels=('run', 'compare'), info=None):
@@ -1225,6 +1240,34 @@ def plot_cup_tilt(series, path, compare=None, labels=('run', 'compare'), info=No
 def plot_summary(series, path, compare=None, labels=('run', 'compare'), info=None):
     """Write :func:`summary_figure` to ``path``; return ``path``."""
     return _save(summary_figure(series, compare, labels, info), path)
+
+
+def figures_of(series, compare=None, labels=('run', 'compare'), info=None):
+    """The figures the series supports, as (file name, draw) in the order of ``FIGURE_FILES``.
+
+    ``draw()`` returns the matplotlib ``Figure`` (see :func:`write_figures` for
+    which series get which figure).
+
+    Returns:
+        list of (str, callable)
+    """
+    info = _info(series, info)
+    compare_hand = compare if compare is not None and _has_hand(compare) else None
+    figures = [
+        ('summary.png', True, lambda: summary_figure(series, compare, labels, info)),
+        ('response.png', True, lambda: response_figure(series, compare, labels, info)),
+        ('errors.png', True, lambda: errors_figure(series, compare, labels, info)),
+        ('torques.png', 'torque' in series, lambda: torques_figure(series, info)),
+        ('xy_trace.png', _has_hand(series),
+         lambda: xy_trace_figure(series, compare_hand, labels, info)),
+        ('lyapunov.png', _has_lyapunov(series),
+         lambda: lyapunov_figure(series, compare, labels, info)),
+        ('crank.png', _has_crank(series), lambda: crank_figure(series, compare, labels, info)),
+        ('gains.png', _has_gains(series), lambda: gains_figure(series, compare, labels, info)),
+        ('cup_tilt.png', _has_cup(series, info),
+         lambda: cup_tilt_figure(series, compare, labels, info)),
+    ]
+    return [(name, draw) for name, wanted, draw in figures if wanted]
 
 
 def write_figures(series, out_dir, compare=None, labels=('run', 'compare'), info=None):
@@ -1246,21 +1289,5 @@ def write_figures(series, out_dir, compare=None, labels=('run', 'compare'), info
         adaptive gains), ``cup_tilt.png`` (with the cup's tilt, :func:`cup_tilt`).
     """
     os.makedirs(out_dir, exist_ok=True)
-    info = _info(series, info)
-    compare_hand = compare if compare is not None and _has_hand(compare) else None
-    writers = [
-        ('summary.png', True, lambda p: plot_summary(series, p, compare, labels, info)),
-        ('response.png', True, lambda p: plot_response(series, p, compare, labels, info)),
-        ('errors.png', True, lambda p: plot_errors(series, p, compare, labels, info)),
-        ('torques.png', 'torque' in series, lambda p: plot_torques(series, p, info)),
-        ('xy_trace.png', _has_hand(series),
-         lambda p: plot_xy_trace(series, p, compare_hand, labels, info)),
-        ('lyapunov.png', _has_lyapunov(series),
-         lambda p: plot_lyapunov(series, p, compare, labels, info)),
-        ('crank.png', _has_crank(series),
-         lambda p: plot_crank(series, p, compare, labels, info)),
-        ('gains.png', _has_gains(series), lambda p: plot_gains(series, p, info)),
-        ('cup_tilt.png', _has_cup(series, info),
-         lambda p: plot_cup_tilt(series, p, compare, labels, info)),
-    ]
-    return [write(os.path.join(out_dir, name)) for name, wanted, write in writers if wanted]
+    return [_save(draw(), os.path.join(out_dir, name))
+            for name, draw in figures_of(series, compare, labels, info)]

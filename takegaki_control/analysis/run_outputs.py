@@ -21,7 +21,8 @@ import os
 import numpy as np
 
 from takegaki_control.analysis.figures import FigureInfo, write_figures
-from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.analysis.metrics import (compute_metrics, DEFAULT_TOLERANCE,
+                                               evaluate_criteria)
 from takegaki_control.analysis.time_series import TimeSeries
 
 
@@ -61,17 +62,9 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
     metrics['pass'] = evaluate_criteria(metrics, criteria, series.component_names)
     figures = scenario is None or scenario.analysis['figures']
     if figures:
-        if scenario is None:
-            info = FigureInfo.from_series(series, metrics, tolerance)
-            drawn, compare_drawn = series, compare_series
-        else:
-            compared = None if compare_series is None else scenario.compared()
-            info = FigureInfo.from_scenario(scenario, metrics, compared)
-            drawn = with_hand_trace(series, scenario)
-            compare_drawn = (None if compare_series is None
-                             else with_hand_trace(compare_series, compared))
-        paths = write_figures(drawn, out_dir, compare_drawn,
-                              labels=(metrics['scenario']['name'] or 'run', label), info=info)
+        drawn, compare_drawn, labels, info = figure_inputs(series, metrics, scenario,
+                                                           compare_series)
+        paths = write_figures(drawn, out_dir, compare_drawn, labels=labels, info=info)
         metrics['figures'] = [os.path.basename(path) for path in paths]
     if scenario is None or scenario.analysis['save_series']:
         series.save(os.path.join(out_dir, 'series.npz'))
@@ -85,6 +78,31 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
         json.dump(metrics, stream, indent=2, allow_nan=False)
         stream.write('\n')
     return metrics
+
+
+def figure_inputs(series, metrics, scenario=None, compare_series=None):
+    """What the figures of a run are drawn from: (series, compare, labels, info).
+
+    Args:
+        series: ``TimeSeries`` of the run.
+        metrics: Its metrics as :func:`write_run_outputs` writes them.
+        scenario: The ``Scenario``, or None (info from the series metadata).
+        compare_series: ``TimeSeries`` of the comparison run, or None.
+
+    Returns:
+        tuple: The series with its hand trace (:func:`with_hand_trace`), the
+        comparison's likewise (or None), the legend labels and the ``FigureInfo``.
+    """
+    label = metrics.get('compare', {}).get('label', 'compare')
+    labels = (metrics['scenario']['name'] or 'run', label)
+    if scenario is None:
+        info = FigureInfo.from_series(series, metrics, DEFAULT_TOLERANCE)
+        return series, compare_series, labels, info
+    compared = None if compare_series is None else scenario.compared()
+    info = FigureInfo.from_scenario(scenario, metrics, compared)
+    compare_drawn = None if compare_series is None else with_hand_trace(compare_series,
+                                                                        compared)
+    return with_hand_trace(series, scenario), compare_drawn, labels, info
 
 
 def with_hand_trace(series, scenario):
