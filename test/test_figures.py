@@ -435,7 +435,7 @@ def _labelled(axis, prefix):
 
 
 def test_crank_radius_default_is_the_bridges():
-    """A crank without radius_m is drawn with the bridge's default radius (the thesis's 0.175 m)."""
+    """A crank without radius_m is drawn with the bridge's default radius (thesis: 0.175 m)."""
     from sim_bridge.crank import THESIS_RADIUS_M
     assert CRANK_RADIUS_M == THESIS_RADIUS_M
 

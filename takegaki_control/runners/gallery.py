@@ -1,4 +1,4 @@
-"""The README's gallery: each thesis figure we reproduce, our figure, the thesis's claim, our numbers.
+"""The README's gallery: each thesis figure reproduced, our figure, its claim, our numbers.
 
 ``scripts/gallery.sh`` (``python -m takegaki_control.runners.gallery``) runs
 every shipped ``config/scenarios/fig*.yaml`` in process (or reuses a run
@@ -76,7 +76,7 @@ THESIS = {
     'fig7_5': 'the Y axis with the cubic reference (T = 2.8 s): faster, it passes the '
               'trajectory transiently and converges quickly after T',
     'fig7_6': 'Cy.C.S. turns the 0.175 m crank using r = 1 m in (B-7): one turn in about '
-              '26 s, slowly where the arm turns it poorly; the hand\'s trace is no true circle',
+              "26 s, slowly where the arm turns it poorly; the hand's trace is no true circle",
     'fig7_7': 'adapting K3 only: faster, on the reference until 0.5 s, then lagging and '
               'overshooting a little at the end',
     'fig7_8': 'K3 and k adapted, K3 cut off after T/2: on the reference through the whole '
@@ -96,6 +96,15 @@ def _mm(value):
 
 def _s(value):
     return 'never' if value is None else f'{value:.2f} s'
+
+
+def _from(value):
+    return 'not by the end' if value is None else f'from {value:.2f} s'
+
+
+def _unit(component):
+    """Unit of a task component of the shipped scenarios (positions m, angles rad)."""
+    return 'm' if component in ('x', 'y', 'z', 'r') else 'rad'
 
 
 def _percent(value):
@@ -118,7 +127,9 @@ def _slowest(section):
 
 def _settles(section):
     name, time_s = _slowest(section)
-    return f'{name} never settles' if time_s is None else f'all within their band by {time_s:.2f} s'
+    if time_s is None:
+        return f'{name} never settles'
+    return f'all within their band by {time_s:.2f} s'
 
 
 def _experiment(section, key):
@@ -168,8 +179,9 @@ def _adaptive(metrics):
     compare = metrics['compare']
     name, ours = _rms(metrics)
     other = compare['components'][name]['rms_error']
-    return (f'largest RMS error ({name}) {_g(ours)} adaptive vs {_g(other)} '
-            f'{compare["label"]}; {_settles(metrics)} ({compare["label"]}: {_settles(compare)})')
+    return (f'largest RMS error ({name}) {_g(ours)} {_unit(name)} adaptive vs {_g(other)} '
+            f'{_unit(name)} {compare["label"]}; {_settles(metrics)} ({compare["label"]}: '
+            f'{_settles(compare)})')
 
 
 def _joint_experiment(metrics):
@@ -178,8 +190,8 @@ def _joint_experiment(metrics):
             f'{_g(_experiment(compare, "rms_error_norm"))} rad ideal hardware, '
             f'|e(T)| {_g(_experiment(metrics, "error_at_reference_end"))} / '
             f'{_g(_experiment(compare, "error_at_reference_end"))} rad, every joint within 2 '
-            f'potentiometer steps from {_s(_experiment(metrics, "joint_time_within_2_steps_s"))} '
-            f'/ {_s(_experiment(compare, "joint_time_within_2_steps_s"))}')
+            f'potentiometer steps {_from(_experiment(metrics, "joint_time_within_2_steps_s"))}'
+            f' / {_from(_experiment(compare, "joint_time_within_2_steps_s"))}')
 
 
 def _crank(metrics):
@@ -245,12 +257,9 @@ def quoted_metrics(metrics):
     """The part of a run's ``metrics.json`` the gallery keeps (no wall-clock timings)."""
     def section(values):
         run = values['run']
-        kept = {'components': values['components'],
-                'run': {key: run.get(key) for key in ('effort_saturation_fraction',
-                                                       'lyapunov_max_increase',
-                                                       'max_abs_torque_nm', 'adaptive_change',
-                                                       'experiment')}}
-        return kept
+        keys = ('effort_saturation_fraction', 'lyapunov_max_increase', 'max_abs_torque_nm',
+                'adaptive_change', 'experiment')
+        return {'components': values['components'], 'run': {key: run.get(key) for key in keys}}
 
     kept = section(metrics)
     kept['description'] = metrics['scenario']['description']
@@ -272,8 +281,9 @@ def row(name, metrics, images):
     measure = MEASURED.get(name, _generic)
     cells = ' '.join(f'<img src="docs/gallery/{image}" width="420" alt="{figure}, {name}">'
                      for image in images)
-    return (f'| {figure} (`{name}`) | {cells} | Thesis: {_sentence(thesis)}. '
-            f'We measured: {measure(metrics)}. |')
+    text = f'Thesis: {_sentence(thesis)}. We measured: {measure(metrics)}.'
+    cell = text.replace('|', r'\|')  # a literal | in a table cell (|e|)
+    return f'| {figure} (`{name}`) | {cells} | {cell} |'
 
 
 def markdown(gallery):
@@ -375,8 +385,10 @@ def main(args=None):
                         help='run directories, one per scenario (reused if they hold a series)')
     parser.add_argument('--out', default=GALLERY_DIR, help='where the images go')
     parser.add_argument('--readme', default=README, help='README whose gallery part is rewritten')
+    parser.add_argument('--text-only', action='store_true',
+                        help='only rewrite the README part from docs/gallery/metrics.json')
     arguments = parser.parse_args(args)
-    names = arguments.names or scenario_names()
+    names = [] if arguments.text_only else arguments.names or scenario_names()
     metrics_path = os.path.join(arguments.out, METRICS_FILE)
     gallery = {'scenarios': {}}
     if os.path.isfile(metrics_path):
