@@ -23,7 +23,7 @@ from takegaki_control.analysis.figures import (_same_curve, crank_figure, CRANK_
                                                plot_summary, plot_torques, plot_xy_trace,
                                                response_figure, summary_figure, thesis_figure,
                                                torques_figure, write_figures, xy_trace_figure)
-from takegaki_control.analysis.run_outputs import with_hand_trace
+from takegaki_control.analysis.run_outputs import figure_inputs, with_hand_trace
 from takegaki_control.runners.scenario import Scenario
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -275,6 +275,11 @@ def test_adaptive_gains_caption_and_the_amplifier_limit():
     info = FigureInfo.from_scenario(limited)
     assert info.effort_limits_nm == (20.0, 200.0, 20.0, 20.0)
     assert 'amplifier' in info.limit_source
+    assert 'amplifier' not in FigureInfo.from_scenario(scenario).limit_source  # no amplifier
+    emulated = FigureInfo.from_scenario(Scenario.from_file(os.path.join(SCENARIOS,
+                                                                        'fig7_2.yaml')))
+    assert emulated.effort_limits_nm == (60.0, 60.0, 20.0, 20.0, 5.0, 5.0)  # K_t i_max = URDF
+    assert emulated.limit_source == 'effort / amplifier limits'
 
 
 def test_thesis_figure_comes_from_the_description_or_the_name():
@@ -363,9 +368,32 @@ def test_run_outputs_of_a_cartesian_run_include_every_figure(tmp_path):
     scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_5.yaml'))
     series = _scenario_series(scenario)
     metrics = write_run_outputs(series, str(tmp_path), scenario)
-    assert metrics['figures'] == list(FIGURE_FILES)
+    assert metrics['figures'] == list(FIGURE_FILES[:6])  # no crank, adaptation or cup
     assert all(_is_png(str(tmp_path / name)) for name in metrics['figures'])
     assert 'hand_position' not in TimeSeries.load(str(tmp_path / 'series.npz'))
+
+
+def test_run_outputs_of_a_crank_run_draw_the_crank_and_its_circle(tmp_path):
+    """write_run_outputs with fig7_6: crank.png too; the X-Y trace's circle from the scenario."""
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig7_6.yaml'))
+    info = FigureInfo.from_scenario(scenario)
+    series = _crank_series()
+    columns = {name: series[name] for name in series.columns}
+    centre = np.asarray(info.crank_centre_world)
+    columns['hand_position'] = columns['hand_position'] - CRANK_CENTRE + centre
+    count = len(series)
+    y = np.zeros((count, len(scenario.component_names)))
+    y[:, 0] = series['crank_angle']
+    columns.update(y=y, y_ref=y + 0.01, torque=np.zeros((count, 6)))
+    run = TimeSeries(columns, scenario.component_names, scenario.model.joint_names,
+                     {'scenario': 'fig7_6'})
+    metrics = write_run_outputs(run, str(tmp_path), scenario)
+    assert 'crank.png' in metrics['figures'] and 'xy_trace.png' in metrics['figures']
+    assert 'gains.png' not in metrics['figures']
+    drawn, _, _, drawn_info = figure_inputs(run, metrics, scenario)
+    circle, = _labelled(xy_trace_figure(drawn, info=drawn_info).axes[0], 'crank circle')
+    assert np.hypot(circle.get_xdata() - centre[0], circle.get_ydata() - centre[1]) == (
+        pytest.approx(0.175))
 
 
 def test_a_state_lost_in_the_bag_leaves_a_gap_in_the_hand_trace_not_no_trace(tmp_path):
@@ -494,6 +522,20 @@ def test_crank_figure_shows_hand_xy_angle_turn_rate_and_force():
     force_line, = _labelled(force, '|F|')
     assert np.allclose(force_line.get_ydata(), magnitude)
     assert f'max {magnitude.max():.3g} N' in force_line.get_label()
+
+
+def test_a_crank_replayed_from_a_bag_gets_its_figure_without_rate_or_force():
+    """A bag gives the crank reading only, with a lost sample: rate differenced, no force panel."""
+    series = _crank_series()
+    columns = {name: series[name].copy() for name in series.columns
+               if name not in ('crank_rate_rad_s', 'handle_force_n')}
+    columns['crank_angle'][40] = np.nan
+    replayed = TimeSeries(columns, series.component_names, series.joint_names, series.metadata)
+    figure = crank_figure(replayed)
+    assert len(figure.axes) == 3  # hand X, Y; angle; rate
+    rate, = _labelled(figure.axes[2], 'rate (differenced reading)')
+    assert np.isfinite(rate.get_ydata()[:38]).all()
+    assert not _labelled(figure.axes[1], 'turned in')  # no turn time across a lost sample
 
 
 def test_crank_and_gain_and_cup_figures_appear_only_with_their_data(tmp_path):

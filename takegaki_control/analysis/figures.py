@@ -154,7 +154,7 @@ class FigureInfo:
             device = np.broadcast_to(
                 np.asarray(amplifier['torque_constant_nm_per_a'], dtype=float)
                 * np.asarray(amplifier['current_limit_a'], dtype=float), limits.shape)
-            if np.any(device < limits):
+            if np.any(device <= limits):  # the amplifier limits (Chapter 7's 1981 hardware)
                 limits, source = np.minimum(limits, device), 'effort / amplifier limits'
         caption = f'{gains_caption(servo)}; servo period {scenario.period_s * 1e3:g} ms'
         compare_law = label = ''
