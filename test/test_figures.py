@@ -633,3 +633,42 @@ def test_summary_gets_an_experiment_row_with_the_crank_or_the_gains():
     assert {'adaptive K3', 'adaptive k'} <= set(titles)
     titles = [axis.get_title() for axis in summary_figure(_circle_series()).axes]
     assert not [title for title in titles if 'crank' in title or 'adaptive' in title]
+
+
+class _WithCup:
+    """A scenario carrying a cup: the real scenario with a ``cup`` section added."""
+
+    def __init__(self, scenario, cup):
+        self._scenario = scenario
+        self.cup = cup
+
+    def __getattr__(self, name):
+        return getattr(self._scenario, name)
+
+
+def test_a_cup_scenario_gets_the_tilt_from_the_hand_orientation(tmp_path):
+    """scenario.cup: with_hand_trace adds hand_rotation from q; cup_tilt.png with the threshold.
+
+    The hand hangs still (q constant): the cup's axis is the hand's, so the
+    liquid's tilt is the angle between that axis and the vertical.
+    """
+    real = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_5.yaml'))
+    cup = {'radius_m': 0.03, 'height_m': 0.1, 'fill_m': 0.07, 'axis_hand': [0.0, 0.0, 1.0]}
+    scenario = _WithCup(real, cup)
+    count = 50
+    q = np.repeat(np.asarray(real.initial_positions, dtype=float)[None], count, axis=0)
+    names = real.component_names
+    series = TimeSeries({'t_s': np.arange(count) * 0.01, 'q': q,
+                         'y': np.zeros((count, len(names))),
+                         'y_ref': np.zeros((count, len(names)))}, names, real.model.joint_names,
+                        {'scenario': 'cup'})
+    traced = with_hand_trace(series, scenario)
+    rotation = real.model.kinematics(q[0]).hand_rotation
+    assert np.allclose(traced['hand_rotation'], rotation)
+    assert 'hand_rotation' not in with_hand_trace(series, real)
+    info = FigureInfo.from_scenario(scenario)
+    assert info.cup_spill_threshold_rad == pytest.approx(spill_threshold_rad(0.03, 0.1, 0.07))
+    tilt = math.acos(np.clip(rotation[2, 2], -1.0, 1.0))  # cup axis (0, 0, 1) vs world up
+    assert cup_tilt(traced, info) == pytest.approx(np.full(count, tilt), abs=1e-9)
+    metrics = write_run_outputs(series, str(tmp_path), scenario)
+    assert 'cup_tilt.png' in metrics['figures']

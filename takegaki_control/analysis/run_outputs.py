@@ -113,7 +113,9 @@ def with_hand_trace(series, scenario):
     where the reference maps to the hand without inverse kinematics: a
     joint servo system (the hand at M^-1 y_ref) or Cartesian x, y
     components (z NaN unless given). A circle keeps its ``xy_reference``
-    metadata. The saved series is not changed.
+    metadata. With a cup (``scenario.cup``, §7.4(2)) also ``hand_rotation``
+    (N, 3, 3), for the cup's liquid tilt (``figures.cup_tilt``). The saved
+    series is not changed.
 
     Args:
         series: ``TimeSeries`` of the run (``q`` needed for ``hand_position``).
@@ -127,13 +129,18 @@ def with_hand_trace(series, scenario):
 
     model = scenario.model
     columns = {}
-    if 'hand_position' not in series and 'q' in series:
-        q = series['q']
-        if q.ndim == 2 and q.shape[1] == model.dof and np.any(np.isfinite(q)):
-            # NaN where a bag lost the state: the trace shows a gap there
-            columns['hand_position'] = np.array(
-                [model.kinematics(row).hand_position if np.all(np.isfinite(row))
-                 else np.full(3, np.nan) for row in q])
+    shapes = {'hand_position': (3,), 'hand_rotation': (3, 3)}
+    if not getattr(scenario, 'cup', None):
+        del shapes['hand_rotation']  # only a carried cup needs the hand's orientation
+    wanted = [name for name in shapes if name not in series]
+    q = series.get('q')
+    if (wanted and q is not None and q.ndim == 2 and q.shape[1] == model.dof
+            and np.any(np.isfinite(q))):
+        # NaN where a bag lost the state: the trace shows a gap there
+        kinematics = [model.kinematics(row) if np.all(np.isfinite(row)) else None for row in q]
+        for name in wanted:
+            columns[name] = np.array([np.full(shapes[name], np.nan) if pose is None
+                                      else getattr(pose, name) for pose in kinematics])
     if 'xy_reference' not in series.metadata and 'y_ref' in series:
         servo = scenario.servo
         task = TaskSpace.from_spec(model, servo.system, servo.cylinder_centre)
