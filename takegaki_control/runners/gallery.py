@@ -49,7 +49,7 @@ FIGURES = {
 #: What the thesis reported for each figure (§6.2, §7.4).
 THESIS = {
     'fig6_2': 'joint PD (3-36) with the gravity bias g(x̄), W (G.1), Q (G.2): θ2 and θ3 '
-              'overshoot, θ4 is overdamped, settling in about 6 s',
+              'overshoot badly, θ4 is overdamped, settling in about 6 s',
     'fig6_3': 'the same with Q (G.3): a better response than Fig. 6-2',
     'fig6_4': 'W (G.4), Q (G.5): a good response; compensating g(x) continuously instead '
               'is sluggish',
@@ -69,8 +69,9 @@ THESIS = {
                'reach the target, adaptive ones track almost exactly (k at work)',
     'fig7_2': 'J.C.S. on the 6-DOF arm: the joints lag the cubic reference (T = 1.6 s), '
               'then the integral action after T removes the steady error gradually',
-    'fig7_3': 'Ca.C.S. carrying an object: the integral term keeps the position within '
-              '2-5 mm, the arrival taking sometimes more than 10 s',
+    'fig7_3': 'Ca.C.S. carrying a cup, its orientation held: the integral term brings the '
+              'position within 2-5 mm, sometimes after more than 10 s; a beaker of ice was '
+              'carried without spilling',
     'fig7_4': 'the Y axis under Ca.C.S. with a ramp reference: it always lags and '
               'approaches the target gently',
     'fig7_5': 'the Y axis with the cubic reference (T = 2.8 s): faster, it passes the '
