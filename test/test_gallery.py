@@ -103,6 +103,16 @@ def test_the_sentences_are_formatted_from_the_metrics():
     assert 'y never settles' in gallery.MEASURED['fig6_5'](cartesian)
 
 
+def test_a_comparison_is_said_with_its_label():
+    """_versus (fig7_8_computed_torque): both runs' RMS and |e(T)|, the comparison named."""
+    metrics = copy.deepcopy(_quoted()['scenarios']['fig7_8']['metrics'])
+    metrics['compare']['label'] = 'computed_torque'
+    metrics['run']['experiment']['rms_error_norm'] = 0.073
+    metrics['compare']['run']['experiment']['rms_error_norm'] = 0.683
+    text = gallery.MEASURED['fig7_8_computed_torque'](metrics)
+    assert text.startswith('RMS error 0.073 rad against 0.683 rad with computed torque')
+
+
 def test_scenarios_come_in_the_thesis_order():
     """fig6_2 … fig6_7, its variants, fig6_10 … fig6_13, then Chapter 7."""
     names = gallery.scenario_names()

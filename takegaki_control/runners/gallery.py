@@ -44,6 +44,7 @@ FIGURES = {
     'fig7_6': ('crank.png', 'xy_trace.png'),
     'fig7_7': ('response.png', 'gains.png'),
     'fig7_8': ('response.png', 'gains.png'),
+    'fig7_8_computed_torque': ('response.png',),
 }
 
 #: What the thesis reported for each figure (§6.2, §7.4).
@@ -82,6 +83,9 @@ THESIS = {
               'overshooting a little at the end',
     'fig7_8': 'K3 and k adapted, K3 cut off after T/2: on the reference through the whole '
               'move, almost no steady error at T = 1.6 s',
+    'fig7_8_computed_torque': 'no figure of its own: Chapter 1 sets the laws against the '
+                              'inverse-problem method (computed torque), which needs the exact '
+                              'model; here Fig. 7-8 faces it with a 2 kg payload unknown to both',
 }
 
 
@@ -195,6 +199,15 @@ def _joint_experiment(metrics):
             f' / {_from(_experiment(compare, "joint_time_within_2_steps_s"))}')
 
 
+def _versus(metrics):
+    compare = metrics['compare']
+    label = compare['label'].replace('_', ' ')
+    return (f'RMS error {_g(_experiment(metrics, "rms_error_norm"))} rad against '
+            f'{_g(_experiment(compare, "rms_error_norm"))} rad with {label}, |e(T)| '
+            f'{_g(_experiment(metrics, "error_at_reference_end"))} / '
+            f'{_g(_experiment(compare, "error_at_reference_end"))} rad')
+
+
 def _crank(metrics):
     compare = metrics['compare']
     return (f'one turn in {_s(_experiment(metrics, "crank_turn_time_s"))} emulated / '
@@ -221,7 +234,7 @@ MEASURED = {
     'fig6_7': _circle, 'fig6_7_r015': _circle, 'fig6_7_r035': _circle,
     'fig6_10': _adaptive, 'fig6_11': _adaptive, 'fig6_12': _adaptive, 'fig6_13': _adaptive,
     'fig7_2': _joint_experiment, 'fig7_7': _joint_experiment, 'fig7_8': _joint_experiment,
-    'fig7_6': _crank,
+    'fig7_6': _crank, 'fig7_8_computed_torque': _versus,
 }
 
 
