@@ -536,6 +536,8 @@ def test_a_crank_replayed_from_a_bag_gets_its_figure_without_rate_or_force():
     rate, = _labelled(figure.axes[2], 'rate (differenced reading)')
     assert np.isfinite(rate.get_ydata()[:38]).all()
     assert not _labelled(figure.axes[1], 'turned in')  # no turn time across a lost sample
+    assert 'grip force' not in figure._suptitle.get_text()
+    assert 'grip force' in crank_figure(series)._suptitle.get_text()
 
 
 def test_crank_and_gain_and_cup_figures_appear_only_with_their_data(tmp_path):

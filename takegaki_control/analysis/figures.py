@@ -1042,7 +1042,10 @@ def crank_figure(series, compare=None, labels=('run', 'compare'), info=None):
         draw(axis, series, compare, labels)
     axes[-1].set_xlabel('t [s]')
     _legend_outside(axes)
-    return _finish(figure, info, 'turning the crank: hand X, Y, crank angle, rate, grip force')
+    what = 'turning the crank: ' + ', '.join(
+        (['hand X, Y'] if _has_hand(series) else []) + ['crank angle', 'rate']
+        + (['grip force'] if 'handle_force_n' in series else []))
+    return _finish(figure, info, what)
 
 
 def gains_figure(series, compare=None, labels=('run', 'compare'), info=None):
