@@ -240,8 +240,12 @@ MEASURED = {
 
 # --- the gallery -------------------------------------------------------------------------
 
-def scenario_names(directory=SCENARIO_DIR):
-    """The shipped ``fig*`` scenarios, in the thesis's order (chapter, figure, variant)."""
+def scenario_names(directory=None):
+    """The shipped ``fig*`` scenarios (of ``directory``, default :data:`SCENARIO_DIR`).
+
+    In the thesis's order: chapter, figure, variant.
+    """
+    directory = SCENARIO_DIR if directory is None else directory
     names = [os.path.splitext(os.path.basename(path))[0]
              for path in glob.glob(os.path.join(directory, 'fig*.yaml'))]
 
