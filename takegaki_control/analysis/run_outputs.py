@@ -21,7 +21,8 @@ import os
 import numpy as np
 
 from takegaki_control.analysis.figures import FigureInfo, write_figures
-from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.analysis.metrics import (compute_metrics, DEFAULT_TOLERANCE,
+                                               evaluate_criteria)
 from takegaki_control.analysis.time_series import TimeSeries
 
 
@@ -61,17 +62,9 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
     metrics['pass'] = evaluate_criteria(metrics, criteria, series.component_names)
     figures = scenario is None or scenario.analysis['figures']
     if figures:
-        if scenario is None:
-            info = FigureInfo.from_series(series, metrics, tolerance)
-            drawn, compare_drawn = series, compare_series
-        else:
-            compared = None if compare_series is None else scenario.compared()
-            info = FigureInfo.from_scenario(scenario, metrics, compared)
-            drawn = with_hand_trace(series, scenario)
-            compare_drawn = (None if compare_series is None
-                             else with_hand_trace(compare_series, compared))
-        paths = write_figures(drawn, out_dir, compare_drawn,
-                              labels=(metrics['scenario']['name'] or 'run', label), info=info)
+        drawn, compare_drawn, labels, info = figure_inputs(series, metrics, scenario,
+                                                           compare_series)
+        paths = write_figures(drawn, out_dir, compare_drawn, labels=labels, info=info)
         metrics['figures'] = [os.path.basename(path) for path in paths]
     if scenario is None or scenario.analysis['save_series']:
         series.save(os.path.join(out_dir, 'series.npz'))
@@ -87,6 +80,31 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
     return metrics
 
 
+def figure_inputs(series, metrics, scenario=None, compare_series=None):
+    """What the figures of a run are drawn from: (series, compare, labels, info).
+
+    Args:
+        series: ``TimeSeries`` of the run.
+        metrics: Its metrics as :func:`write_run_outputs` writes them.
+        scenario: The ``Scenario``, or None (info from the series metadata).
+        compare_series: ``TimeSeries`` of the comparison run, or None.
+
+    Returns:
+        tuple: The series with its hand trace (:func:`with_hand_trace`), the
+        comparison's likewise (or None), the legend labels and the ``FigureInfo``.
+    """
+    label = metrics.get('compare', {}).get('label', 'compare')
+    labels = (metrics['scenario']['name'] or 'run', label)
+    if scenario is None:
+        info = FigureInfo.from_series(series, metrics, DEFAULT_TOLERANCE)
+        return series, compare_series, labels, info
+    compared = None if compare_series is None else scenario.compared()
+    info = FigureInfo.from_scenario(scenario, metrics, compared)
+    compare_drawn = None if compare_series is None else with_hand_trace(compare_series,
+                                                                        compared)
+    return with_hand_trace(series, scenario), compare_drawn, labels, info
+
+
 def with_hand_trace(series, scenario):
     """``series`` with the hand's X-Y trace and its reference, for the figures.
 
@@ -95,7 +113,9 @@ def with_hand_trace(series, scenario):
     where the reference maps to the hand without inverse kinematics: a
     joint servo system (the hand at M^-1 y_ref) or Cartesian x, y
     components (z NaN unless given). A circle keeps its ``xy_reference``
-    metadata. The saved series is not changed.
+    metadata. With a cup (``scenario.cup``, §7.4(2)) also ``hand_rotation``
+    (N, 3, 3), for the cup's liquid tilt (``figures.cup_tilt``). The saved
+    series is not changed.
 
     Args:
         series: ``TimeSeries`` of the run (``q`` needed for ``hand_position``).
@@ -109,13 +129,18 @@ def with_hand_trace(series, scenario):
 
     model = scenario.model
     columns = {}
-    if 'hand_position' not in series and 'q' in series:
-        q = series['q']
-        if q.ndim == 2 and q.shape[1] == model.dof and np.any(np.isfinite(q)):
-            # NaN where a bag lost the state: the trace shows a gap there
-            columns['hand_position'] = np.array(
-                [model.kinematics(row).hand_position if np.all(np.isfinite(row))
-                 else np.full(3, np.nan) for row in q])
+    shapes = {'hand_position': (3,), 'hand_rotation': (3, 3)}
+    if not getattr(scenario, 'cup', None):
+        del shapes['hand_rotation']  # only a carried cup needs the hand's orientation
+    wanted = [name for name in shapes if name not in series]
+    q = series.get('q')
+    if (wanted and q is not None and q.ndim == 2 and q.shape[1] == model.dof
+            and np.any(np.isfinite(q))):
+        # NaN where a bag lost the state: the trace shows a gap there
+        kinematics = [model.kinematics(row) if np.all(np.isfinite(row)) else None for row in q]
+        for name in wanted:
+            columns[name] = np.array([np.full(shapes[name], np.nan) if pose is None
+                                      else getattr(pose, name) for pose in kinematics])
     if 'xy_reference' not in series.metadata and 'y_ref' in series:
         servo = scenario.servo
         task = TaskSpace.from_spec(model, servo.system, servo.cylinder_centre)
