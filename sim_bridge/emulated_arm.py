@@ -269,6 +269,10 @@ class EmulatedArm:
                 if rotor is not None:
                     mass = plant.mass_matrix()
                     bias = plant.inverse_dynamics(q, qd, self._zero_acceleration)  # h(q, qd)
+                    for attached in self._payloads:  # payloads move with the rotors too
+                        payload_mass, payload_bias = attached.joint_space_terms(plant)
+                        mass += payload_mass
+                        bias += payload_bias
                 if friction is not None:
                     if rotor is not None:  # friction stops the arm with its rotors
                         self._inverse_inertia[:] = np.linalg.inv(

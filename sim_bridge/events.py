@@ -24,6 +24,7 @@ arm keeps the run's own progress through it.
 from dataclasses import dataclass
 import math
 
+import numpy as np
 import pybullet
 
 from sim_bridge.plant import IDENTITY_QUATERNION
@@ -56,6 +57,34 @@ class AttachedPayload:
     payload: object
     body_id: int
     constraint_id: int
+
+    def joint_space_terms(self, plant):
+        """The payload's share of the arm's joint-space inertia and gravity at the true state.
+
+        For the rotor-inertia transform (``sim_bridge.devices.rotor_inertia``),
+        whose R and h are the arm's alone: with these added, a payload's
+        weight and inertia act against R + J_r like the arm's own links,
+        not against the bare links through the constraint (on the 6-DOF
+        wrist, J_r6 / R_66 = 40). The velocity-product terms of the payload
+        are left out (m |v|^2 / r: well under its weight at arm speeds).
+
+        Returns:
+            tuple: (R_p, h_p): m J_v^T J_v + I J_w^T J_w, kg m^2, (n, n), and
+            the gravity torque m g J_v^T e_z, N m, (n,) (I: the solid sphere's
+            inertia 2/5 m r^2).
+        """
+        payload = self.payload
+        index = plant.link_index(payload.link)
+        q = plant.positions.tolist()
+        zeros = [0.0] * len(q)
+        linear, angular = pybullet.calculateJacobian(
+            plant.body_id, index, [float(v) for v in payload.offset_m], q, zeros, zeros,
+            physicsClientId=plant.client_id)
+        linear, angular = np.array(linear), np.array(angular)
+        mass = payload.mass_kg
+        inertia = 0.4 * mass * payload.radius_m ** 2
+        return (mass * linear.T @ linear + inertia * angular.T @ angular,
+                mass * plant.gravity_mps2 * linear[2])
 
 
 @dataclass(frozen=True)

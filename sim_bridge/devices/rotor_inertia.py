@@ -16,10 +16,12 @@ zero acceleration, both at the substep's start state. PyBullet's
 semi-implicit step takes q̈ = R⁻¹(τ' − h) at that state, which is then
 exactly (R + diag(J_r))⁻¹ (τ − h).
 
-Exact for the arm alone. Forces PyBullet adds inside the step act against
-the arm's inertia without J_r: constraint forces (joint limits, payload and
-crank grips), external disturbances and the URDF's joint damping (off by
-default). The rotor is modelled on the joint side of the transmission (as
+Exact for the arm alone. A payload's inertia and weight are added to R and
+h by the emulated arm (``AttachedPayload.joint_space_terms``; its
+velocity-product terms left out), so it moves with the rotors too. Other
+forces PyBullet adds inside the step act against the arm's inertia without
+J_r: constraint forces of joint limits and the crank grip, external
+disturbances and the URDF's joint damping (off by default). The rotor is modelled on the joint side of the transmission (as
 friction is); backlash separates the drive's own small motor-side inertia
 (``backlash.motor_inertia_kgm2``), not this one.
 

@@ -39,6 +39,21 @@ plant's joint positions, not the potentiometer readings):
 - ``handle_force_max_n``, ``handle_force_rms_n``: max and RMS over samples
   of |F|, F the grip constraint force between hand and handle (column
   ``handle_force_n``), N.
+- ``hand_final_error_mm``: Euclidean norm of the hand-position error (x, y,
+  z components the servo system has) at the last sample, mm: from the TRUE
+  hand position (column ``hand_position``, model kinematics of the true q)
+  where the series has it, else from the servo's error (potentiometer
+  readings); None without all three components.
+- cup metrics, from the columns ``analysis.cup_tilt.with_cup_columns`` adds
+  for a scenario with an ``analysis.cup`` section (thesis 7-3 ... 7-5), None
+  without them: ``cup_tilt_max_deg`` (largest liquid-surface tilt in the
+  cup, the angle between the cup axis and a - g, deg),
+  ``cup_spill_margin_deg`` (the spill threshold atan((H - h) / R) of
+  ``metadata['cup']`` minus that, deg: > 0 means no spill),
+  ``cup_axis_tilt_max_deg`` (largest tilt of the cup axis from the vertical,
+  deg), ``cup_yaw_drift_deg`` (largest |turn of the cup about the vertical|
+  since the first sample, deg: the free yaw (e3^6)x) and
+  ``cup_yaw_final_deg`` (that turn at the last sample, signed, deg).
 - ``torque_saturation_fraction``: fraction of (cycle, joint) pairs whose
   command was limited (servo effort limit or amplifier current limit);
   ``torque_saturation_fraction_max_joint``: the largest per-joint fraction
@@ -57,6 +72,8 @@ POTENTIOMETER_STEP_RAD = math.pi / 2048.0
 JOINT_BAND_STEPS = 2.0
 HAND_BANDS_M = {'hand_time_within_0_5mm_s': 0.5e-3, 'hand_time_within_2mm_s': 2e-3}
 HAND_COMPONENTS = ('x', 'y', 'z')
+CUP_METRICS = ('cup_tilt_max_deg', 'cup_spill_margin_deg', 'cup_axis_tilt_max_deg',
+               'cup_yaw_drift_deg', 'cup_yaw_final_deg')
 EXPERIMENT_METRICS = (
     'reference_end_s', 'error_at_reference_end', 'rms_error_norm',
     'joint_time_within_2_steps_s', 'joint_final_error_steps',
@@ -64,7 +81,7 @@ EXPERIMENT_METRICS = (
     'crank_turn_time_s', 'crank_rate_mean_rad_s', 'crank_rate_cv', 'crank_rate_min_over_mean',
     'handle_force_max_n', 'handle_force_rms_n',
     'torque_saturation_fraction', 'torque_saturation_fraction_max_joint',
-)
+) + ('hand_final_error_mm',) + CUP_METRICS
 
 
 def _number(value):
@@ -141,6 +158,40 @@ def _crank_metrics(series, t_s):
     return result
 
 
+def _hand_final_error_mm(series, error):
+    names = series.component_names
+    if error is None or not all(name in names for name in HAND_COMPONENTS):
+        return None
+    hand = [series.component_index(name) for name in HAND_COMPONENTS]
+    position = series.get('hand_position')
+    if position is not None and 'y_ref' in series:
+        final = np.asarray(position[-1], dtype=float) - series['y_ref'][-1, hand]
+    else:
+        final = error[-1, hand]
+    return _number(1e3 * np.linalg.norm(final))
+
+
+def _cup_metrics(series):
+    result = dict.fromkeys(CUP_METRICS)
+    tilt, cup = series.get('cup_tilt_rad'), series.metadata.get('cup')
+    if tilt is None or cup is None or not np.any(np.isfinite(tilt)):
+        return result
+    tilt_max = float(np.nanmax(tilt))
+    result['cup_tilt_max_deg'] = _number(math.degrees(tilt_max))
+    result['cup_spill_margin_deg'] = _number(
+        math.degrees(cup['spill_threshold_rad'] - tilt_max))
+    axis_tilt = series.get('cup_axis_tilt_rad')
+    if axis_tilt is not None and np.any(np.isfinite(axis_tilt)):
+        result['cup_axis_tilt_max_deg'] = _number(math.degrees(np.nanmax(axis_tilt)))
+    yaw = series.get('cup_yaw_rad')
+    if yaw is not None and np.any(np.isfinite(yaw)):
+        yaw = np.asarray(yaw, dtype=float)
+        yaw = yaw - yaw[np.flatnonzero(np.isfinite(yaw))[0]]
+        result['cup_yaw_drift_deg'] = _number(math.degrees(np.nanmax(np.abs(yaw))))
+        result['cup_yaw_final_deg'] = _number(math.degrees(yaw[-1]))
+    return result
+
+
 def experiment_metrics(series, mask=None):
     """The experiment metrics of a run (see the module docstring).
 
@@ -182,6 +233,8 @@ def experiment_metrics(series, mask=None):
         distance = np.sqrt(np.sum(error[:, hand] ** 2, axis=1))
         for key, bound in HAND_BANDS_M.items():
             metrics[key] = time_within(t_s, distance, bound)
+    metrics['hand_final_error_mm'] = _hand_final_error_mm(series, error)
+    metrics.update(_cup_metrics(series))
     metrics.update(_crank_metrics(series, t_s))
     force = series.get('handle_force_n')
     if force is not None and force.size:

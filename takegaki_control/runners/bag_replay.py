@@ -56,6 +56,7 @@ import os
 
 import numpy as np
 
+from takegaki_control.analysis.cup_tilt import with_cup_columns
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeriesBuilder
 from takegaki_control.bag import bag_info, read_bag
@@ -492,6 +493,8 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
             row['hand_position'] = model.kinematics(q_i).hand_position.copy()
         builder.append(row)
     series = builder.build()
+    if scenario.analysis.get('cup') is not None:  # the carried cup's tilt (thesis 7-3 ... 7-5)
+        series = with_cup_columns(series, model, scenario.analysis['cup'], scenario.gravity_mps2)
     series.metadata['ros'] = _ros_section(recording, schedule, stamps, scenario, mode)
     return series
 

@@ -29,6 +29,7 @@ from sim_bridge import Crank, DEVICE_SECTIONS, EmulatedArm, Plant, substep_plan
 from sim_bridge.crank_probe import handle_force_n
 from sim_bridge.stepping import DelayQueue
 
+from takegaki_control.analysis.cup_tilt import with_cup_columns
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
 from takegaki_control.errors import ConfigError
@@ -288,6 +289,8 @@ def _loop(scenario, servo, io):
     series.metadata['direct'] = io.direct
     if scenario.draws_hand_trace:
         series = _with_hand_positions(series, model)
+    if scenario.analysis.get('cup') is not None:  # the carried cup's tilt (thesis 7-3 ... 7-5)
+        series = with_cup_columns(series, model, scenario.analysis['cup'], scenario.gravity_mps2)
     series.metadata['_loop_wall_time_s'] = loop_wall_time_s
     return series
 

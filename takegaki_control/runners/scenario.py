@@ -15,6 +15,7 @@ import os
 
 import numpy as np
 
+from takegaki_control.analysis.cup_tilt import cup_config
 from takegaki_control.analysis.metrics import check_bounds, check_criterion_key
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
 from takegaki_control.law.servo_config import ServoConfig
@@ -34,7 +35,7 @@ CRANK_KEYS = ('enabled', 'radius_m', 'centre_world', 'initial_angle_rad', 'grip'
               'max_grip_offset_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg',
               'damping_nm_s_per_rad')
 CRANK_GRIPS = ('point', 'fixed')
-ANALYSIS_KEYS = ('tolerance', 'figures', 'save_series')
+ANALYSIS_KEYS = ('tolerance', 'figures', 'save_series', 'cup')
 # Sections a comparison run may override (deep-merged into the scenario).
 COMPARE_OVERRIDES = ('arm', 'servo', 'period_s', 'physics_step_s', 'duration_s',
                      'computation_delay_cycles', 'devices', 'crank', 'events')
@@ -143,7 +144,8 @@ class Scenario:
         crank: Crank keyword arguments (``sim_bridge.Crank``) or None.
         events: ``sim_bridge.EventSchedule``.
         pass_criteria: Mapping metric key -> {max, min}.
-        analysis: ``{'tolerance', 'figures', 'save_series'}``.
+        analysis: ``{'tolerance', 'figures', 'save_series', 'cup'}`` (``cup``: a
+            carried cup's ``analysis.cup_tilt.cup_config`` section, or None).
         compare: The validated ``compare`` section (raw overrides) or None.
         raw: The scenario as a plain mapping (what the file said, validated).
         source_path: File the scenario came from, or None.
@@ -318,9 +320,11 @@ class Scenario:
             tolerance = {name: float(value) for name, value in tolerance.items()}
         else:
             tolerance = finite_float('analysis.tolerance', tolerance, minimum=0.0)
+        cup = values.get('cup')
         return {'tolerance': tolerance,
                 'figures': boolean('analysis.figures', values.get('figures', True)),
-                'save_series': boolean('analysis.save_series', values.get('save_series', True))}
+                'save_series': boolean('analysis.save_series', values.get('save_series', True)),
+                'cup': None if cup is None else cup_config('analysis.cup', cup)}
 
     @staticmethod
     def _compare(values):
