@@ -18,6 +18,7 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 #: IndexError. ``takegaki run`` picks from ``runners.domains.DOMAIN_ID_POOL`` (79-101);
 #: CONTRIBUTING.md shows this table and test_ros_domains.py checks both.
 TEST_DOMAINS = {
+    'test_fig7_cup_ros.py': range(0, 1),
     'test_install.py': range(1, 5),
     'test_node_runtime.py': range(5, 8),
     'test_rosbag2_writer.py': range(8, 10),

@@ -110,6 +110,46 @@ def test_two_joints_follow_the_analytic_r_plus_jr_dynamics_with_gravity_and_cori
     np.testing.assert_allclose(arm.last_applied.joint_torque_nm, torque)
 
 
+def test_a_payload_moves_with_the_rotor_inertia_like_the_arm_s_own_links():
+    """2-link arm with a payload and J_r: q̈ = (R + R_p + J_r)⁻¹(τ − h − h_p), not bare links.
+
+    A 0.5 kg payload (sphere r = 0.02 m) at 0.3 m along link 2, attached at t = 0, from
+    rest: the acceleration over the first 1 ms substep equals the analytic arm-plus-point-
+    mass dynamics with J_r on the diagonal, within 1 % (PyBullet solves the payload's
+    constraint iteratively). Before, the payload's weight acted on the bare links through
+    its constraint: that acceleration is more than 10 times further off.
+    """
+    from sim_bridge.events import EventSchedule
+
+    q0, qd0 = np.array([0.3, -0.7]), np.zeros(2)
+    torque = np.array([4.0, -1.0])
+    rotor = np.array([0.05, 0.02])
+    mass_kg, reach_m, radius_m = 0.5, 0.3, 0.02
+    mass, bias = _two_link_dynamics(q0, qd0)
+    s1, c1 = math.sin(q0[0]), math.cos(q0[0])
+    s12, c12 = math.sin(q0[0] + q0[1]), math.cos(q0[0] + q0[1])
+    linear = np.array([[-L1 * s1 - reach_m * s12, -reach_m * s12],
+                       [L1 * c1 + reach_m * c12, reach_m * c12]])  # x and z rows of J_v
+    payload_mass = mass_kg * linear.T @ linear + 0.4 * mass_kg * radius_m ** 2 * np.ones((2, 2))
+    payload_bias = mass_kg * GRAVITY_MPS2 * linear[1]
+    expected = np.linalg.solve(mass + payload_mass + np.diag(rotor),
+                               torque - bias - payload_bias)
+    bare = np.linalg.solve(mass + np.diag(rotor), torque - bias)  # the old transform's target
+    old = np.linalg.solve(mass + payload_mass,
+                          mass @ bare + bias - bias - payload_bias)
+    dt = 1e-3
+    events = EventSchedule.from_config([{'type': 'payload', 'time_s': 0.0, 'link': 'l2',
+                                         'mass_kg': mass_kg, 'offset_m': [reach_m, 0.0, 0.0],
+                                         'radius_m': radius_m}])
+    with Plant.from_urdf_xml(TWO_JOINT_URDF, gravity_mps2=GRAVITY_MPS2, time_step_s=dt) as plant:
+        plant.reset_state(q0, qd0)
+        arm = EmulatedArm(plant, {'rotor_inertia': {'inertia_kg_m2': rotor.tolist()}}, events)
+        arm.apply(torque, dt)
+        measured = (plant.velocities - qd0) / dt
+    np.testing.assert_allclose(measured, expected, rtol=1e-2)
+    assert np.max(np.abs(old - expected)) > 10.0 * np.max(np.abs(measured - expected))
+
+
 def test_zero_rotor_inertia_leaves_the_emulated_arm_bit_identical():
     """J_r = 0 (or the section off) changes nothing: bit-identical states and records.
 

@@ -120,7 +120,7 @@ def _cup_points(model, q, offset, axis):
 
 
 def _side_axis(axis):
-    """A hand-frame unit vector normal to ``axis``: the hand axis least along it, orthogonalised."""
+    """A hand-frame unit vector normal to ``axis`` (the hand axis least along it)."""
     side = np.eye(3)[int(np.argmin(np.abs(axis)))]
     side = side - axis * float(side @ axis)
     return side / np.linalg.norm(side)
