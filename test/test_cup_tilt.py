@@ -1,6 +1,7 @@
 """Tests of takegaki_control.analysis.cup_tilt (liquid tilt of a carried cup)."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -10,6 +11,9 @@ from takegaki_control.analysis.cup_tilt import (cup_config, hand_acceleration, l
 from takegaki_control.analysis.experiment_metrics import CUP_METRICS, experiment_metrics
 from takegaki_control.analysis.time_series import TimeSeries
 from takegaki_control.errors import ConfigError, ConfigTypeError
+from takegaki_control.validation import yaml_file
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_spill_threshold_of_a_cylindrical_cup():
@@ -136,3 +140,24 @@ def test_without_cup_columns_the_cup_metrics_are_none():
     q = np.zeros((5, 2))
     metrics = experiment_metrics(_series(t_s, q, q))
     assert all(metrics[name] is None for name in CUP_METRICS)
+
+
+def test_a_scenario_names_a_bad_cup_field_and_keeps_a_good_cup_section():
+    """A scenario's analysis.cup is validated at load time (field analysis.cup.<key>).
+
+    fig7_3.yaml's cup has the 40.6 deg threshold and a unit axis; a cup without an axis is
+    refused naming ``analysis.cup.axis``; a scenario without one has no ``cup`` entry.
+    """
+    from takegaki_control.runners.scenario import Scenario
+
+    path = os.path.join(ROOT, 'config', 'scenarios', 'fig7_3.yaml')
+    cup = Scenario.from_file(path).analysis['cup']
+    assert cup['spill_threshold_rad'] == pytest.approx(math.atan(30.0 / 35.0))
+    assert np.linalg.norm(cup['axis']) == pytest.approx(1.0)
+    values = yaml_file('scenario', path)
+    del values['analysis']['cup']['axis']
+    with pytest.raises(ConfigError) as error:
+        Scenario.from_dict(values, base_dir=os.path.dirname(path))
+    assert error.value.field == 'analysis.cup.axis'
+    del values['analysis']['cup']
+    assert 'cup' not in Scenario.from_dict(values, base_dir=os.path.dirname(path)).analysis

@@ -144,8 +144,8 @@ class Scenario:
         crank: Crank keyword arguments (``sim_bridge.Crank``) or None.
         events: ``sim_bridge.EventSchedule``.
         pass_criteria: Mapping metric key -> {max, min}.
-        analysis: ``{'tolerance', 'figures', 'save_series', 'cup'}`` (``cup``: a
-            carried cup's ``analysis.cup_tilt.cup_config`` section, or None).
+        analysis: ``{'tolerance', 'figures', 'save_series'}``, plus ``cup`` (a
+            carried cup's ``analysis.cup_tilt.cup_config`` section) if given.
         compare: The validated ``compare`` section (raw overrides) or None.
         raw: The scenario as a plain mapping (what the file said, validated).
         source_path: File the scenario came from, or None.
@@ -320,11 +320,13 @@ class Scenario:
             tolerance = {name: float(value) for name, value in tolerance.items()}
         else:
             tolerance = finite_float('analysis.tolerance', tolerance, minimum=0.0)
-        cup = values.get('cup')
-        return {'tolerance': tolerance,
-                'figures': boolean('analysis.figures', values.get('figures', True)),
-                'save_series': boolean('analysis.save_series', values.get('save_series', True)),
-                'cup': None if cup is None else cup_config('analysis.cup', cup)}
+        analysis = {
+            'tolerance': tolerance,
+            'figures': boolean('analysis.figures', values.get('figures', True)),
+            'save_series': boolean('analysis.save_series', values.get('save_series', True))}
+        if values.get('cup') is not None:
+            analysis['cup'] = cup_config('analysis.cup', values['cup'])
+        return analysis
 
     @staticmethod
     def _compare(values):
