@@ -22,7 +22,8 @@ velocity-product terms left out), so it moves with the rotors too. Other
 forces PyBullet adds inside the step act against the arm's inertia without
 J_r: constraint forces of joint limits and the crank grip, external
 disturbances and the URDF's joint damping (off by default). The rotor is
-modelled on the joint side of the transmission (as friction is); backlash separates the drive's own small motor-side inertia
+modelled on the joint side of the transmission (as friction is); backlash
+separates the drive's own small motor-side inertia
 (``backlash.motor_inertia_kgm2``), not this one.
 
 It is the arm, not an imperfection of its hardware: a comparison run on
