@@ -32,7 +32,7 @@
 # AttachedPayload.joint_space_terms). Before, a payload acted on the bare
 # links through its constraint: on the wrist J_r6 / R_66 = 40, so the cup's
 # weight was 40 times too strong against the servo and tipped the cup in
-# 0.3 s whatever the gains (an earlier draft: "the capped orientation
+# 0.3 s with every gain set we tried (an earlier draft: "the capped orientation
 # stiffness could not hold the cup's moment"). Without J_r at all, the
 # cup tips too (test_fig7_cup.py): the bare wrist (R_e6 = 0.0077 kg m^2)
 # allows at 50 ms with the delay only ~0.2 N m/rad of stiffness against the
@@ -46,14 +46,14 @@
 #   wrist unstable);
 # - W on (e2x, e2y) = (10, 3), e3x 0: e2x is turned by joints 2, 4, 6 (heavy
 #   with J_r), e2y mostly by joint 5 (R_e5 = 0.061 kg m^2), whose stiffness
-#   must stay near R_e5 (0.4 / P)^2 = 3.9 N m/rad (W = 5 on e2y flips the
-#   cup, 1.5 lets it drift to 9 deg); 10 on e2x holds the cup's 0.15 N m
+#   we keep below R_e5 (0.4 / P)^2 = 3.9 N m/rad (W = 10 on e2y flipped the
+#   cup, 1.5 let it drift to 9 deg); 10 on e2x holds the cup's 0.15 N m
 #   within 1 deg;
 # - Q1_i = 0.3 R_e,i / P, R_e,i = 1 / ((R + J_r)^-1)_ii at x(0) = (2.00, 1.62,
 #   0.24, 2.18, 0.061, 0.306) kg m^2: the damping bound of fig7_2.yaml's
-#   rule (0.2 R_e / P made joint 5 unstable); Q2 the thesis's;
-# - S = W / 2 per s on (x, y, z) (the thesis's W / 10 left the hand stuck
-#   in friction 16 mm off at 15 s), W / 4 on (e2x, e2y) (the thesis had
+#   rule (0.2 R_e / P made the wrist unstable); Q2 the thesis's;
+# - S = W / 2 per s on (x, y, z) (W / 4 left the hand stuck in friction
+#   16 mm off at 15 s; the thesis's is W / 10), W / 4 on (e2x, e2y) (it had
 #   none: its cup stayed tilted by moment / W).
 #
 # Ours (test/test_fig7_cup.py; metrics.json of `takegaki run
@@ -65,7 +65,9 @@
 # (the thesis: 2-5 mm): Coulomb friction of 1 N m at joints 1, 2 is ~2.5 N
 # at the hand, 25 mm of W e, and the integral breaks it away slowly; our
 # aim of < 0.5 mm is met on ideal hardware only (strict xfail emulated).
-# Without the integral's help the ramp lags: 84 mm (x) at T.
+# Run on to 60 s the emulated hand hunts slowly (period ~40 s, shrinking):
+# 6 mm at 30 s, through 0.3 mm at 52 s, 2.7 mm at 60 s.
+# The ramp lags the reference: x by up to 84 mm, 74 mm at T (the thesis too).
 name: fig7_3
 description: >-
   Fig. 7-3: Ca.C.S. carries a cup (0.3 kg, in the plant only) by (-18, 17, 4) cm
