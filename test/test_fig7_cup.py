@@ -113,7 +113,7 @@ def test_fig7_3_carries_the_cup_without_spilling_while_the_yaw_drifts():
     assert experiment['torque_saturation_fraction'] == 0.0
     moved = series['hand_position'][-1] - series['hand_position'][0]
     np.testing.assert_allclose(moved, DELTA_M[:3], atol=0.04)
-    # without the cup's moment about the hand, the tilt is the dynamics' alone
+    # the metric is the largest sample of the series' liquid-tilt column
     assert np.max(np.degrees(series['cup_tilt_rad'])) == pytest.approx(
         experiment['cup_tilt_max_deg'])
 
