@@ -67,6 +67,9 @@
 # aim of < 0.5 mm is met on ideal hardware only (strict xfail emulated).
 # Run on to 60 s the emulated hand hunts slowly (period ~40 s, shrinking):
 # 6 mm at 30 s, through 0.3 mm at 52 s, 2.7 mm at 60 s.
+# Note 0.5 mm is below one potentiometer step at the hand (pi/2048 rad x
+# ~0.55 m from joints 1, 2 = 0.8 mm): the integral holds the readings, and
+# the true hand may sit up to half a step per joint away from them.
 # The ramp lags the reference: x by up to 84 mm, 74 mm at T (the thesis too).
 name: fig7_3
 description: >-
