@@ -608,23 +608,14 @@ def test_cup_tilt_figure_draws_the_tilt_against_the_spill_threshold():
     assert len(above.get_xdata()) == int(np.sum(tilt > threshold))
 
 
-def test_cup_tilt_is_computed_from_the_hand_orientation():
-    """Without cup_tilt_rad: the hand's rotation, its acceleration and the cup axis give the tilt.
-
-    A cup held upright, accelerating at a = 2 m/s^2 along x: tilt atan(a / g).
-    """
-    t = np.linspace(0.0, 1.0, 101)
-    hand = np.column_stack([0.5 * 2.0 * t ** 2, np.zeros_like(t), np.zeros_like(t)])
-    rotation = np.repeat(np.eye(3)[None], t.size, axis=0)
-    series = TimeSeries({'t_s': t, 'y': hand[:, :1], 'y_ref': hand[:, :1],
-                         'hand_position': hand, 'hand_rotation': rotation}, ('x',))
-    info = FigureInfo(cup_axis_hand=(0.0, 0.0, 1.0), cup_spill_threshold_rad=0.5)
-    tilt = cup_tilt(series, info)
-    assert tilt.shape == t.shape
-    # numpy.gradient is one-sided at the two ends of each pass: the interior is exact
-    assert tilt[2:-2] == pytest.approx(np.full(t.size - 4, math.atan(2.0 / 9.8)))
-    assert cup_tilt(series, FigureInfo()) is None
+def test_cup_tilt_comes_from_the_series_column_only():
+    """The figure draws the cup_tilt_rad column the runner and the replay add; none without it."""
+    t = np.linspace(0.0, 1.0, 11)
+    series = TimeSeries({'t_s': t, 'y': t[:, None], 'y_ref': t[:, None]}, ('x',))
     assert cup_tilt(series) is None
+    cupped = TimeSeries({'t_s': t, 'y': t[:, None], 'y_ref': t[:, None],
+                         'cup_tilt_rad': 0.1 * t}, ('x',))
+    assert np.allclose(cup_tilt(cupped), 0.1 * t)
 
 
 def test_summary_gets_an_experiment_row_with_the_crank_or_the_gains():
@@ -637,40 +628,23 @@ def test_summary_gets_an_experiment_row_with_the_crank_or_the_gains():
     assert not [title for title in titles if 'crank' in title or 'adaptive' in title]
 
 
-class _WithCup:
-    """A scenario carrying a cup: the real scenario with a ``cup`` section added."""
-
-    def __init__(self, scenario, cup):
-        self._scenario = scenario
-        self.cup = cup
-
-    def __getattr__(self, name):
-        return getattr(self._scenario, name)
-
-
-def test_a_cup_scenario_gets_the_tilt_from_the_hand_orientation(tmp_path):
-    """scenario.cup: with_hand_trace adds hand_rotation from q; cup_tilt.png with the threshold.
-
-    The hand hangs still (q constant): the cup's axis is the hand's, so the
-    liquid's tilt is the angle between that axis and the vertical.
-    """
-    real = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_5.yaml'))
-    cup = {'radius_m': 0.03, 'height_m': 0.1, 'fill_m': 0.07, 'axis_hand': [0.0, 0.0, 1.0]}
-    scenario = _WithCup(real, cup)
-    count = 50
-    q = np.repeat(np.asarray(real.initial_positions, dtype=float)[None], count, axis=0)
-    names = real.component_names
-    series = TimeSeries({'t_s': np.arange(count) * 0.01, 'q': q,
-                         'y': np.zeros((count, len(names))),
-                         'y_ref': np.zeros((count, len(names)))}, names, real.model.joint_names,
-                        {'scenario': 'cup'})
-    traced = with_hand_trace(series, scenario)
-    rotation = real.model.kinematics(q[0]).hand_rotation
-    assert np.allclose(traced['hand_rotation'], rotation)
-    assert 'hand_rotation' not in with_hand_trace(series, real)
+def test_a_cup_scenario_draws_its_tilt_against_its_spill_threshold(tmp_path):
+    """fig7_3's analysis.cup sets the threshold; a run with cup_tilt_rad gets cup_tilt.png."""
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig7_3.yaml'))
+    cup = scenario.analysis['cup']
     info = FigureInfo.from_scenario(scenario)
-    assert info.cup_spill_threshold_rad == pytest.approx(spill_threshold_rad(0.03, 0.1, 0.07))
-    tilt = math.acos(np.clip(rotation[2, 2], -1.0, 1.0))  # cup axis (0, 0, 1) vs world up
-    assert cup_tilt(traced, info) == pytest.approx(np.full(count, tilt), abs=1e-9)
+    assert info.cup_spill_threshold_rad == pytest.approx(
+        spill_threshold_rad(cup['radius_m'], cup['height_m'], cup['fill_m']))
+    count = 50
+    q = np.repeat(np.asarray(scenario.initial_positions, dtype=float)[None], count, axis=0)
+    names = scenario.component_names
+    columns = {'t_s': np.arange(count) * 0.05, 'q': q, 'y': np.zeros((count, len(names))),
+               'y_ref': np.zeros((count, len(names))),
+               'cup_tilt_rad': np.linspace(0.0, 0.2, count)}
+    series = TimeSeries(columns, names, scenario.model.joint_names, {'scenario': 'fig7_3'})
     metrics = write_run_outputs(series, str(tmp_path), scenario)
     assert 'cup_tilt.png' in metrics['figures']
+    del columns['cup_tilt_rad']
+    bare = TimeSeries(columns, names, scenario.model.joint_names, {'scenario': 'fig7_3'})
+    bare_metrics = write_run_outputs(bare, str(tmp_path / 'bare'), scenario)
+    assert 'cup_tilt.png' not in bare_metrics['figures']

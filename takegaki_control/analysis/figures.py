@@ -88,8 +88,6 @@ class FigureInfo:
             off (Fig. 7-8: T/2 of the reference), s, or None.
         cup_spill_threshold_rad: Liquid tilt at which the carried cup spills,
             rad, or None (no cup).
-        cup_axis_hand: (3,) the cup's opening direction in the hand frame, to
-            compute its tilt from the hand's orientation, or None.
     """
 
     scenario: str = ''
@@ -108,7 +106,6 @@ class FigureInfo:
     crank_radius_m: float = None
     k3_cutoff_s: float = None
     cup_spill_threshold_rad: float = None
-    cup_axis_hand: tuple = None
 
     @classmethod
     def from_series(cls, series, metrics=None, tolerance=DEFAULT_TOLERANCE):
@@ -118,7 +115,7 @@ class FigureInfo:
             series: ``TimeSeries`` (metadata ``scenario``, ``description``,
                 optional ``effort_limits_nm``, ``crank`` = ``{centre_world,
                 radius_m}``, ``k3_cutoff_s``, ``cup`` = ``{spill_threshold_rad}``
-                or ``{radius_m, height_m, fill_m}``, optional ``axis_hand``).
+                or ``{radius_m, height_m, fill_m}``).
             metrics: Output of ``compute_metrics`` (with ``compare``), or None.
             tolerance: Scalar or mapping component -> band, task units.
         """
@@ -175,7 +172,7 @@ class FigureInfo:
                    caption=caption,
                    effort_limits_nm=tuple(float(v) for v in limits), limit_source=source,
                    **_crank(scenario), k3_cutoff_s=cutoff,
-                   **_cup(getattr(scenario, 'cup', None)),
+                   **_cup(scenario.analysis.get('cup')),
                    **_from_metrics(scenario.component_names, metrics,
                                    scenario.analysis['tolerance']))
 
@@ -205,17 +202,15 @@ def _crank(scenario):
 
 
 def _cup(cup):
-    """Spill threshold and cup axis of a cup mapping (``spill_threshold_rad`` or geometry)."""
+    """Spill threshold of a cup mapping (``spill_threshold_rad`` or its geometry)."""
     if not cup:
-        return {'cup_spill_threshold_rad': None, 'cup_axis_hand': None}
+        return {'cup_spill_threshold_rad': None}
     from takegaki_control.analysis.cup_tilt import spill_threshold_rad
 
     threshold = cup.get('spill_threshold_rad')
     if threshold is None and all(key in cup for key in ('radius_m', 'height_m', 'fill_m')):
         threshold = spill_threshold_rad(cup['radius_m'], cup['height_m'], cup['fill_m'])
-    axis = cup.get('axis_hand')
-    return {'cup_spill_threshold_rad': None if threshold is None else float(threshold),
-            'cup_axis_hand': None if axis is None else tuple(float(v) for v in axis)}
+    return {'cup_spill_threshold_rad': None if threshold is None else float(threshold)}
 
 
 def _from_metrics(names, metrics, tolerance):
@@ -880,34 +875,26 @@ def _draw_gain(axis, series, name, info, compare=None, labels=('run', 'compare')
     _legend(axis, ncols=2 if values.shape[1] > 3 else 1)
 
 
-def cup_tilt(series, info=None):
+def cup_tilt(series):
     """Tilt of the liquid surface in the carried cup per sample, rad, or None.
 
-    The series's ``cup_tilt_rad`` column, else, with the hand's orientation
-    (``hand_rotation``, (N, 3, 3), hand frame to world), ``hand_position`` and
-    the cup's axis in the hand frame (``info.cup_axis_hand``), the quasi-static
-    tilt of ``cup_tilt.liquid_tilt_rad``.
+    The series's ``cup_tilt_rad`` column, which the in-process runner and the
+    bag replay add with ``cup_tilt.with_cup_columns`` when the scenario has
+    an ``analysis.cup``.
     """
     if 'cup_tilt_rad' in series:
         return np.asarray(series['cup_tilt_rad'], dtype=float)
-    if (info is None or info.cup_axis_hand is None or 'hand_rotation' not in series
-            or 'hand_position' not in series or len(series) < 3):
-        return None
-    from takegaki_control.analysis.cup_tilt import hand_acceleration, liquid_tilt_rad
-
-    rotation = np.asarray(series['hand_rotation'], dtype=float)
-    axis_world = rotation @ np.asarray(info.cup_axis_hand, dtype=float)
-    return liquid_tilt_rad(axis_world, hand_acceleration(series.t_s, series['hand_position']))
+    return None
 
 
 def _draw_cup_tilt(axis, series, info, compare=None, labels=('run', 'compare')):
     """The liquid's tilt in the cup, degrees, against the spill threshold."""
     if compare is not None:
-        other = cup_tilt(compare, info)
+        other = cup_tilt(compare)
         if other is not None:
             axis.plot(compare.t_s, np.degrees(other), color=COMPARE_COLOUR, linewidth=2.6,
                       alpha=0.7, label=labels[1])
-    tilt = np.degrees(cup_tilt(series, info))
+    tilt = np.degrees(cup_tilt(series))
     peak = float(np.nanmax(tilt)) if np.any(np.isfinite(tilt)) else math.nan
     axis.plot(series.t_s, tilt, color='C0', linewidth=1.2,
               label=f'liquid tilt (peak {peak:.3g}°)')
@@ -1073,8 +1060,8 @@ def gains_figure(series, compare=None, labels=('run', 'compare'), info=None):
 def cup_tilt_figure(series, compare=None, labels=('run', 'compare'), info=None):
     """The liquid's tilt in the carried cup against the spill threshold (Figs. 7-3 … 7-5).
 
-    Needs ``cup_tilt_rad``, or hand orientation and ``info.cup_axis_hand``
-    (:func:`cup_tilt`); the threshold is ``info.cup_spill_threshold_rad``.
+    Needs ``cup_tilt_rad`` (:func:`cup_tilt`); the threshold is
+    ``info.cup_spill_threshold_rad``.
 
     Returns:
         matplotlib.figure.Figure
@@ -1089,7 +1076,7 @@ def cup_tilt_figure(series, compare=None, labels=('run', 'compare'), info=None):
 
 
 def _has_cup(series, info):
-    tilt = cup_tilt(series, info)
+    tilt = cup_tilt(series)
     return tilt is not None and bool(np.any(np.isfinite(tilt)))
 
 

@@ -113,9 +113,7 @@ def with_hand_trace(series, scenario):
     where the reference maps to the hand without inverse kinematics: a
     joint servo system (the hand at M^-1 y_ref) or Cartesian x, y
     components (z NaN unless given). A circle keeps its ``xy_reference``
-    metadata. With a cup (``scenario.cup``, §7.4(2)) also ``hand_rotation``
-    (N, 3, 3), for the cup's liquid tilt (``figures.cup_tilt``). The saved
-    series is not changed.
+    metadata. The saved series is not changed.
 
     Args:
         series: ``TimeSeries`` of the run (``q`` needed for ``hand_position``).
@@ -129,9 +127,7 @@ def with_hand_trace(series, scenario):
 
     model = scenario.model
     columns = {}
-    shapes = {'hand_position': (3,), 'hand_rotation': (3, 3)}
-    if not getattr(scenario, 'cup', None):
-        del shapes['hand_rotation']  # only a carried cup needs the hand's orientation
+    shapes = {'hand_position': (3,)}
     wanted = [name for name in shapes if name not in series]
     q = series.get('q')
     if (wanted and q is not None and q.ndim == 2 and q.shape[1] == model.dof
