@@ -52,6 +52,8 @@ def _print_run_summary(metrics, out_dir):
     if ros.get('real_time_factor') is not None:
         print(f"  {ros['mode']} over ROS: {ros['real_time_factor']:.3g} x real time "
               f"({ros['cycles_recorded']} cycles in {ros['wall_time_s']:.3g} s)")
+    if metrics.get('run', {}).get('loop'):
+        print(f"  loop: {metrics['run']['loop']}")
     for name, component in metrics['components'].items():
         print(f"  {name:>8}: final error {_number(component['final_error'])}, "
               f"max error {_number(component['max_error'])}, "

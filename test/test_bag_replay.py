@@ -75,8 +75,11 @@ def adaptive_names(components):
 
 def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=(),
            amplifier=None, torque=None, mode='lockstep', true_state=False, reading_offset=0.0,
-           bridge_status=BRIDGE_STATUS):
+           bridge_status=BRIDGE_STATUS, dropped=(), bridge_counts=None):
     """Write the bag of ``series`` as the three nodes would; ``events``: (log ns, message).
+
+    ``dropped``: (topic, step) pairs left out (an unanswered state, a lost
+    message); ``bridge_counts``: counters added to the bridge's last status.
 
     With ``true_state`` the true q, q_dot go to /bridge/true_joint_states and
     /joint_states carries q + ``reading_offset`` (a potentiometer's reading).
@@ -94,7 +97,16 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
         custom[CUSTOM_DATA_SCENARIO_PATH] = scenario.source_path or ''
     torques = series['torque'] if torque is None else torque
     pending = sorted(events, key=lambda event: event[0])
+    dropped = set(dropped)
     with Rosbag2Writer(bag_dir, custom_data=custom) as writer:
+        write_message = writer.write_message
+
+        def write(topic, message, log_ns):
+            stamp = message['header']['stamp']
+            if (topic, (stamp['sec'] * 10**9 + stamp['nanosec']) // period_ns) in dropped:
+                return
+            write_message(topic, message, log_ns)
+
         for topic, type_name in TYPES.items():
             writer.add_topic(topic, type_name)
         samples = []
@@ -106,7 +118,7 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
                 writer.write_message(topic, message, log_ns)
             q, q_dot = series['q'][k], series['q_dot'][k]
             if true_state:
-                writer.write_message('/bridge/true_joint_states', {
+                write('/bridge/true_joint_states', {
                     'header': _header(t_ns), 'name': joints, 'position': list(q),
                     'velocity': list(q_dot)}, t_ns + 2)
             state = {'header': _header(t_ns), 'name': shuffled,
@@ -115,28 +127,30 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
             command = {'header': _header(t_ns), 'name': joints,
                        'effort': [float(v) for v in torques[k]]}
             # The answer is logged before its state; a watchdog command repeats the stamp.
-            writer.write_message('/joint_commands', command, t_ns + 1)
-            writer.write_message('/joint_states', state, t_ns + 2)
+            write('/joint_commands', command, t_ns + 1)
+            write('/joint_states', state, t_ns + 2)
             if k == 10:
                 junk = dict(command, effort=[99.0] * len(joints))
-                writer.write_message('/joint_commands', junk, t_ns + 3)
-            writer.write_message('/servo/task_state', {
+                write('/joint_commands', junk, t_ns + 3)
+            write('/servo/task_state', {
                 'header': _header(t_ns), 'name': names, 'position': list(series['y'][k]),
                 'velocity': list(series['y_dot'][k])}, t_ns + 4)
-            writer.write_message('/servo/reference', {
+            write('/servo/reference', {
                 'header': _header(t_ns), 'name': names, 'position': list(series['y_ref'][k]),
                 'velocity': list(series['y_ref_dot'][k]),
                 'effort': list(series['y_ref_ddot'][k])}, t_ns + 5)
             if 'K1' in series:
                 values = np.concatenate([series[gain][k].ravel() for gain in
                                          ('K1', 'K2', 'K3', 'k')])
-                writer.write_message('/servo/adaptive_gains', {
+                write('/servo/adaptive_gains', {
                     'header': _header(t_ns), 'name': adaptive_names(names),
                     'position': [float(v) for v in values]}, t_ns + 5)
             samples.append(f'{k}:{latency_us(k):.1f}')
             if k % 50 == 49 or k == len(series) - 1:
                 values = {'mode': mode, 'step': str(k), 'sim_time_s': repr(t_ns * 1e-9),
                           'latency_samples_us': ' '.join(samples), 'wall_time_s': '2.0'}
+                if k == len(series) - 1:
+                    values.update({key: str(v) for key, v in (bridge_counts or {}).items()})
                 if amplifier:
                     values['amplifier_saturated_steps'] = ' '.join(
                         f'{step}:{bits}' for step, bits in amplifier.items())
@@ -357,3 +371,70 @@ def test_true_state_is_preferred_to_the_readings(run, tmp_path):
                                     true_state=True, reading_offset=0.01), scenario)
     np.testing.assert_array_equal(replay['q'], series['q'])
     np.testing.assert_array_equal(replay['q_dot'], series['q_dot'])
+
+
+#: Steps the servo never answered (no command, task state or reference) in the gap tests.
+UNANSWERED = (3, 4, 5, 40, 41, 120)
+#: Steps whose reference the recorder lost (answered, but the error is unknown).
+REFERENCE_LOST = (60, 61)
+#: Steps whose task state was not published (answered; y comes from the state).
+TASK_STATE_LOST = (80, 81, 82)
+
+
+def _gap_bag(bag_dir, scenario, series):
+    dropped = [(topic, k) for k in UNANSWERED
+               for topic in ('/joint_commands', '/servo/task_state', '/servo/reference')]
+    dropped += [('/servo/reference', k) for k in REFERENCE_LOST]
+    dropped += [('/servo/task_state', k) for k in TASK_STATE_LOST]
+    return record(bag_dir, scenario, series, mode='realtime', dropped=dropped,
+                  bridge_counts={'missed_cycles': 7, 'late_commands': 2})
+
+
+def test_unanswered_cycles_leave_every_metric_finite_and_are_counted(run, tmp_path):
+    """A real-time bag with unanswered states and lost messages: no metric turns None.
+
+    The metrics are the in-process run's over the cycles known in full; the
+    loop's losses are counted (states, answers, the bridge's missed steps) and
+    said in one sentence. Before, the unanswered cycles' missing torque made
+    ``finite`` false and ``max_abs_torque_nm`` null.
+    """
+    scenario, series = run
+    replay = series_from_bag(_gap_bag(tmp_path / 'bag', scenario, series), scenario)
+    tolerance = scenario.analysis['tolerance']
+    metrics = compute_metrics(replay, tolerance)
+    keep = np.ones(len(series), dtype=bool)
+    keep[list(UNANSWERED + REFERENCE_LOST)] = False
+    expected = compute_metrics(series.select(keep), tolerance)
+    assert metrics['components'] == expected['components']
+    run_metrics = metrics['run']
+    assert run_metrics['finite'] is True
+    for key in ('max_abs_torque_nm', 'effort_saturation_fraction', 'lyapunov_max_increase',
+                'duration_s'):
+        assert run_metrics[key] == expected['run'][key], key
+    assert run_metrics['cycles_total'] == len(series)
+    assert run_metrics['cycles_answered'] == len(series) - len(UNANSWERED)
+    assert run_metrics['cycles_unanswered'] == len(UNANSWERED)
+    assert run_metrics['cycles_analysed'] == int(np.count_nonzero(keep))
+    assert run_metrics['steps_missed'] == 7
+    assert run_metrics['cycles_unanswered_fraction'] == len(UNANSWERED) / len(series)
+    statement = run_metrics['loop']
+    assert f'answered {len(series) - len(UNANSWERED)} of {len(series)} states' in statement
+    assert 'missed 7 steps' in statement and '2 commands came late' in statement
+    assert f'over the {int(np.count_nonzero(keep))} cycles' in statement
+
+
+def test_a_cycle_without_task_state_takes_y_from_the_recorded_state(run, tmp_path):
+    """Task state not recorded for a cycle (not published, or lost): y, y_dot come from q.
+
+    With ideal devices the servo's y is phi of the true q, so the rebuilt
+    values equal the in-process ones to rounding, and the cycle keeps its error.
+    """
+    scenario, series = run
+    replay = series_from_bag(_gap_bag(tmp_path / 'bag', scenario, series), scenario)
+    rows = list(TASK_STATE_LOST)
+    np.testing.assert_allclose(replay['y'][rows], series['y'][rows], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(replay['y_dot'][rows], series['y_dot'][rows], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(replay['error'][rows], series['error'][rows], rtol=0,
+                               atol=1e-12)
+    assert replay['answered'][rows].all()
+    assert not replay['answered'][list(UNANSWERED)].any()

@@ -269,3 +269,70 @@ def test_use_sim_time_set_mid_run_is_refused_and_the_bag_keeps_one_time_base(tmp
     assert len(log_times) == 2 * COUNT
     started_ns = time.time_ns() - 3600 * 10**9  # within the last hour: system time throughout
     assert min(log_times) > started_ns
+
+
+CLOCK_BASE_S = 1000  # clock times no system clock can give
+
+
+def clock_message(i):
+    """A rosgraph_msgs/Clock at ``CLOCK_BASE_S + i`` s (+ i µs)."""
+    from rosgraph_msgs.msg import Clock
+    message = Clock()
+    message.clock.sec = CLOCK_BASE_S + i
+    message.clock.nanosec = 1000 * i
+    return message
+
+
+def clock_ns(i):
+    """The time of ``clock_message(i)``, ns."""
+    return (CLOCK_BASE_S + i) * 10**9 + 1000 * i
+
+
+def test_sim_time_recorder_takes_its_time_from_the_recorded_clock_and_writes_raw_cdr(tmp_path):
+    """With use_sim_time the recorder's only /clock subscription is the recording one.
+
+    rclpy's time source subscribed /clock a second time (a message per cycle
+    for the recorder alone). Log times are sim time from the recorded /clock:
+    each /clock message is logged at its own time, each state at one of the
+    clock times published; the MCAP payload of each state is the byte-exact
+    CDR rclpy serializes for it.
+    """
+    from mcap.reader import make_reader
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    bag_dir = tmp_path / 'bag'
+    domain_id = DOMAINS[3]  # its other test ends before any DDS traffic
+    process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}',
+                             'use_sim_time:=true', 'topics:=[/clock, /joint_states]')
+    qos = QoSProfile(depth=2 * COUNT, reliability=ReliabilityPolicy.RELIABLE)
+    try:
+        with ros_node(domain_id) as (node, executor):
+            clock = node.create_publisher(Clock, '/clock', qos)
+            states = node.create_publisher(JointState, STATE_TOPIC, qos)
+            wait_matched(node, [clock, states], process)
+            time.sleep(1.0)  # let the graph show every subscription the recorder holds
+            clock_readers = [info for info in node.get_subscriptions_info_by_topic('/clock')
+                             if info.node_name == 'recorder']
+            for i in range(COUNT):
+                clock.publish(clock_message(i))
+                assert clock.wait_for_all_acked(Duration(seconds=10))
+                states.publish(joint_state(i))
+            assert all_acked(clock, states)
+            process.send_signal(signal.SIGINT)
+            code, stderr = finish(process)
+    finally:
+        stop(process)
+    assert code == 0, stderr
+    assert len(clock_readers) == 1, clock_readers
+    logged = {'/clock': [], STATE_TOPIC: []}
+    for topic, log_time, _ in read_bag(bag_dir, topics=list(logged)):
+        logged[topic].append(log_time)
+    assert logged['/clock'] == [clock_ns(i) for i in range(COUNT)]
+    assert len(logged[STATE_TOPIC]) == COUNT
+    assert set(logged[STATE_TOPIC]) <= {clock_ns(i) for i in range(COUNT)}
+    payloads = []
+    with open(bag_dir / 'bag_0.mcap', 'rb') as stream:
+        for _, channel, message in make_reader(stream).iter_messages(topics=[STATE_TOPIC]):
+            payloads.append(message.data)
+    assert payloads == [serialize_message(joint_state(i)) for i in range(COUNT)]

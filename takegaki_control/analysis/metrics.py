@@ -24,6 +24,18 @@ or else with a latency over the servo period), plus ``max_abs_torque_nm``,
 experiment metrics of ``experiment_metrics.py``). A metric that the series cannot
 give (no such column) is None.
 
+Gaps (a real-time run over ROS): a series with an ``answered`` column (bag
+replay) may hold states the servo did not answer, or cycles some of whose
+messages the recorder did not get. Every metric above is then computed over
+the *analysed* cycles, those with the answer, the task value and the
+reference known, and the loop's losses are counted, never turned into None:
+``cycles_total`` (states the bridge published, from the series' ``loop``
+metadata, else the samples), ``cycles_answered``, ``cycles_unanswered``,
+``cycles_analysed``, ``steps_missed`` (the bridge's real-time ticks that came
+too late; 0 when the series says nothing of it), ``cycles_unanswered_fraction``
+and ``steps_missed_fraction`` (of ``cycles_total``), and ``loop`` (one sentence
+saying plainly what the loop lost and what the metrics cover).
+
 Pass criteria map a metric key to bounds ``{max: v}`` and/or ``{min: v}``.
 Keys: ``<component>.<metric>``, ``*.<metric>`` (every component), a run
 metric (``lyapunov_max_increase``, ``cycle.p99_s``,
@@ -44,6 +56,8 @@ COMPONENT_METRICS = ('rms_error', 'max_error', 'final_error', 'settling_time_s',
 RUN_METRICS = (
     'duration_s', 'effort_saturation_fraction', 'lyapunov_max_increase', 'cycle.p50_s',
     'cycle.p99_s', 'cycle.max_s', 'missed_cycles', 'max_abs_torque_nm', 'finite',
+    'cycles_total', 'cycles_answered', 'cycles_unanswered', 'cycles_analysed', 'steps_missed',
+    'cycles_unanswered_fraction', 'steps_missed_fraction',
 ) + tuple(f'adaptive_change.{gain}.{kind}' for gain in ADAPTIVE_GAINS
           for kind in ('absolute', 'relative')) + tuple(
     f'experiment.{name}' for name in EXPERIMENT_METRICS)  # §7.4 (experiment_metrics.py)
@@ -167,6 +181,78 @@ def _adaptive_change(series, mask):
     return change
 
 
+def analysed_cycles(series):
+    """Boolean (N,): the samples the metrics use; all of them unless ``answered`` is a column.
+
+    With an ``answered`` column: answered, and with a finite task error (the
+    task value and the reference both known).
+    """
+    analysed = np.ones(len(series), dtype=bool)
+    if 'answered' not in series:
+        return analysed
+    analysed &= series['answered']
+    if 'y_ref' in series and ('error' in series or 'y' in series):
+        analysed &= np.all(np.isfinite(series.task_error()), axis=1)
+    elif 'y' in series:
+        analysed &= np.all(np.isfinite(series['y']), axis=1)
+    return analysed
+
+
+def _percent(part, whole):
+    return f'{100.0 * part / whole:.2g} %' if whole else '0 %'
+
+
+def loop_metrics(series, mask, analysed):
+    """The loop's counts (see the module docstring) and the sentence saying them.
+
+    Args:
+        series: ``TimeSeries``; its ``metadata['loop']`` (bag replay) gives the
+            states published, the mode and the bridge's counters.
+        mask: Boolean (N,) statistics window.
+        analysed: Boolean (N,) from :func:`analysed_cycles`.
+    """
+    loop = series.metadata.get('loop') or {}
+    whole = bool(np.all(mask))
+    if 'answered' in series:
+        answered = int(np.count_nonzero(series['answered'][mask]))
+    else:
+        answered = int(np.count_nonzero(mask))
+    total = int(np.count_nonzero(mask))
+    if whole and isinstance(loop.get('states_published'), int):
+        total = max(total, loop['states_published'])
+    steps_missed = loop.get('steps_missed') if whole else None
+    steps_missed = steps_missed if isinstance(steps_missed, int) else 0
+    analysed_count = int(np.count_nonzero(analysed & mask))
+    unanswered = total - answered
+    counts = {
+        'cycles_total': total, 'cycles_answered': answered, 'cycles_unanswered': unanswered,
+        'cycles_analysed': analysed_count, 'steps_missed': steps_missed,
+        'cycles_unanswered_fraction': unanswered / total if total else 0.0,
+        'steps_missed_fraction': steps_missed / total if total else 0.0,
+    }
+    mode = loop.get('mode') or series.metadata.get('mode') or series.metadata.get('source')
+    prefix = f'{mode}: ' if mode else ''
+    if unanswered:
+        answers = (f'the servo answered {answered} of {total} states ({unanswered} '
+                   f'unanswered, {_percent(unanswered, total)})')
+    else:
+        answers = f'the servo answered every one of the {total} states'
+    if steps_missed:
+        late = loop.get('late_commands') if whole else None
+        late = f', {late} commands came late' if isinstance(late, int) and late else ''
+        steps = (f'the bridge missed {steps_missed} steps ({_percent(steps_missed, total)} of '
+                 f'the cycles){late}')
+    else:
+        steps = 'the bridge missed no step'
+    if analysed_count == total:
+        cover = 'the metrics cover every cycle'
+    else:
+        cover = (f'the metrics are over the {analysed_count} cycles whose answer, task value '
+                 'and reference are known')
+    counts['loop'] = f'{prefix}{answers}; {steps}; {cover}.'
+    return counts
+
+
 def compute_metrics(series, tolerance=DEFAULT_TOLERANCE, window_s=None, period_s=None):
     """Metrics of a run (see the module docstring).
 
@@ -185,6 +271,10 @@ def compute_metrics(series, tolerance=DEFAULT_TOLERANCE, window_s=None, period_s
         mask = (t_s >= window_s[0]) & (t_s <= window_s[1])
     if period_s is None:
         period_s = series.metadata.get('period_s')
+    analysed = analysed_cycles(series)
+    counts = loop_metrics(series, mask, analysed)
+    if not np.all(analysed):  # gaps: the statistics over the cycles known in full
+        series, mask, t_s = series.select(analysed), mask[analysed], t_s[analysed]
     components = {name: component_metrics(series, name, _tolerance(tolerance, name), mask)
                   for name in series.component_names}
     run = {'duration_s': _number(t_s[mask][-1] - t_s[mask][0]) if np.any(mask) else None}
@@ -204,6 +294,7 @@ def compute_metrics(series, tolerance=DEFAULT_TOLERANCE, window_s=None, period_s
     run['finite'] = bool(all(finite))
     run['adaptive_change'] = _adaptive_change(series, mask)
     run['experiment'] = experiment_metrics(series, None if window_s is None else mask)
+    run.update(counts)
     return {'components': components, 'run': run}
 
 

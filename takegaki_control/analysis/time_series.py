@@ -30,6 +30,9 @@ crank_angle          (N,)     crank potentiometer reading, rad (NaN: none)
 hand_position        (N, 3)   hand reference point in the base frame, m
 cycle_latency_s      (N,)     state-to-command latency (in-process: compute time), s
 missed               (N,)     whether the cycle missed its deadline
+answered             (N,)     whether the servo's answer to the state is known
+                              (bag replay: a command with its stamp recorded);
+                              a series with this column may have gaps
 ==================== ======== ===============================================
 
 Other column names are accepted and stored as given (stacked row-wise).
@@ -69,6 +72,7 @@ COLUMNS = {
     'hand_position': ('point', np.float64),
     'cycle_latency_s': ('scalar', np.float64),
     'missed': ('scalar', np.bool_),
+    'answered': ('scalar', np.bool_),
 }
 
 _METADATA_KEY = '__metadata__'
@@ -193,6 +197,11 @@ class TimeSeries:
     def window(self, start_s=-math.inf, end_s=math.inf):
         """Return the samples with ``start_s <= t_s <= end_s`` as a new series."""
         mask = (self.t_s >= start_s) & (self.t_s <= end_s)
+        return self.select(mask)
+
+    def select(self, mask):
+        """Return the samples where the boolean ``mask`` (N,) is true as a new series."""
+        mask = np.asarray(mask, dtype=bool)
         return TimeSeries({name: values[mask] for name, values in self._columns.items()},
                           self.component_names, self.joint_names, self.metadata)
 

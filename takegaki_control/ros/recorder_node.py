@@ -8,7 +8,14 @@ re-serialization. A steady-clock timer flushes the writer every
 ``flush_period_s``, so a killed recorder leaves a bag that
 :func:`~takegaki_control.bag.recover_bag` repairs, losing at most the last
 flush period. SIGINT, SIGTERM and SIGHUP finalise the bag (``metadata.yaml``)
-and exit 0. Callbacks run on rclpy's EventsExecutor when available (several
+and exit 0.
+
+Log times: system time, or with ``use_sim_time`` the simulation time taken from
+the ``/clock`` messages it records (the stamp of the latest one, decoded from
+their CDR): the recorder holds no ``/clock`` subscription of its own (rclpy's
+time source would add one, a second message per cycle that only the recorder
+needs). Only a recorder told to use sim time without recording ``/clock``
+subscribes it for its clock. Callbacks run on rclpy's EventsExecutor when available (several
 times less CPU per message than the single-threaded executor).
 
 Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
@@ -16,6 +23,7 @@ Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
 
 import importlib
 import os
+import struct
 import sys
 import time
 
@@ -32,7 +40,7 @@ from takegaki_control.ros.node_runtime import (declare_table, GuardedParameterSe
                                                make_executor, read_only_after_start, run_node,
                                                shut_down, spin_until_stopped)
 from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable
-from takegaki_control.ros.wire import RUN_TOPICS
+from takegaki_control.ros.wire import CLOCK, RUN_TOPICS
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
@@ -68,6 +76,28 @@ PARAMETERS = ParameterTable((
 _DRAIN_LIMIT_S = 1.0
 _DRAIN_IDLE_ROUNDS = 2
 _STOP_SIGNALS = ('SIGINT', 'SIGTERM', 'SIGHUP')
+
+
+_TIME_LE, _TIME_BE = struct.Struct('<iI'), struct.Struct('>iI')
+_CDR_HEADER_BYTES = 4
+
+
+def clock_stamp_ns(cdr_bytes):
+    """The time of a serialized ``rosgraph_msgs/Clock`` (CDR with encapsulation header), ns.
+
+    The message is one ``builtin_interfaces/Time`` (int32 sec, uint32 nanosec)
+    right after the 4-byte encapsulation header, whose second byte says the
+    byte order (1: little endian).
+
+    Returns:
+        int, or None for a payload too short to hold a time or a negative time.
+    """
+    if len(cdr_bytes) < _CDR_HEADER_BYTES + _TIME_LE.size:
+        return None
+    layout = _TIME_LE if cdr_bytes[1] & 1 else _TIME_BE
+    sec, nanosec = layout.unpack_from(cdr_bytes, _CDR_HEADER_BYTES)
+    t_ns = sec * 1_000_000_000 + nanosec
+    return t_ns if t_ns >= 0 else None
 
 
 def _message_class(type_name):
@@ -189,7 +219,13 @@ class RecorderNode(Node):
         self._given_up = set()
         self._subscriptions_by_topic = {}
         self._unflushed = False
-        self._clock = self.get_clock()
+        # Sim time from the recorded /clock: rclpy's time source subscribed /clock a second
+        # time (one more message per cycle, for the recorder alone); it is switched off.
+        self.sim_time_from_recorded_clock = (
+            self.get_parameter('use_sim_time').value and CLOCK in self.topics)
+        self._sim_now_ns = 0
+        if self.sim_time_from_recorded_clock:
+            self._time_source.ros_time_is_active = False  # destroys its /clock subscription
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(self.flush_period_s, self.flush, clock=steady)
         self._discovery_timer = self.create_timer(self.discovery_period_s, self.discover,
@@ -252,13 +288,33 @@ class RecorderNode(Node):
 
     def _make_callback(self, topic):
         write = self.writer.write
-        clock = self._clock
 
         # One argument: rclpy's EventsExecutor (Jazzy 7.1) fails on message-info callbacks,
         # so publish time = log time, as in rosbag2 before Jazzy.
-        def callback(cdr_bytes):
-            write(topic, cdr_bytes, clock.now().nanoseconds)
-            self._unflushed = True
+        if not self.sim_time_from_recorded_clock:
+            if self.get_parameter('use_sim_time').value:
+                clock = self.get_clock()
+
+                def callback(cdr_bytes):
+                    write(topic, cdr_bytes, clock.now().nanoseconds)
+                    self._unflushed = True
+            else:
+                wall_ns = time.time_ns  # the node's system clock
+
+                def callback(cdr_bytes):
+                    write(topic, cdr_bytes, wall_ns())
+                    self._unflushed = True
+        elif topic == CLOCK:
+            def callback(cdr_bytes):
+                t_ns = clock_stamp_ns(cdr_bytes)
+                if t_ns is not None:  # the latest, as rclpy's time source takes it
+                    self._sim_now_ns = t_ns
+                write(topic, cdr_bytes, self._sim_now_ns)
+                self._unflushed = True
+        else:
+            def callback(cdr_bytes):
+                write(topic, cdr_bytes, self._sim_now_ns)
+                self._unflushed = True
 
         return callback
 

@@ -401,10 +401,11 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
     task = TaskSpace.from_spec(model, config.system, config.cylinder_centre)
     names, joint_names = task.names, tuple(model.joint_names)
     recording = _Recording(bag_dir, joint_names, names, servo_node)
-    stamps = sorted(recording.task_states)
+    stamps = _cycle_stamps(recording)
     if not stamps:
-        raise ConfigError('bag', os.fspath(bag_dir), 'holds no /servo/task_state message '
-                          f'with the components {list(names)}')
+        raise ConfigError('bag', os.fspath(bag_dir), 'holds no servo cycle: no '
+                          '/servo/task_state message with the components '
+                          f'{list(names)} and no /joint_states or /joint_commands message')
     period_ns = round(scenario.period_s * NANOSECONDS_PER_SECOND)
     schedule = _GainSchedule(scenario, recording.parameter_events, recording.parameter_markers)
     limits = model.effort_limits if config.effort_limits is None else config.effort_limits
@@ -428,7 +429,9 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
                 measured_velocity = False
     if not measured_velocity and len(stamps) > 1:
         q_dot = np.gradient(q, t_s, axis=0)
-    target_bias = _target_bias(scenario, task, recording.task_states[stamps[0]][0])
+    task_states = _task_states(recording, task, stamps, q, q_dot)
+    first = next((task_states[t] for t in stamps if t in task_states), None)
+    target_bias = _target_bias(scenario, task, None if first is None else first[0])
     mode = (bag_info(bag_dir).custom_data.get(CUSTOM_DATA_MODE)
             or (recording.bridge_values or {}).get('mode', 'unknown'))
     builder = TimeSeriesBuilder(names, joint_names, _metadata(scenario, task, bag_dir, mode))
@@ -437,8 +440,10 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
     trace = scenario.draws_hand_trace
     stiffness = config.adaptive.K2 if adaptive else None  # K2 in use, adaptive runs
     for i, t_ns in enumerate(stamps):
-        y, y_dot = recording.task_states[t_ns]
-        row = {'t_s': t_s[i], 'y': y, 'y_dot': y_dot}
+        row = {'t_s': t_s[i], 'answered': t_ns in recording.commands}
+        task_state = task_states.get(t_ns)
+        if task_state is not None:
+            row['y'], row['y_dot'] = y, y_dot = task_state
         q_i, q_dot_i = q[i], q_dot[i]
         finite_state = np.all(np.isfinite(q_i))
         if finite_state:
@@ -461,7 +466,7 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
         if gains is not None:
             stiffness = gains['K2']
         reference = recording.references.get(t_ns)
-        if reference is not None:
+        if reference is not None and task_state is not None:
             row['y_ref'], row['y_ref_dot'], row['y_ref_ddot'] = reference
             error = wrap_periodic(y - reference[0], periodic)
             row['error'] = error
@@ -493,7 +498,45 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
         builder.append(row)
     series = builder.build()
     series.metadata['ros'] = _ros_section(recording, schedule, stamps, scenario, mode)
+    series.metadata['loop'] = _loop_section(recording, stamps, mode)
     return series
+
+
+def _cycle_stamps(recording):
+    """The stamps of the run's cycles: every state recorded (answered or not), sorted.
+
+    States come from ``/servo/task_state`` and the bridge's ``/joint_states``
+    (and true states); only without either are the commands' stamps used.
+    """
+    grid = set(recording.task_states) | set(recording.states) | set(recording.true_states)
+    if not grid:
+        grid = set(recording.commands)
+    return sorted(grid)
+
+
+def _task_states(recording, task, stamps, q, q_dot):
+    """``stamp -> (y, y_dot)``: the servo's ``/servo/task_state``, else from the state.
+
+    A cycle whose task state was not recorded (not published that cycle, or
+    lost) takes y = phi(q) and y_dot = J(q) q_dot of the recorded state (the
+    true state where the bridge published it, so close to, not equal to, the
+    servo's estimate from its readings); a crank coordinate needs the crank
+    reading of the cycle. Cycles with neither stay out.
+    """
+    result = dict(recording.task_states)
+    needs_crank = bool(task.needs_measurements)
+    for i, t_ns in enumerate(stamps):
+        if t_ns in result or not np.all(np.isfinite(q[i])):
+            continue
+        measured = None
+        if needs_crank:
+            if t_ns not in recording.cranks:
+                continue
+            measured = {name: recording.cranks[t_ns] for name in task.needs_measurements}
+        y, jacobian = task.evaluate(q[i], measured)
+        y_dot = jacobian @ q_dot[i] if np.all(np.isfinite(q_dot[i])) else np.full(len(y), np.nan)
+        result[t_ns] = (np.array(y, dtype=float), y_dot)
+    return result
 
 
 def _target_bias(scenario, task, y0):
@@ -502,6 +545,8 @@ def _target_bias(scenario, task, y0):
     if config.gravity_bias != 'target':
         return None
     target = config.reference.target
+    if target is None and y0 is None:
+        return None
     if target is None:
         target = y0 + config.reference.delta
     model = scenario.model
@@ -531,6 +576,36 @@ def _ros_section(recording, schedule, stamps, scenario, mode):
         section['real_time_factor'] = sim_s / wall_s
         section['steps_per_s'] = sim_s / scenario.period_s / wall_s
     return section
+
+
+def _bridge_count(values, key):
+    """A non-negative integer counter of the bridge's last status, or None."""
+    try:
+        count = int((values or {}).get(key, ''))
+    except ValueError:
+        return None
+    return count if count >= 0 else None
+
+
+def _loop_section(recording, stamps, mode):
+    """What the control loop did, for the metrics: states published, answered, steps missed.
+
+    ``states_published``: the bridge's last step + 1 (its last ``/diagnostics``),
+    else the states recorded; ``answered``: states with a recorded command;
+    ``steps_missed`` and ``late_commands``: the bridge's counters (real time:
+    ticks that came too late to step on time, commands older than a period).
+    """
+    step = _bridge_count(recording.bridge_values, 'step')
+    answered = sum(1 for t in stamps if t in recording.commands)
+    return {
+        'mode': mode,
+        'states_published': max(len(stamps), step + 1) if step is not None else len(stamps),
+        'states_recorded': len(stamps),
+        'answered': answered,
+        'steps': step,
+        'steps_missed': _bridge_count(recording.bridge_values, 'missed_cycles'),
+        'late_commands': _bridge_count(recording.bridge_values, 'late_commands'),
+    }
 
 
 def _compute_summary(compute):
