@@ -294,11 +294,11 @@ def test_sim_time_recorder_takes_its_time_from_the_recorded_clock_and_writes_raw
     rclpy's time source subscribed /clock a second time (a message per cycle
     for the recorder alone). Log times are sim time from the recorded /clock:
     each /clock message is logged at its own time, each state at one of the
-    clock times published; the MCAP payload of each state is the byte-exact
-    CDR rclpy serializes for it.
+    clock times published; the MCAP payload of each state is byte for byte the
+    CDR that went over the wire (what a raw subscription of the test receives,
+    padding included).
     """
     from mcap.reader import make_reader
-    from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
 
     bag_dir = tmp_path / 'bag'
@@ -311,6 +311,12 @@ def test_sim_time_recorder_takes_its_time_from_the_recorded_clock_and_writes_raw
             clock = node.create_publisher(Clock, '/clock', qos)
             states = node.create_publisher(JointState, STATE_TOPIC, qos)
             wait_matched(node, [clock, states], process)
+            wire = []  # the bytes on the wire, taken by a raw subscription of the test
+            node.create_subscription(JointState, STATE_TOPIC, wire.append, qos, raw=True)
+            deadline = time.monotonic() + MATCH_TIMEOUT_S
+            while states.get_subscription_count() < 2:
+                assert time.monotonic() < deadline, 'the raw subscription never matched'
+                time.sleep(0.02)
             time.sleep(1.0)  # let the graph show every subscription the recorder holds
             clock_readers = [info for info in node.get_subscriptions_info_by_topic('/clock')
                              if info.node_name == 'recorder']
@@ -319,6 +325,9 @@ def test_sim_time_recorder_takes_its_time_from_the_recorded_clock_and_writes_raw
                 assert clock.wait_for_all_acked(Duration(seconds=10))
                 states.publish(joint_state(i))
             assert all_acked(clock, states)
+            deadline = time.monotonic() + MATCH_TIMEOUT_S
+            while len(wire) < COUNT and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
             process.send_signal(signal.SIGINT)
             code, stderr = finish(process)
     finally:
@@ -335,4 +344,5 @@ def test_sim_time_recorder_takes_its_time_from_the_recorded_clock_and_writes_raw
     with open(bag_dir / 'bag_0.mcap', 'rb') as stream:
         for _, channel, message in make_reader(stream).iter_messages(topics=[STATE_TOPIC]):
             payloads.append(message.data)
-    assert payloads == [serialize_message(joint_state(i)) for i in range(COUNT)]
+    assert len(wire) == COUNT
+    assert payloads == [bytes(payload) for payload in wire]
