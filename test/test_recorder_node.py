@@ -346,3 +346,42 @@ def test_sim_time_recorder_takes_its_time_from_the_recorded_clock_and_writes_raw
             payloads.append(message.data)
     assert len(wire) == COUNT
     assert payloads == [bytes(payload) for payload in wire]
+
+
+def test_best_effort_topics_are_read_best_effort_from_reliable_publishers(tmp_path):
+    """A topic in best_effort_topics is subscribed best effort (volatile), the others as offered.
+
+    The graph shows the recorder's readers: best effort for the listed
+    /joint_states, reliable for /effort_controller/commands, both offered
+    reliable; the bag still records both, with the offered QoS.
+    """
+    from rclpy.qos import DurabilityPolicy
+
+    bag_dir = tmp_path / 'bag'
+    domain_id = DOMAINS[4]  # its other test ends before any DDS traffic
+    process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}',
+                             f'best_effort_topics:=[{STATE_TOPIC}]')
+    try:
+        with ros_node(domain_id) as (node, executor):
+            states, commands = make_publishers(node)
+            wait_matched(node, [states, commands], process)
+            readers = {}
+            for topic in (STATE_TOPIC, COMMAND_TOPIC):
+                infos = [info for info in node.get_subscriptions_info_by_topic(topic)
+                         if info.node_name == 'recorder']
+                assert len(infos) == 1, (topic, infos)
+                readers[topic] = infos[0].qos_profile
+            publish_batch(states, commands, range(COUNT))
+            assert all_acked(states, commands)
+            time.sleep(0.5)  # the best-effort reader acknowledges nothing: let it take them
+            process.send_signal(signal.SIGINT)
+            code, stderr = finish(process)
+    finally:
+        stop(process)
+    assert code == 0, stderr
+    assert readers[STATE_TOPIC].reliability == ReliabilityPolicy.BEST_EFFORT
+    assert readers[STATE_TOPIC].durability == DurabilityPolicy.VOLATILE
+    assert readers[COMMAND_TOPIC].reliability == ReliabilityPolicy.RELIABLE
+    qos = {topic.name: topic.offered_qos_profiles for topic in bag_info(bag_dir).topics}
+    assert [p.reliability for p in qos[STATE_TOPIC]] == ['reliable']
+    assert len(recorded(bag_dir)[COMMAND_TOPIC]) == COUNT

@@ -67,6 +67,10 @@ PARAMETERS = ParameterTable((
     ParameterSpec('subscription_depth', 'integer', DEFAULT_SUBSCRIPTION_DEPTH, 'messages',
                   'keep-last reader history per topic; 0: keep all', minimum=0,
                   apply='startup'),
+    ParameterSpec('best_effort_topics', 'string_array', [''], '',
+                  'topics read best effort whatever the publishers offer: their writers '
+                  'then never resend to the recorder nor wait for its acknowledgements',
+                  apply='startup'),
     ParameterSpec('custom_data', 'string_array', [''], '',
                   'KEY=VALUE entries for custom_data of metadata.yaml '
                   '(as ros2 bag record --custom-data)', apply='startup'),
@@ -108,7 +112,7 @@ def _message_class(type_name):
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
-def subscription_qos(offered, depth):
+def subscription_qos(offered, depth, best_effort=False):
     """Return the subscription QoS that matches every offered publisher profile.
 
     As rosbag2 adapts to offers: reliable only if every publisher is reliable,
@@ -117,15 +121,22 @@ def subscription_qos(offered, depth):
     writer keeps the samples instead of the reader overwriting them); deadline,
     lifespan and liveliness left at the defaults, which accept any offer.
 
+    With ``best_effort``: best effort and volatile whatever is offered (a
+    reliable writer then sends each sample to the recorder once, and neither
+    resends nor waits for it).
+
     Args:
         offered: rclpy ``QoSProfile`` of each publisher (non-empty).
         depth: Reader history depth (messages); 0: keep all.
+        best_effort: Read best effort (volatile).
 
     Returns:
         rclpy ``QoSProfile``.
     """
-    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-    transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    reliable = not best_effort and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    transient = not best_effort and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST if depth else HistoryPolicy.KEEP_ALL, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -176,7 +187,8 @@ class RecorderNode(Node):
 
     Parameters (read-only after start): ``output_dir`` (string, required),
     ``topics`` (string array), ``chunk_size_bytes`` (int), ``flush_period_s``,
-    ``discovery_period_s`` (double, s), ``subscription_depth`` (int).
+    ``discovery_period_s`` (double, s), ``subscription_depth`` (int),
+    ``best_effort_topics``, ``custom_data`` (string arrays).
 
     Args:
         **kwargs: Passed to :class:`rclpy.node.Node` (e.g. ``context``,
@@ -201,14 +213,9 @@ class RecorderNode(Node):
         self.subscription_depth = values['subscription_depth']
         custom_data = parse_custom_data(values['custom_data'])
 
-        self.topics = []
-        for topic in values['topics']:
-            try:
-                resolved = self.resolve_topic_name(topic)
-            except NameValidationException as exc:
-                raise ConfigError('topics', topic, f'not a valid topic name: {exc}')
-            if resolved not in self.topics:
-                self.topics.append(resolved)
+        self.topics = self._resolved('topics', values['topics'])
+        self.best_effort_topics = set(self._resolved('best_effort_topics',
+                                                     values['best_effort_topics']))
 
         check_output_dir(output_dir)
         self.output_dir = os.path.abspath(output_dir)
@@ -234,6 +241,20 @@ class RecorderNode(Node):
             f'Recording {len(self.topics)} topics into {self.output_dir} '
             f'(flush every {self.flush_period_s} s)')
         self.discover()
+
+    def _resolved(self, field, topics):
+        """The listed topic names expanded and remapped, each once (empty names skipped)."""
+        resolved = []
+        for topic in topics:
+            if not topic:
+                continue
+            try:
+                name = self.resolve_topic_name(topic)
+            except NameValidationException as exc:
+                raise ConfigError(field, topic, f'not a valid topic name: {exc}')
+            if name not in resolved:
+                resolved.append(name)
+        return resolved
 
     # -- discovery ------------------------------------------------------------------------
 
@@ -274,7 +295,8 @@ class RecorderNode(Node):
         offered = [p.qos_profile for p in publishers]
         self.writer.add_topic(topic, type_name, qos=[QosProfile.from_rclpy(p) for p in offered],
                               definition=definition)
-        qos = subscription_qos(offered, self.subscription_depth)
+        qos = subscription_qos(offered, self.subscription_depth,
+                               best_effort=topic in self.best_effort_topics)
         self._subscriptions_by_topic[topic] = self.create_subscription(
             message_class, topic, self._make_callback(topic), qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(

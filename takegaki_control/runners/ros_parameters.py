@@ -123,16 +123,28 @@ def servo_node_parameters(scenario, realtime=False):
     return parameters
 
 
+#: The topics published every cycle, which a real-time recorder reads best effort.
+REALTIME_BEST_EFFORT_TOPICS = (
+    wire.JOINT_STATES, wire.CRANK_JOINT_STATES, wire.TRUE_JOINT_STATES, wire.JOINT_COMMANDS,
+    wire.EFFORT_COMMANDS, wire.TASK_STATE, wire.REFERENCE, wire.ADAPTIVE_GAINS_TOPIC, wire.CLOCK)
+
+
 def recorder_parameters(bag_dir, custom_data=None, realtime=False):
     """The recorder node's parameters: the bag directory, sim time, ``custom_data``.
 
     In lock-step the readers keep all (``subscription_depth: 0``): with the
     bridge's and the servo's keep-all writers no cycle is lost however far the
-    recorder falls behind; in real time they keep the last 1000 per topic.
+    recorder falls behind; in real time they keep the last 1000 per topic and
+    read the per-cycle topics best effort (:data:`REALTIME_BEST_EFFORT_TOPICS`),
+    so the bridge's and the servo's writers send each sample to the recorder
+    once and never resend to it or wait for it (the control loop pays nothing
+    for a recorder that falls behind; what it lost shows as gaps in the analysis).
     """
     parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True}
     if not realtime:
         parameters['subscription_depth'] = 0
+    else:
+        parameters['best_effort_topics'] = list(REALTIME_BEST_EFFORT_TOPICS)
     if custom_data:
         parameters['custom_data'] = [f'{key}={value}' for key, value in custom_data.items()]
     return parameters
