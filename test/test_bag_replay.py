@@ -438,3 +438,26 @@ def test_a_cycle_without_task_state_takes_y_from_the_recorded_state(run, tmp_pat
                                atol=1e-12)
     assert replay['answered'][rows].all()
     assert not replay['answered'][list(UNANSWERED)].any()
+
+
+def test_analyze_of_a_bag_with_gaps_says_what_the_loop_lost(run, tmp_path, capsys):
+    """`takegaki analyze` of a real-time bag with gaps prints the loop sentence, no null metric.
+
+    metrics.json holds the same sentence and counts; every component metric
+    the in-process run has is a number here too.
+    """
+    scenario, series = run
+    bag = _gap_bag(tmp_path / 'run' / 'bag', scenario, series)
+    capsys.readouterr()
+    assert cli.main(['analyze', str(bag)]) in (0, 1)
+    printed = capsys.readouterr().out
+    with open(tmp_path / 'run' / 'metrics.json', encoding='utf-8') as stream:
+        written = json.load(stream)
+    assert f"  loop: {written['run']['loop']}" in printed.splitlines()
+    assert written['run']['cycles_unanswered'] == len(UNANSWERED)
+    assert written['run']['finite'] is True
+    reference = compute_metrics(series, scenario.analysis['tolerance'])['components']
+    for name, values in written['components'].items():
+        for key, value in values.items():
+            assert (value is None) == (reference[name][key] is None), (name, key)
+    assert 'null' not in printed
