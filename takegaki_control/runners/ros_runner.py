@@ -25,7 +25,11 @@ the scheduler starves falls behind and catches up (a keep-last writer would
 drop what it had not acknowledged); the bridge ends once the answer to its
 last state arrived, and every node waits for its readers' acknowledgements
 before it exits. Real time (``realtime=True``): the bridge steps on a
-wall-clock timer at the servo period and the servo answers what it receives.
+wall-clock timer at the servo period and the servo answers what it receives;
+the recorder runs at niceness 10 and reads the per-cycle topics best effort
+(``recorder_parameters``), so it never makes the bridge or the servo resend or
+wait; what it misses, and the states the servo did not answer, are gaps that
+the analysis counts (``metrics.json`` ``run.loop``) rather than nulls.
 
 The scenario's raw YAML goes into the bag's ``custom_data``
 (``takegaki_control.scenario``) and next to it (``OUT/scenario.yaml``), so
