@@ -79,7 +79,8 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
     """Write the bag of ``series`` as the three nodes would; ``events``: (log ns, message).
 
     ``dropped``: (topic, step) pairs left out (an unanswered state, a lost
-    message); ``bridge_counts``: counters added to the bridge's last status.
+    message; ``/bridge/answered``: no latency sample, the bridge took no
+    answer); ``bridge_counts``: counters added to the bridge's last status.
 
     With ``true_state`` the true q, q_dot go to /bridge/true_joint_states and
     /joint_states carries q + ``reading_offset`` (a potentiometer's reading).
@@ -145,7 +146,8 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
                 write('/servo/adaptive_gains', {
                     'header': _header(t_ns), 'name': adaptive_names(names),
                     'position': [float(v) for v in values]}, t_ns + 5)
-            samples.append(f'{k}:{latency_us(k):.1f}')
+            if ('/bridge/answered', k) not in dropped:  # the bridge took the answer
+                samples.append(f'{k}:{latency_us(k):.1f}')
             if k % 50 == 49 or k == len(series) - 1:
                 values = {'mode': mode, 'step': str(k), 'sim_time_s': repr(t_ns * 1e-9),
                           'latency_samples_us': ' '.join(samples), 'wall_time_s': '2.0'}
@@ -379,11 +381,15 @@ UNANSWERED = (3, 4, 5, 40, 41, 120)
 REFERENCE_LOST = (60, 61)
 #: Steps whose task state was not published (answered; y comes from the state).
 TASK_STATE_LOST = (80, 81, 82)
+#: Steps the servo answered (the bridge took it) but whose command the recorder lost.
+ANSWER_LOST = (100, 101)
 
 
 def _gap_bag(bag_dir, scenario, series):
     dropped = [(topic, k) for k in UNANSWERED
-               for topic in ('/joint_commands', '/servo/task_state', '/servo/reference')]
+               for topic in ('/joint_commands', '/servo/task_state', '/servo/reference',
+                             '/bridge/answered')]
+    dropped += [('/joint_commands', k) for k in ANSWER_LOST]
     dropped += [('/servo/reference', k) for k in REFERENCE_LOST]
     dropped += [('/servo/task_state', k) for k in TASK_STATE_LOST]
     return record(bag_dir, scenario, series, mode='realtime', dropped=dropped,
@@ -395,15 +401,16 @@ def test_unanswered_cycles_leave_every_metric_finite_and_are_counted(run, tmp_pa
 
     The metrics are the in-process run's over the cycles known in full; the
     loop's losses are counted (states, answers, the bridge's missed steps) and
-    said in one sentence. Before, the unanswered cycles' missing torque made
-    ``finite`` false and ``max_abs_torque_nm`` null.
+    said in one sentence; an answer the bridge took but the recorder lost
+    counts as answered, not analysed. Before, the unanswered cycles' missing
+    torque made ``finite`` false and ``max_abs_torque_nm`` null.
     """
     scenario, series = run
     replay = series_from_bag(_gap_bag(tmp_path / 'bag', scenario, series), scenario)
     tolerance = scenario.analysis['tolerance']
     metrics = compute_metrics(replay, tolerance)
     keep = np.ones(len(series), dtype=bool)
-    keep[list(UNANSWERED + REFERENCE_LOST)] = False
+    keep[list(UNANSWERED + REFERENCE_LOST + ANSWER_LOST)] = False
     expected = compute_metrics(series.select(keep), tolerance)
     assert metrics['components'] == expected['components']
     run_metrics = metrics['run']
@@ -420,6 +427,7 @@ def test_unanswered_cycles_leave_every_metric_finite_and_are_counted(run, tmp_pa
     statement = run_metrics['loop']
     assert f'answered {len(series) - len(UNANSWERED)} of {len(series)} states' in statement
     assert 'missed 7 steps' in statement and '2 commands came late' in statement
+    assert f'{len(ANSWER_LOST)} of the answers are not in the recording' in statement
     assert f'over the {int(np.count_nonzero(keep))} cycles' in statement
 
 

@@ -30,7 +30,9 @@ messages the recorder did not get. Every metric above is then computed over
 the *analysed* cycles, those with the answer, the task value and the
 reference known, and the loop's losses are counted, never turned into None:
 ``cycles_total`` (states the bridge published, from the series' ``loop``
-metadata, else the samples), ``cycles_answered``, ``cycles_unanswered``,
+metadata, else the samples), ``cycles_answered`` (the bridge's count of the
+answers it took where the metadata has it, else the answers recorded),
+``cycles_unanswered``,
 ``cycles_analysed``, ``steps_missed`` (the bridge's real-time ticks that came
 too late; 0 when the series says nothing of it), ``cycles_unanswered_fraction``
 and ``steps_missed_fraction`` (of ``cycles_total``), and ``loop`` (one sentence
@@ -214,12 +216,14 @@ def loop_metrics(series, mask, analysed):
     loop = series.metadata.get('loop') or {}
     whole = bool(np.all(mask))
     if 'answered' in series:
-        answered = int(np.count_nonzero(series['answered'][mask]))
+        answered = recorded = int(np.count_nonzero(series['answered'][mask]))
     else:
-        answered = int(np.count_nonzero(mask))
+        answered = recorded = int(np.count_nonzero(mask))
     total = int(np.count_nonzero(mask))
     if whole and isinstance(loop.get('states_published'), int):
         total = max(total, loop['states_published'])
+    if whole and isinstance(loop.get('answered'), int):  # the bridge's count: also answers
+        answered = min(total, max(answered, loop['answered']))  # the recorder lost
     steps_missed = loop.get('steps_missed') if whole else None
     steps_missed = steps_missed if isinstance(steps_missed, int) else 0
     analysed_count = int(np.count_nonzero(analysed & mask))
@@ -244,6 +248,8 @@ def loop_metrics(series, mask, analysed):
                  f'the cycles){late}')
     else:
         steps = 'the bridge missed no step'
+    if recorded < answered:
+        answers += f', {answered - recorded} of the answers are not in the recording'
     if analysed_count == total:
         cover = 'the metrics cover every cycle'
     else:

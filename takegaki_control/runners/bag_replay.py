@@ -591,17 +591,22 @@ def _loop_section(recording, stamps, mode):
     """What the control loop did, for the metrics: states published, answered, steps missed.
 
     ``states_published``: the bridge's last step + 1 (its last ``/diagnostics``),
-    else the states recorded; ``answered``: states with a recorded command;
-    ``steps_missed`` and ``late_commands``: the bridge's counters (real time:
-    ticks that came too late to step on time, commands older than a period).
+    else the states recorded; ``answered``: the states the bridge took an
+    answer to (its ``latency_samples_us``, whatever the recorder got), else
+    those with a recorded command; ``answers_recorded``: states with a
+    recorded command; ``steps_missed`` and ``late_commands``: the bridge's
+    counters (real time: ticks that came too late to step on time, commands
+    older than a period).
     """
     step = _bridge_count(recording.bridge_values, 'step')
-    answered = sum(1 for t in stamps if t in recording.commands)
+    recorded = sum(1 for t in stamps if t in recording.commands)
+    answered = len(recording.latency_us) if recording.latency_us else recorded
     return {
         'mode': mode,
         'states_published': max(len(stamps), step + 1) if step is not None else len(stamps),
         'states_recorded': len(stamps),
-        'answered': answered,
+        'answered': max(answered, recorded),
+        'answers_recorded': recorded,
         'steps': step,
         'steps_missed': _bridge_count(recording.bridge_values, 'missed_cycles'),
         'late_commands': _bridge_count(recording.bridge_values, 'late_commands'),
