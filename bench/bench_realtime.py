@@ -18,7 +18,7 @@ answer, and its counters): p50/p99/max state-to-command latency, the
 fraction of states answered, missed steps (real-time ticks that came too
 late) and late commands as fractions of the steps, the lag behind the wall
 clock at the end, and the CPU of each node process (``/proc/<pid>/stat``
-user + system over the stepping window, in cores). Then the ratios of each
+user + system over the stepping window, in cores, and per step achieved). Then the ratios of each
 run to the echo of the same round (p50, p99, missed). ``--busy N`` adds N
 busy-looping processes for the whole round (the issue's "one more busy
 process"). Goal (issue 12): at 1 kHz over 60 s with bridge + servo +
@@ -273,7 +273,11 @@ def report_peer(label, figures):
         print(f'  {label:>10}: {figures["error"]}')
         return
     latency = figures['latency_ms']
-    cpu = ', '.join(f'{role} {cores:.2f}' for role, cores in sorted(figures['cpu'].items()))
+    # CPU per step: cores over the achieved step rate (steps per wall second).
+    rate = (figures['steps'] / (figures['steps'] / figures['rate_hz'] + figures['lag_s'])
+            if figures['steps'] and math.isfinite(figures['lag_s']) else math.nan)
+    cpu = ', '.join(f'{role} {cores:.2f} ({1e6 * cores / rate:.0f} us/step)'
+                    for role, cores in sorted(figures['cpu'].items()))
     print(f'  {label:>10}: latency p50 {latency["p50"]:.3f} ms, p99 {latency["p99"]:.3f} ms, '
           f'max {latency["max"]:.2f} ms; answered {100 * figures["answered_fraction"]:.2f} % '
           f'of {figures["steps"] + 1} states; missed {figures["missed_steps"]} steps '
