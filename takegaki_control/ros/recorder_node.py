@@ -11,11 +11,21 @@ flush period. SIGINT, SIGTERM and SIGHUP finalise the bag (``metadata.yaml``)
 and exit 0. Callbacks run on rclpy's EventsExecutor when available (several
 times less CPU per message than the single-threaded executor).
 
+Log times: system time, or with ``use_sim_time`` the simulation time taken from
+the ``/clock`` messages it records (the stamp of the latest one, decoded from
+their CDR): the recorder holds no ``/clock`` subscription of its own (rclpy's
+time source would add one, a second message per cycle that only the recorder
+needs). Only a recorder told to use sim time without recording ``/clock``
+subscribes it for its clock. Topics listed in ``best_effort_topics`` are read
+best effort whatever is offered, so their writers never resend to the
+recorder nor wait for it (``takegaki run --realtime`` lists the per-cycle ones).
+
 Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
 """
 
 import importlib
 import os
+import struct
 import sys
 import time
 
@@ -32,7 +42,7 @@ from takegaki_control.ros.node_runtime import (declare_table, GuardedParameterSe
                                                make_executor, read_only_after_start, run_node,
                                                shut_down, spin_until_stopped)
 from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable
-from takegaki_control.ros.wire import RUN_TOPICS
+from takegaki_control.ros.wire import CLOCK, RUN_TOPICS
 
 #: SPEC 3.3 topics, the servo's adaptive gains, and the parameter events that make a
 #: run's gain changes replayable.
@@ -59,6 +69,10 @@ PARAMETERS = ParameterTable((
     ParameterSpec('subscription_depth', 'integer', DEFAULT_SUBSCRIPTION_DEPTH, 'messages',
                   'keep-last reader history per topic; 0: keep all', minimum=0,
                   apply='startup'),
+    ParameterSpec('best_effort_topics', 'string_array', [''], '',
+                  'topics read best effort whatever the publishers offer: their writers '
+                  'then never resend to the recorder nor wait for its acknowledgements',
+                  apply='startup'),
     ParameterSpec('custom_data', 'string_array', [''], '',
                   'KEY=VALUE entries for custom_data of metadata.yaml '
                   '(as ros2 bag record --custom-data)', apply='startup'),
@@ -70,6 +84,28 @@ _DRAIN_IDLE_ROUNDS = 2
 _STOP_SIGNALS = ('SIGINT', 'SIGTERM', 'SIGHUP')
 
 
+_TIME_LE, _TIME_BE = struct.Struct('<iI'), struct.Struct('>iI')
+_CDR_HEADER_BYTES = 4
+
+
+def clock_stamp_ns(cdr_bytes):
+    """The time of a serialized ``rosgraph_msgs/Clock`` (CDR with encapsulation header), ns.
+
+    The message is one ``builtin_interfaces/Time`` (int32 sec, uint32 nanosec)
+    right after the 4-byte encapsulation header, whose second byte says the
+    byte order (1: little endian).
+
+    Returns:
+        int, or None for a payload too short to hold a time or a negative time.
+    """
+    if len(cdr_bytes) < _CDR_HEADER_BYTES + _TIME_LE.size:
+        return None
+    layout = _TIME_LE if cdr_bytes[1] & 1 else _TIME_BE
+    sec, nanosec = layout.unpack_from(cdr_bytes, _CDR_HEADER_BYTES)
+    t_ns = sec * 1_000_000_000 + nanosec
+    return t_ns if t_ns >= 0 else None
+
+
 def _message_class(type_name):
     """Import the Python class of ``pkg/msg/Name``."""
     package, _, name = type_name.partition('/msg/')
@@ -78,7 +114,7 @@ def _message_class(type_name):
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
-def subscription_qos(offered, depth):
+def subscription_qos(offered, depth, best_effort=False):
     """Return the subscription QoS that matches every offered publisher profile.
 
     As rosbag2 adapts to offers: reliable only if every publisher is reliable,
@@ -87,15 +123,22 @@ def subscription_qos(offered, depth):
     writer keeps the samples instead of the reader overwriting them); deadline,
     lifespan and liveliness left at the defaults, which accept any offer.
 
+    With ``best_effort``: best effort and volatile whatever is offered (a
+    reliable writer then sends each sample to the recorder once, and neither
+    resends nor waits for it).
+
     Args:
         offered: rclpy ``QoSProfile`` of each publisher (non-empty).
         depth: Reader history depth (messages); 0: keep all.
+        best_effort: Read best effort (volatile).
 
     Returns:
         rclpy ``QoSProfile``.
     """
-    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-    transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    reliable = not best_effort and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    transient = not best_effort and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST if depth else HistoryPolicy.KEEP_ALL, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -146,7 +189,8 @@ class RecorderNode(Node):
 
     Parameters (read-only after start): ``output_dir`` (string, required),
     ``topics`` (string array), ``chunk_size_bytes`` (int), ``flush_period_s``,
-    ``discovery_period_s`` (double, s), ``subscription_depth`` (int).
+    ``discovery_period_s`` (double, s), ``subscription_depth`` (int),
+    ``best_effort_topics``, ``custom_data`` (string arrays).
 
     Args:
         **kwargs: Passed to :class:`rclpy.node.Node` (e.g. ``context``,
@@ -171,14 +215,9 @@ class RecorderNode(Node):
         self.subscription_depth = values['subscription_depth']
         custom_data = parse_custom_data(values['custom_data'])
 
-        self.topics = []
-        for topic in values['topics']:
-            try:
-                resolved = self.resolve_topic_name(topic)
-            except NameValidationException as exc:
-                raise ConfigError('topics', topic, f'not a valid topic name: {exc}')
-            if resolved not in self.topics:
-                self.topics.append(resolved)
+        self.topics = self._resolved('topics', values['topics'])
+        self.best_effort_topics = set(self._resolved('best_effort_topics',
+                                                     values['best_effort_topics']))
 
         check_output_dir(output_dir)
         self.output_dir = os.path.abspath(output_dir)
@@ -189,7 +228,13 @@ class RecorderNode(Node):
         self._given_up = set()
         self._subscriptions_by_topic = {}
         self._unflushed = False
-        self._clock = self.get_clock()
+        # Sim time from the recorded /clock: rclpy's time source subscribed /clock a second
+        # time (one more message per cycle, for the recorder alone); it is switched off.
+        self.sim_time_from_recorded_clock = (
+            self.get_parameter('use_sim_time').value and CLOCK in self.topics)
+        self._sim_now_ns = 0
+        if self.sim_time_from_recorded_clock:
+            self._time_source.ros_time_is_active = False  # destroys its /clock subscription
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(self.flush_period_s, self.flush, clock=steady)
         self._discovery_timer = self.create_timer(self.discovery_period_s, self.discover,
@@ -198,6 +243,20 @@ class RecorderNode(Node):
             f'Recording {len(self.topics)} topics into {self.output_dir} '
             f'(flush every {self.flush_period_s} s)')
         self.discover()
+
+    def _resolved(self, field, topics):
+        """The listed topic names expanded and remapped, each once (empty names skipped)."""
+        resolved = []
+        for topic in topics:
+            if not topic:
+                continue
+            try:
+                name = self.resolve_topic_name(topic)
+            except NameValidationException as exc:
+                raise ConfigError(field, topic, f'not a valid topic name: {exc}')
+            if name not in resolved:
+                resolved.append(name)
+        return resolved
 
     # -- discovery ------------------------------------------------------------------------
 
@@ -238,7 +297,8 @@ class RecorderNode(Node):
         offered = [p.qos_profile for p in publishers]
         self.writer.add_topic(topic, type_name, qos=[QosProfile.from_rclpy(p) for p in offered],
                               definition=definition)
-        qos = subscription_qos(offered, self.subscription_depth)
+        qos = subscription_qos(offered, self.subscription_depth,
+                               best_effort=topic in self.best_effort_topics)
         self._subscriptions_by_topic[topic] = self.create_subscription(
             message_class, topic, self._make_callback(topic), qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(
@@ -252,13 +312,33 @@ class RecorderNode(Node):
 
     def _make_callback(self, topic):
         write = self.writer.write
-        clock = self._clock
 
         # One argument: rclpy's EventsExecutor (Jazzy 7.1) fails on message-info callbacks,
         # so publish time = log time, as in rosbag2 before Jazzy.
-        def callback(cdr_bytes):
-            write(topic, cdr_bytes, clock.now().nanoseconds)
-            self._unflushed = True
+        if not self.sim_time_from_recorded_clock:
+            if self.get_parameter('use_sim_time').value:
+                clock = self.get_clock()
+
+                def callback(cdr_bytes):
+                    write(topic, cdr_bytes, clock.now().nanoseconds)
+                    self._unflushed = True
+            else:
+                wall_ns = time.time_ns  # the node's system clock
+
+                def callback(cdr_bytes):
+                    write(topic, cdr_bytes, wall_ns())
+                    self._unflushed = True
+        elif topic == CLOCK:
+            def callback(cdr_bytes):
+                t_ns = clock_stamp_ns(cdr_bytes)
+                if t_ns is not None:  # the latest, as rclpy's time source takes it
+                    self._sim_now_ns = t_ns
+                write(topic, cdr_bytes, self._sim_now_ns)
+                self._unflushed = True
+        else:
+            def callback(cdr_bytes):
+                write(topic, cdr_bytes, self._sim_now_ns)
+                self._unflushed = True
 
         return callback
 
