@@ -110,6 +110,29 @@ def test_task_space_stacks_in_order():
     np.testing.assert_allclose(jacobian, _numeric_jacobian(space, q), atol=1e-6)
 
 
+def test_fused_servo_pass_equals_separate_passes(model):
+    """evaluate_at (one compiled call) equals the separate forward pass and gather bit for bit.
+
+    y, J, g(x) and the hand pose, for compiled and Python rows alike, at every
+    q; and each call's outputs are its own (a later call does not overwrite them).
+    """
+    spec = ['z', 'x', 'e2x', model.joint_names[2], 'r', 'phi', 'crank',
+            {'name': 'sum', 'weights': {model.joint_names[1]: 1.0, model.joint_names[3]: -2.0}}]
+    space = TaskSpace.from_spec(model, spec, cylinder_centre=(0.05, -0.1, 0.2))
+    measured = {'crank': 0.3}
+    previous = None
+    for q in _configurations(model, 8, seed=5):
+        kinematics, y, jacobian = space.evaluate_at(q, measured)
+        expected_y, expected_jacobian = space.evaluate(model.kinematics(q), measured)
+        np.testing.assert_array_equal(y, expected_y)
+        np.testing.assert_array_equal(jacobian, expected_jacobian)
+        np.testing.assert_array_equal(kinematics.gravity(), model.gravity(q))
+        np.testing.assert_array_equal(kinematics.hand_position, model.hand_pose(q)[0])
+        if previous is not None:
+            np.testing.assert_array_equal(previous[1], space.evaluate(previous[0], measured)[0])
+        previous = (q, y)
+
+
 def test_presets():
     """Presets: joint = all joints; cartesian/cylindrical add e2x, e2y, e3x on 6-DOF arms."""
     arm = RobotModel.from_urdf(ARM6_URDF)

@@ -330,8 +330,7 @@ class Servo:
             self._restart_time_base()
         elif time_step.kind in ('gap', 'outlier'):
             self._velocity.reset()
-        kinematics = self.model.kinematics(q)
-        y, jacobian = self.task.evaluate(kinematics, measured)
+        kinematics, y, jacobian = self.task.evaluate_at(q, measured)
         joint_velocity = self._joint_velocity(t_s, q, q_dot)
         y_dot = jacobian @ joint_velocity
         continuous_y = self._continuous(y)

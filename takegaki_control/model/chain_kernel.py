@@ -89,20 +89,28 @@ def gather_task(buffer: np.ndarray, q: np.ndarray, plan: np.ndarray,
     Returns:
         np.ndarray: (m + m n,) buffer: y, then J row-major.
     """
+    m = plan.shape[0]
+    out = np.zeros(m + m * q.shape[0])
+    _gather_into(buffer, q, plan, linear, out, 0)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _gather_into(buffer, q, plan, linear, out, start):  # pragma: no cover - compiled
+    # gather_task's rows into out[start:start + m + m n]; PYTHON rows are left as they are.
     n = q.shape[0]
     m = plan.shape[0]
     offsets = _offsets(n)
     hand_position, hand_rotation, jacobian, rates = offsets[4], offsets[5], offsets[7], offsets[9]
-    out = np.zeros(m + m * n)
     for r in range(m):
-        kind, a, b = plan[r, 0], plan[r, 1], plan[r, 2]
-        row = m + r * n
+        kind, a, b = int(plan[r, 0]), int(plan[r, 1]), int(plan[r, 2])
+        row = start + m + r * n
         if kind == 0:
-            out[r] = buffer[hand_position + a]
+            out[start + r] = buffer[hand_position + a]
             for k in range(n):
                 out[row + k] = buffer[jacobian + a * n + k]
         elif kind == 1:
-            out[r] = buffer[hand_rotation + b * 3 + a]
+            out[start + r] = buffer[hand_rotation + b * 3 + a]
             for k in range(n):
                 out[row + k] = buffer[rates + (a * 3 + b) * n + k]
         elif kind == 2:
@@ -110,8 +118,56 @@ def gather_task(buffer: np.ndarray, q: np.ndarray, plan: np.ndarray,
             for k in range(n):
                 value += linear[a, k] * q[k]
                 out[row + k] = linear[a, k]
-            out[r] = value
-    return out
+            out[start + r] = value
+
+
+def pack_servo(chain: np.ndarray, extra: np.ndarray, plan: np.ndarray,
+               linear: np.ndarray) -> np.ndarray:
+    """Pack a model's and a task plan's constants into the one (flat) array ``servo_pass`` reads.
+
+    Layout: n, m, L, then ``chain`` (n x 21), ``extra`` (19,), ``plan`` (m x 3,
+    as floats) and ``linear`` (L x n), each row-major.
+    """
+    n, m, rows = chain.shape[0], plan.shape[0], linear.shape[0]
+    return np.concatenate([[n, m, rows], np.ravel(chain), extra, np.ravel(plan),
+                           np.ravel(linear)]).astype(np.float64)
+
+
+def servo_pass_size(n: int, m: int) -> int:
+    """Length of the ``out`` array of ``servo_pass`` for n joints and m task rows."""
+    return output_layout(n)[1] + m + m * n
+
+
+@njit(cache=True, nogil=True)
+def servo_pass(q: np.ndarray, constants: np.ndarray,
+               out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """A servo cycle's model work in one call: ``forward_pass`` then ``gather_task``.
+
+    Three arrays cross the boundary and none is created inside (both cost
+    microseconds per call): ``out`` is allocated by the caller.
+
+    Args:
+        q: (n,) joint positions.
+        constants: From ``pack_servo``.
+        out: (``servo_pass_size(n, m)``,) filled with the forward-pass buffer
+            (``output_layout(n)``), then y (m,) and J (m x n) row-major as
+            ``gather_task`` (PYTHON rows zero).
+    """
+    n = q.shape[0]
+    m = int(constants[1])
+    rows = int(constants[2])
+    start = 3
+    chain = constants[start:start + CHAIN_COLUMNS * n].reshape((n, CHAIN_COLUMNS))
+    start += CHAIN_COLUMNS * n
+    extra = constants[start:start + 19]
+    start += 19
+    plan = constants[start:start + 3 * m].reshape((m, 3))
+    start += 3 * m
+    linear = constants[start:start + rows * n].reshape((rows, n))
+    size = _offsets(n)[10]
+    _forward_into(q, chain, extra, out)
+    out[size:] = 0.0
+    _gather_into(out, q, plan, linear, out, size)
 
 
 @njit(cache=True, nogil=True)
@@ -136,9 +192,16 @@ def forward_pass(q: np.ndarray, chain: np.ndarray,
         d_j = sum_{i>=j} m_i (p_ci - o_j); hand axis rates, [i, c, k] =
         d(e_i)_c / dq_k.
     """
+    buffer = np.empty(_offsets(q.shape[0])[10])
+    _forward_into(q, chain, extra, buffer)
+    return buffer
+
+
+@njit(cache=True, nogil=True)
+def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
+    # forward_pass into buffer[:_offsets(n)[10]].
     n = q.shape[0]
     o = _offsets(n)
-    buffer = np.empty(o[10])
     rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
     origins = buffer[o[1]:o[2]].reshape((n, 3))
     axes = buffer[o[2]:o[3]].reshape((n, 3))
@@ -245,4 +308,3 @@ def forward_pass(q: np.ndarray, chain: np.ndarray,
             jacobian[0, k] = ax
             jacobian[1, k] = ay
             jacobian[2, k] = az
-    return buffer

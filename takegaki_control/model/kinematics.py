@@ -46,9 +46,11 @@ class Kinematics:
         self.model = model
         self.q = q
         self._buffer = buffer
-        self._views: dict[str, np.ndarray] = {}
+        self._views: Optional[dict[str, np.ndarray]] = None
 
     def _view(self, name):
+        if self._views is None:
+            self._views = {}
         view = self._views.get(name)
         if view is None:
             where, shape = self.model._layout[name]
@@ -86,7 +88,7 @@ class Kinematics:
 
     def gravity(self) -> np.ndarray:
         """Gravity torque g(x) = (dV/dx)^T, N m (or N for prismatic joints)."""
-        return self._view('torque')
+        return self._buffer[self.model._torque_slice]  # 1-D: no view to cache
 
     def jacobian(self) -> np.ndarray:
         """Hand Jacobian (6 x dof): rows vx, vy, vz, wx, wy, wz in the base frame."""

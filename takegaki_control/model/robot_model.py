@@ -180,7 +180,8 @@ class RobotModel:
         self._chain = pack_chain(self._fixed_rotation, self._fixed_position, self._axis,
                                  self._revolute, masses, self.body_com_body, self._subtree_mass)
         self._extra = pack_extra(self._tip, self.gravity_world)
-        self._layout = output_layout(n)[0]
+        self._layout, self._layout_size = output_layout(n)
+        self._torque_slice = self._layout['torque'][0]
 
         self.lower_limits = np.array([j.lower for j in movable])
         self.upper_limits = np.array([j.upper for j in movable])

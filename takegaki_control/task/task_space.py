@@ -6,7 +6,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ConfigError, ConfigTypeError
-from takegaki_control.model.chain_kernel import gather_task, PYTHON
+from takegaki_control.model.chain_kernel import (gather_task, pack_servo, PYTHON, servo_pass,
+                                                 servo_pass_size)
 from takegaki_control.model.kinematics import Kinematics
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.task.cylindrical import COMPONENTS as CYLINDRICAL_COMPONENTS
@@ -137,6 +138,14 @@ class TaskSpace:
             plan.extend(coordinate_plan)
         self._plan = np.array(plan, dtype=np.int64)
         self._linear = np.array(linear_rows or [np.zeros(model.dof)], dtype=np.float64)
+        # Where servo_pass puts y and J after the forward-pass buffer.
+        start = model._layout_size
+        m = len(plan)
+        self._value_slice = slice(start, start + m)
+        self._jacobian_slice = slice(start + m, start + m + m * model.dof)
+        self._jacobian_shape = (m, model.dof)
+        self._pass_size = servo_pass_size(model.dof, m)
+        self._constants = pack_servo(model._chain, model._extra, self._plan, self._linear)
 
     @classmethod
     def from_spec(cls, model: RobotModel, spec: Union[str, Sequence],
@@ -183,6 +192,26 @@ class TaskSpace:
         for coordinate, rows in self._python:
             value[rows], jacobian[rows] = coordinate._evaluate(kinematics, measured)
         return value, jacobian
+
+    def evaluate_at(self, q: np.ndarray, measured: Optional[Mapping[str, float]] = None
+                    ) -> tuple[Kinematics, np.ndarray, np.ndarray]:
+        """Forward pass, task value and Jacobian at ``q`` in one compiled call (servo cycle).
+
+        Args:
+            q: (dof,) float64 joint positions, rad or m, already checked (``StateBounds``).
+            measured: Sensor readings a coordinate needs.
+
+        Returns:
+            tuple: the ``Kinematics`` at ``q`` (gravity, hand pose), y (m,), J (m x dof).
+        """
+        buffer = np.empty(self._pass_size)
+        servo_pass(q, self._constants, buffer)
+        kinematics = Kinematics(self.model, q, buffer)
+        value = buffer[self._value_slice]
+        jacobian = buffer[self._jacobian_slice].reshape(self._jacobian_shape)
+        for coordinate, rows in self._python:
+            value[rows], jacobian[rows] = coordinate._evaluate(kinematics, measured)
+        return kinematics, value, jacobian
 
     def value(self, q: Union[ArrayLike, Kinematics],
               measured: Optional[Mapping[str, float]] = None) -> np.ndarray:
