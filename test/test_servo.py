@@ -415,3 +415,37 @@ def test_integral_after_a_never_ending_reference_is_rejected(model):
                                              'angle_index': 1, 'lead_rad': 0.1},
                                'integral': {'start': 'after_reference'}}, model)
     assert error.value.field == 'servo.integral.start'
+
+
+@pytest.mark.parametrize('servo_spec', [
+    dict(system=CARTESIAN, gains={'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5], 'Q1': 0.5,
+                                  'S': [4, 4, 4, 1]},
+         integral={'start': 'always'}, reference={'kind': 'step', 'delta': [0.4, 0.3, 0.2, 0]}),
+    dict(system='joint', gains={'W': 400.0, 'Q1': 20.0, 'S': 50.0}, gravity_bias='target',
+         velocity={'feedforward': False}, effort_limits=[3.0, 40.0, 20.0, 2.0],
+         reference={'kind': 'cubic', 'target': [0.4, 0.2, 1.0, 0.1], 'duration_s': 0.02},
+         integral={'start': 'always'}),
+], ids=['cartesian_integral', 'joint_target_bias_saturating'])
+def test_compiled_law_equals_the_numpy_law(model, servo_spec):
+    """The compiled plain law (law_kernel) gives the numpy law's every record field to 1e-12.
+
+    Two servos step the same states, one with the compiled path switched off;
+    torques, errors, rates, energies, saturation flags and integrals agree
+    (the second case saturates and integrates, so the freeze logic is exercised).
+    """
+    compiled, reference = _servo(model, **servo_spec), _servo(model, **servo_spec)
+    reference._pack_law = lambda: setattr(reference, '_law_constants', None)
+    reference._pack_law()
+    assert compiled._law_constants is not None
+    rng = np.random.default_rng(4)
+    saturated_any = False
+    for k in range(40):
+        q, q_dot = Q + rng.normal(0.0, 0.2, 4), rng.normal(0.0, 1.0, 4)
+        mine, theirs = compiled.step(k * 1e-3, q, q_dot)[1], reference.step(k * 1e-3, q, q_dot)[1]
+        for field in ('y', 'y_dot', 'error', 'torque_unclamped', 'torque', 'integral'):
+            np.testing.assert_allclose(getattr(mine, field), getattr(theirs, field),
+                                       rtol=1e-12, atol=1e-12, err_msg=field)
+        assert mine.potential_energy == pytest.approx(theirs.potential_energy, rel=1e-12)
+        np.testing.assert_array_equal(mine.saturated, theirs.saturated)
+        saturated_any |= bool(mine.saturated.any())
+    assert saturated_any == (servo_spec.get('effort_limits') is not None)

@@ -35,6 +35,7 @@ from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.adaptation import AdaptiveCompensator
 from takegaki_control.law.computed_torque import ComputedTorqueLaw
 from takegaki_control.law.integral_action import IntegralAction
+from takegaki_control.law.law_kernel import law_layout, law_pass, pack_law
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
 from takegaki_control.law.servo_config import (AdaptiveConfig, computed_torque_problem, Gains,
                                                ServoConfig)
@@ -154,6 +155,24 @@ class Servo:
         self._pending_target: Optional[np.ndarray] = None
         self._bias_cache = None
         self._continuous_y = None
+        layout = law_layout(self.task.dimension, model.dof)
+        self._law_size = layout['size']
+        self._law_slices = tuple(layout[name] for name in (
+            'y_dot', 'error', 'error_rate', 'torque_unclamped', 'torque', 'saturated'))
+        self._law_scalars = layout['potential_energy'], layout['finite']
+        self._pack_law()
+
+    def _pack_law(self):
+        # The plain law runs compiled (law_kernel); adaptation, computed torque and
+        # periodic components keep the numpy code.
+        self._law_constants = None
+        self._law_gains = self.gains
+        if self.adaptive is None and self.computed_torque is None and self._periodic is None:
+            gains = self.gains
+            self._law_constants = pack_law(
+                gains.W, gains.Q2, gains.Q1, gains.S, self.effort_limits,
+                self.task._value_slice.start, self.task._jacobian_slice.start,
+                self.config.velocity_feedforward)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -291,6 +310,37 @@ class Servo:
             self._pending_target = None
         return self.reference.sample(t_s, measured=y)
 
+    def _numpy_law(self, t_s, q, kinematics, jacobian, joint_velocity, sample, error,
+                   error_rate, y_dot):
+        """Return (unclamped torque, potential energy, acceleration_on) of the numpy laws."""
+        gains = self.gains
+        reference = cast(Reference, self.reference)
+        acceleration_on = True
+        if self.computed_torque is not None:
+            joint_error, joint_error_rate, joint_acceleration = self.computed_torque.joint_errors(
+                q, joint_velocity, error, y_dot - sample.velocity, sample.position,
+                sample.velocity, sample.acceleration)
+            torque_unclamped = self.computed_torque.torque(
+                kinematics, joint_velocity, joint_error, joint_error_rate, joint_acceleration)
+            potential_energy = 0.5 * float(
+                joint_error @ self.computed_torque.config.Kp @ joint_error)
+            return torque_unclamped, potential_energy, acceleration_on
+        if self.adaptive is None:
+            task_force = gains.W @ error + gains.Q2 @ error_rate  # (3-19), (4-3)
+            stiffness = gains.W
+        else:
+            acceleration_on = not (self.adaptive.config.k3_cutoff
+                                   and t_s > reference.start_time_s + reference.duration_s / 2)
+            task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
+                                                  acceleration_on)  # (5-4)
+            stiffness = self.adaptive.K2
+        potential_energy = 0.5 * float(error @ stiffness @ error)  # before (5-11) moves K2
+        if self.integral.started:
+            task_force = task_force + gains.S @ self.integral.value  # (4-15)
+        torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
+                            - gains.Q1 @ joint_velocity)
+        return torque_unclamped, potential_energy, acceleration_on
+
     def step(self, t_s: float, q: ArrayLike, q_dot: Optional[ArrayLike] = None,
              measured: Optional[Mapping[str, float]] = None) -> tuple[np.ndarray, 'ServoRecord']:
         """One servo cycle.
@@ -332,51 +382,50 @@ class Servo:
             self._velocity.reset()
         kinematics, y, jacobian = self.task.evaluate_at(q, measured)
         joint_velocity = self._joint_velocity(t_s, q, q_dot)
-        y_dot = jacobian @ joint_velocity
         continuous_y = self._continuous(y)
         sample = self._reference_sample(t_s, continuous_y)
         period_s = time_step.integration_period_s
         self._continuous_y = continuous_y
 
         gains = self.gains
-        error = y - sample.position
-        if self._periodic is not None:
-            error[self._periodic] = wrap_angle(error[self._periodic])
-        error_rate = y_dot - sample.velocity if self.config.velocity_feedforward else y_dot
         reference = cast(Reference, self.reference)  # set by _reference_sample
         switch_on_s = self.integral.switch_on_s(reference.start_time_s, reference.duration_s)
         integral_on = t_s >= switch_on_s
-        if self.computed_torque is not None:
-            joint_error, joint_error_rate, joint_acceleration = self.computed_torque.joint_errors(
-                q, joint_velocity, error, y_dot - sample.velocity, sample.position,
-                sample.velocity, sample.acceleration)
-            torque_unclamped = self.computed_torque.torque(
-                kinematics, joint_velocity, joint_error, joint_error_rate, joint_acceleration)
-            potential_energy = 0.5 * float(
-                joint_error @ self.computed_torque.config.Kp @ joint_error)
-        elif self.adaptive is None:
-            task_force = gains.W @ error + gains.Q2 @ error_rate  # (3-19), (4-3)
-            stiffness = gains.W
+        if gains is not self._law_gains:  # new gains (use_gains, or set directly)
+            self._pack_law()
+        if self._law_constants is not None:
+            # (3-19), (4-3), (4-15) in one compiled call (law_kernel).
+            out = np.empty(self._law_size)
+            law_pass(kinematics._buffer, joint_velocity, sample.position, sample.velocity,
+                     self._gravity(kinematics, sample), self.integral.value,
+                     self.integral.started, self._law_constants, out)
+            y_dot_at, error_at, rate_at, unclamped_at, torque_at, saturated_at = self._law_slices
+            y_dot, error, error_rate = out[y_dot_at], out[error_at], out[rate_at]
+            torque_unclamped = out[unclamped_at]
+            potential_at, finite_at = self._law_scalars
+            potential_energy = float(out[potential_at])
+            finite = out[finite_at] != 0.0
         else:
-            acceleration_on = not (self.adaptive.config.k3_cutoff
-                                   and t_s > reference.start_time_s + reference.duration_s / 2)
-            task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
-                                                  acceleration_on)  # (5-4)
-            stiffness = self.adaptive.K2
-        if self.computed_torque is None:
-            potential_energy = 0.5 * float(error @ stiffness @ error)  # before (5-11) moves K2
-            if self.integral.started:
-                task_force = task_force + gains.S @ self.integral.value  # (4-15)
-            torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force
-                                - gains.Q1 @ joint_velocity)
+            y_dot = jacobian @ joint_velocity
+            error = y - sample.position
+            if self._periodic is not None:
+                error[self._periodic] = wrap_angle(error[self._periodic])
+            error_rate = (y_dot - sample.velocity if self.config.velocity_feedforward
+                          else y_dot)
+            torque_unclamped, potential_energy, acceleration_on = self._numpy_law(
+                t_s, q, kinematics, jacobian, joint_velocity, sample, error, error_rate, y_dot)
+            finite = all(map(math.isfinite, torque_unclamped.tolist()))
         fault = None
-        if not all(map(math.isfinite, torque_unclamped.tolist())):
+        if not finite:
             # Defence in depth: the bounds should make this unreachable; never pass it on.
             fault = FAULT_TORQUE_NOT_FINITE
             torque = self.safe_torque(kinematics)
             saturated = np.zeros(self.model.dof, dtype=bool)
             period_s = 0.0
             integral_on = False
+        elif self._law_constants is not None:
+            torque = out[torque_at]
+            saturated = out[saturated_at] != 0.0
         else:
             torque = np.minimum(np.maximum(torque_unclamped, self._negative_limits),
                                 self.effort_limits)
