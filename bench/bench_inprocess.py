@@ -2,53 +2,105 @@
 
 The runner (``takegaki run --transport inprocess``) records every cycle and
 computes the Lyapunov function; the peer is the least a closed loop can do:
-``Servo.step`` then ``Plant.step_once``, nothing recorded. Prints times real
-time at the scenario's servo period (goal: runner >= 20x on S.I at 1 kHz)
-and the runner's overhead over the peer.
+``Servo.step`` then ``Plant.step_once``, nothing recorded. The two alternate,
+``--repeat`` times each; each figure is the best. Prints times real time at
+the scenario's servo period and the runner's speed over the peer's (goal:
+within 5 %, i.e. >= 0.95).
 
-Run: ``.venv/bin/python bench/bench_inprocess.py [--scenario fig6_5.yaml] [--repeat 3]``
+With ``--baseline PATH`` (a checkout of another commit, e.g. ``git archive
+main | tar -x -C /tmp/main``) the same measurement runs in one process per
+checkout, alternating ``--rounds`` times, and the medians over the rounds and
+this checkout's speed over the baseline's are printed (goal for the bare
+loop: 1.5x).
+
+Run: ``.venv/bin/python bench/bench_inprocess.py [--scenario fig6_5.yaml] [--repeat 3]
+[--baseline /tmp/main] [--rounds 5]``
 """
 
 import argparse
+import json
 import os
+import statistics
+import subprocess
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-from sim_bridge import Plant  # noqa: E402
-from takegaki_control.law.servo import Servo  # noqa: E402
-from takegaki_control.resources import resolve_path  # noqa: E402
-from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
-from takegaki_control.runners.scenario import Scenario  # noqa: E402
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def bare_loop_real_time_factor(scenario):
+def bare_loop_real_time_factor(scenario, cycles=None):
     """Times real time of Servo.step + Plant.step_once for the scenario's duration."""
+    from sim_bridge import Plant
+    from takegaki_control.law.servo import Servo
+    cycles = scenario.cycles if cycles is None else cycles
     servo = Servo(scenario.model, scenario.servo)
     with Plant(scenario.urdf_path, initial_positions=scenario.initial_positions,
                time_step_s=scenario.period_s, gravity_mps2=scenario.gravity_mps2) as plant:
         started = time.perf_counter()
-        for k in range(scenario.cycles):
+        for k in range(cycles):
             torque, _ = servo.step(k * scenario.period_s, plant.positions, plant.velocities)
             plant.step_once(torque)
-        return scenario.duration_s / (time.perf_counter() - started)
+        return cycles * scenario.period_s / (time.perf_counter() - started)
+
+
+def measure(root, scenario_name, repeat):
+    """{'runner', 'bare'}: best times real time of each over ``repeat`` alternations."""
+    sys.path.insert(0, root)
+    from takegaki_control.resources import resolve_path
+    from takegaki_control.runners.inprocess_runner import run_inprocess
+    from takegaki_control.runners.scenario import Scenario
+    scenario = Scenario.from_file(resolve_path(scenario_name, 'scenarios'))
+    bare_loop_real_time_factor(scenario, cycles=50)  # load the compiled kernels first
+    runner, bare = [], []
+    for _ in range(repeat):
+        runner.append(run_inprocess(scenario).real_time_factor)
+        bare.append(bare_loop_real_time_factor(scenario))
+    return {'scenario': scenario.name, 'period_s': scenario.period_s,
+            'cycles': scenario.cycles, 'runner': max(runner), 'bare': max(bare)}
+
+
+def _worker(root, scenario_name, repeat):
+    command = [sys.executable, os.path.abspath(__file__), '--worker', root,
+               '--scenario', scenario_name, '--repeat', str(repeat)]
+    return json.loads(subprocess.run(command, check=True, capture_output=True,
+                                     text=True).stdout.splitlines()[-1])
 
 
 def main(args=None):
-    """Print the best of ``--repeat`` runs of each."""
+    """Print the best of ``--repeat`` runs of each (medians over rounds with a baseline)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenario', default='fig6_5.yaml')
     parser.add_argument('--repeat', type=int, default=3)
+    parser.add_argument('--baseline', help='a checkout to time the same way (e.g. of main)')
+    parser.add_argument('--rounds', type=int, default=5)
+    parser.add_argument('--worker', help=argparse.SUPPRESS)
     arguments = parser.parse_args(args)
-    scenario = Scenario.from_file(resolve_path(arguments.scenario, 'scenarios'))
-    runner = max(run_inprocess(scenario).real_time_factor for _ in range(arguments.repeat))
-    bare = max(bare_loop_real_time_factor(scenario) for _ in range(arguments.repeat))
-    print(f'{scenario.name}: period {scenario.period_s * 1e3:g} ms, {scenario.cycles} cycles')
-    print(f'  runner    {runner:6.1f}x real time')
-    print(f'  bare loop {bare:6.1f}x real time')
-    print(f'  runner / bare loop speed: {runner / bare:.2f}')
+    if arguments.worker:
+        print(json.dumps(measure(arguments.worker, arguments.scenario, arguments.repeat)))
+        return 0
+    print(f'load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs')
+    if not arguments.baseline:
+        runs = {'this': [measure(HERE, arguments.scenario, arguments.repeat)]}
+    else:
+        runs = {'this': [], 'baseline': []}
+        for _ in range(arguments.rounds):
+            runs['this'].append(_worker(HERE, arguments.scenario, arguments.repeat))
+            runs['baseline'].append(_worker(arguments.baseline, arguments.scenario,
+                                            arguments.repeat))
+    print(f'load average after: {os.getloadavg()[0]:.2f}')
+    first = runs['this'][0]
+    print(f'{first["scenario"]}: period {first["period_s"] * 1e3:g} ms, {first["cycles"]} cycles')
+    for checkout, rounds in runs.items():
+        runner = statistics.median(r['runner'] for r in rounds)
+        bare = statistics.median(r['bare'] for r in rounds)
+        ratio = statistics.median(r['runner'] / r['bare'] for r in rounds)
+        print(f'  {checkout:>8}: runner {runner:6.1f}x real time, bare loop {bare:6.1f}x, '
+              f'runner / bare loop speed {ratio:.2f}')
+    if arguments.baseline:
+        for name in ('runner', 'bare'):
+            speedup = statistics.median(t[name] / b[name]
+                                        for t, b in zip(runs['this'], runs['baseline']))
+            print(f'  {name}: this / baseline speed {speedup:.2f} (median of rounds)')
     return 0
 
 

@@ -321,10 +321,8 @@ class Plant:
         if self._stale:
             states = pybullet.getJointStates(self._body, self._joint_indices,
                                              physicsClientId=self._client)
-            q, qd = self._q, self._qd
-            for i, state in enumerate(states):
-                q[i] = state[0]
-                qd[i] = state[1]
+            self._q[:] = [state[0] for state in states]
+            self._qd[:] = [state[1] for state in states]
             self._stale = False
 
     @property
@@ -393,6 +391,12 @@ class Plant:
         Raises:
             InputError: Wrong length or a non-finite torque.
         """
+        if (type(joint_torques) is np.ndarray and joint_torques.shape == self._q.shape
+                and joint_torques.dtype == np.float64):
+            forces = joint_torques.tolist()  # the loop's case: n floats, one check each
+            if all(map(math.isfinite, forces)):
+                self.step_unchecked(forces)
+                return
         self.step_unchecked(self._checked_vector('joint_torques', joint_torques).tolist())
 
     def step_unchecked(self, joint_torques):

@@ -28,6 +28,7 @@ bounds reject such values where they enter, naming the field and the bound:
 """
 
 import math
+from operator import le as _le
 from typing import Optional
 
 import numpy as np
@@ -85,6 +86,8 @@ class StateBounds:
         self._position_low = self.position_low.tolist()
         self._position_high = self.position_high.tolist()
         self._velocity_max = self.velocity_max.tolist()
+        self._velocity_min = (-self.velocity_max).tolist()
+        self._shape = self.position_low.shape
 
     def check_stamp(self, t_s: float) -> float:
         """Return ``t_s`` as a float; raise InputError (field ``stamp``) unless plausible."""
@@ -101,10 +104,11 @@ class StateBounds:
     def check_position(self, q: ArrayLike) -> np.ndarray:
         """Return q as a float array; raise InputError (field ``position``) unless plausible."""
         q = np.asarray(q, dtype=np.float64)
-        if q.shape == self.position_low.shape and all(
-                low <= value <= high for low, value, high in zip(
-                    self._position_low, q.tolist(), self._position_high)):
-            return q  # the cycle's fast path (a few floats): NaN fails the comparisons
+        if q.shape == self._shape:
+            values = q.tolist()
+            if all(map(_le, self._position_low, values)) and all(
+                    map(_le, values, self._position_high)):
+                return q  # the cycle's fast path (a few floats): NaN fails the comparisons
         q = _vector('position', q, len(self.names), 'joint positions')
         outside = (q < self.position_low) | (q > self.position_high)
         if outside.any():
@@ -118,10 +122,11 @@ class StateBounds:
     def check_velocity(self, q_dot: ArrayLike) -> np.ndarray:
         """Return q_dot as a float array; raise InputError (``velocity``) unless plausible."""
         q_dot = np.asarray(q_dot, dtype=np.float64)
-        if q_dot.shape == self.velocity_max.shape and all(
-                -bound <= value <= bound for value, bound in zip(q_dot.tolist(),
-                                                                 self._velocity_max)):
-            return q_dot  # the cycle's fast path: NaN fails the comparisons
+        if q_dot.shape == self._shape:
+            values = q_dot.tolist()
+            if all(map(_le, self._velocity_min, values)) and all(
+                    map(_le, values, self._velocity_max)):
+                return q_dot  # the cycle's fast path: NaN fails the comparisons
         q_dot = _vector('velocity', q_dot, len(self.names), 'joint velocities')
         outside = np.abs(q_dot) > self.velocity_max
         if outside.any():

@@ -54,7 +54,7 @@ FAULT_TORQUE_NOT_FINITE = 'torque_not_finite'
 _HOLDING_KINDS = ('step', 'ramp', 'linear', 'cubic')
 
 
-@dataclass
+@dataclass(slots=True)
 class ServoRecord:
     """What one servo cycle computed (task units; torques in N m).
 
