@@ -195,6 +195,24 @@ def test_third_party_urdf_equals_pybullet(urdf_parts, tip, pybullet_reference):
         assert np.max(np.abs(kinematics.hand_position - position)) < 1e-6
 
 
+@pytest.mark.parametrize('urdf_parts,tip', [
+    (('config', 'urdf', 'si_4dof.urdf'), None),
+    (('config', 'urdf', 'arm_6dof.urdf'), None),
+    (('franka_panda', 'panda.urdf'), 'panda_leftfinger'),
+])
+def test_kinetic_energy_equals_the_mass_matrix_form(urdf_parts, tip):
+    """kinetic_energy (one compiled pass) equals 1/2 x_dot^T R(x) x_dot to 1e-12, prismatic too."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    urdf = (os.path.join(root, *urdf_parts) if urdf_parts[0] == 'config'
+            else _pybullet_data(*urdf_parts))
+    model = RobotModel.from_urdf(urdf, tip_link=tip)
+    rng = np.random.default_rng(8)
+    for q in _random_configurations(model, SAMPLES, seed=8):
+        q_dot = rng.normal(0.0, 1.0, model.dof)
+        expected = 0.5 * q_dot @ model.mass_matrix(q) @ q_dot
+        assert model.kinetic_energy(q, q_dot) == pytest.approx(expected, rel=1e-12)
+
+
 def test_gravity_hessian_equals_difference_of_gravity():
     """gravity_hessian equals the central difference of gravity to 1e-6 and is symmetric."""
     for urdf in ARMS:

@@ -308,3 +308,57 @@ def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
             jacobian[0, k] = ax
             jacobian[1, k] = ay
             jacobian[2, k] = az
+
+
+@njit(cache=True, nogil=True)
+def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: np.ndarray,
+                   inertia: np.ndarray) -> float:  # pragma: no cover - compiled
+    """Kinetic energy 1/2 x_dot^T R(x) x_dot of the chain, J, without forming R.
+
+    Sums 1/2 (m_i |v_ci|^2 + w_i^T I_i w_i) over the bodies, with each body's
+    centre-of-mass velocity v_ci and angular velocity w_i from the joint axes
+    of one forward pass (the same terms as ``Kinematics.mass_matrix``).
+
+    Args:
+        q, q_dot: (n,) joint positions and velocities.
+        chain, extra: As ``forward_pass``.
+        inertia: (n, 3, 3) inertia of each body about its centre of mass, body frame.
+    """
+    n = q.shape[0]
+    o = _offsets(n)
+    buffer = np.empty(o[10])
+    _forward_into(q, chain, extra, buffer)
+    rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
+    origins = buffer[o[1]:o[2]].reshape((n, 3))
+    axes = buffer[o[2]:o[3]].reshape((n, 3))
+    coms = buffer[o[3]:o[4]].reshape((n, 3))
+    omega = np.zeros(3)
+    local = np.empty(3)
+    energy = 0.0
+    for i in range(n):
+        if chain[i, REVOLUTE] != 0.0:
+            for c in range(3):
+                omega[c] += axes[i, c] * q_dot[i]
+        vx, vy, vz = 0.0, 0.0, 0.0
+        for j in range(i + 1):
+            ax, ay, az = axes[j, 0], axes[j, 1], axes[j, 2]
+            if chain[j, REVOLUTE] != 0.0:
+                rx = coms[i, 0] - origins[j, 0]
+                ry = coms[i, 1] - origins[j, 1]
+                rz = coms[i, 2] - origins[j, 2]
+                vx += (ay * rz - az * ry) * q_dot[j]
+                vy += (az * rx - ax * rz) * q_dot[j]
+                vz += (ax * ry - ay * rx) * q_dot[j]
+            else:
+                vx += ax * q_dot[j]
+                vy += ay * q_dot[j]
+                vz += az * q_dot[j]
+        for c in range(3):  # w in the body frame: R_i^T w
+            local[c] = (rotations[i, 0, c] * omega[0] + rotations[i, 1, c] * omega[1]
+                        + rotations[i, 2, c] * omega[2])
+        spin = 0.0
+        for r in range(3):
+            for c in range(3):
+                spin += local[r] * inertia[i, r, c] * local[c]
+        energy += chain[i, MASS] * (vx * vx + vy * vy + vz * vz) + spin
+    return 0.5 * energy

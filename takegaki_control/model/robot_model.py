@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ModelError
-from takegaki_control.model.chain_kernel import forward_pass, output_layout, pack_chain, pack_extra
+from takegaki_control.model.chain_kernel import (forward_pass, kinetic_energy, output_layout,
+                                                 pack_chain, pack_extra)
 from takegaki_control.model.inverse_dynamics import inverse_dynamics
 from takegaki_control.model.kinematics import Kinematics
 from takegaki_control.model.urdf import MOVABLE_TYPES, parse_urdf, UrdfRobot
@@ -176,6 +177,7 @@ class RobotModel:
             np.einsum('ni,ni->n', com, com)[:, None, None] * np.eye(3)
             - np.einsum('ni,nj->nij', com, com))
         self._subtree_mass = np.ascontiguousarray(np.cumsum(masses[::-1])[::-1])
+        self._body_inertia = np.ascontiguousarray(self.body_inertia_com_body)
 
         self._chain = pack_chain(self._fixed_rotation, self._fixed_position, self._axis,
                                  self._revolute, masses, self.body_com_body, self._subtree_mass)
@@ -244,6 +246,14 @@ class RobotModel:
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia matrix R(x) (for analysis only, never in a law)."""
         return self.kinematics(q).mass_matrix()
+
+    def kinetic_energy(self, q: np.ndarray, q_dot: np.ndarray) -> float:
+        """Kinetic energy 1/2 x_dot^T R(x) x_dot at (``q``, ``q_dot``), J, in one compiled call.
+
+        Args:
+            q, q_dot: (dof,) float64 joint positions (rad or m) and velocities, unchecked.
+        """
+        return kinetic_energy(q, q_dot, self._chain, self._extra, self._body_inertia)
 
     def inverse_dynamics(self, q: ArrayLike, q_dot: ArrayLike, q_ddot: ArrayLike,
                          gravity: bool = True) -> np.ndarray:

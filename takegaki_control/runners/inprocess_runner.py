@@ -12,9 +12,9 @@ first command arrives, the arm gets the first command, as if the servo had
 been holding it). The last cycle only records the final state.
 
 The Lyapunov column is H = 1/2 x_dot^T R(x) x_dot + (spring part of the
-servo record: 1/2 e^T W e, or e^T K2 e / 2 adaptive), with R the arm's true
-inertia (PyBullet's, identical to ``RobotModel.mass_matrix``) and x_dot the
-true joint velocity. With the 'target' gravity bias of (3-36) it adds
+servo record: 1/2 e^T W e, or e^T K2 e / 2 adaptive), with R the arm's
+inertia (the model's, equal to PyBullet's; ``RobotModel.kinetic_energy``, one
+compiled call) and x_dot the true joint velocity. With the 'target' gravity bias of (3-36) it adds
 V(x) - V(x_bar) - g(x_bar)^T (x - x_bar), which makes H the Lyapunov function
 of (3-36) (§3.4); for (3-19) regulation with a step reference dH/dt =
 -x_dot^T Q1 x_dot - y_dot^T Q2 y_dot <= 0 (§2.2).
@@ -178,13 +178,6 @@ class _DirectIo:
             q, q_dot = q[permutation], q_dot[permutation]
         return q, None, q, q_dot
 
-    def inertia(self):
-        """Return the arm's true R(x) in model order."""
-        inertia = self._plant.mass_matrix()
-        if self._permutation is None:
-            return inertia
-        return inertia[np.ix_(self._permutation, self._permutation)]
-
     def apply(self, command):
         """Hold ``command`` for one period; return per-joint device saturation (None)."""
         if self._inverse is not None:
@@ -231,6 +224,12 @@ class _EmulatedIo(_DirectIo):
         return saturated if self._permutation is None else saturated[self._permutation]
 
 
+#: Columns of every in-process row, in the order of the tuples ``_loop`` records.
+_ROW_COLUMNS = ('t_s', 'q', 'q_dot', 'torque', 'torque_unclamped', 'saturated', 'y', 'y_dot',
+                'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'integral', 'potential_energy',
+                'kinetic_energy', 'lyapunov', 'cycle_latency_s', 'missed')
+
+
 def _loop(scenario, servo, io):
     model = scenario.model
     period_s = scenario.period_s
@@ -243,6 +242,9 @@ def _loop(scenario, servo, io):
     crank = io.crank
     builder = TimeSeriesBuilder(servo.names, model.joint_names, _metadata(scenario, servo))
     clock = time.perf_counter
+    rows, extras = [], []  # one tuple of _ROW_COLUMNS per cycle (and its extra columns)
+    add_row, add_extra = rows.append, extras.append
+    kinetic_energy = model.kinetic_energy
     loop_start = clock()
     for k in range(cycles + 1):
         t_s = k * period_s
@@ -258,7 +260,7 @@ def _loop(scenario, servo, io):
         if target_bias and bias is None:
             q_bar = np.linalg.solve(joint_map, servo.reference.target)
             bias = (q_bar, model.potential(q_bar), model.gravity(q_bar))
-        kinetic = 0.5 * float(q_dot @ io.inertia() @ q_dot)
+        kinetic = kinetic_energy(q_true, q_dot)  # 1/2 x_dot^T R(x) x_dot, compiled
         lyapunov = kinetic + record.potential_energy
         if bias is not None:
             lyapunov += model.potential(q_true) - bias[1] - float(bias[2] @ (q_true - bias[0]))
@@ -267,23 +269,22 @@ def _loop(scenario, servo, io):
             device_saturated = io.apply(delay.push(torque))
             if device_saturated is not None:
                 saturated = saturated | device_saturated
-        row = {
-            't_s': t_s, 'q': q_true, 'q_dot': q_dot, 'torque': torque,
-            'torque_unclamped': record.torque_unclamped, 'saturated': saturated,
-            'y': record.y, 'y_dot': record.y_dot, 'y_ref': record.y_ref,
-            'y_ref_dot': record.y_ref_dot, 'y_ref_ddot': record.y_ref_ddot,
-            'error': record.error, 'integral': record.integral,
-            'potential_energy': record.potential_energy, 'kinetic_energy': kinetic,
-            'lyapunov': lyapunov, 'cycle_latency_s': latency,
-            'missed': False,  # in-process runs have no deadline: the plant waits for the servo
-        }
-        if record.adaptive is not None:
-            row.update(record.adaptive)
-        if crank is not None:
-            row['crank_angle'] = crank_angle
-            row['crank_rate_rad_s'], row['handle_force_n'] = crank_state
-        builder.append(row)
+        add_row((t_s, q_true, q_dot, torque, record.torque_unclamped, saturated, record.y,
+                 record.y_dot, record.y_ref, record.y_ref_dot, record.y_ref_ddot, record.error,
+                 record.integral, record.potential_energy, kinetic, lyapunov, latency,
+                 False))  # missed: in-process runs have no deadline, the plant waits
+        if record.adaptive is not None or crank is not None:
+            extra = dict(record.adaptive or {})
+            if crank is not None:
+                extra['crank_angle'] = crank_angle
+                extra['crank_rate_rad_s'], extra['handle_force_n'] = crank_state
+            add_extra(extra)
     loop_wall_time_s = clock() - loop_start
+    for k, values in enumerate(rows):  # the columns, in the order the cycles ran
+        row = dict(zip(_ROW_COLUMNS, values))
+        if extras:
+            row.update(extras[k])
+        builder.append(row)
     series = builder.build()
     series.metadata['direct'] = io.direct
     if scenario.draws_hand_trace:
