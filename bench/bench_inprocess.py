@@ -13,7 +13,7 @@ checkout, alternating ``--rounds`` times, and the medians over the rounds and
 this checkout's speed over the baseline's are printed (goal for the bare
 loop: 1.5x).
 
-Run: ``.venv/bin/python bench/bench_inprocess.py [--scenario fig6_5.yaml] [--repeat 3]
+Run: ``.venv/bin/python bench/bench_inprocess.py [--scenario fig6_5.yaml] [--repeat 3] [--cpu]
 [--baseline /tmp/main] [--rounds 5]``
 """
 
@@ -28,7 +28,7 @@ import time
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def bare_loop_real_time_factor(scenario, cycles=None):
+def bare_loop_real_time_factor(scenario, cycles=None, clock=time.perf_counter):
     """Times real time of Servo.step + Plant.step_once for the scenario's duration."""
     from sim_bridge import Plant
     from takegaki_control.law.servo import Servo
@@ -36,32 +36,50 @@ def bare_loop_real_time_factor(scenario, cycles=None):
     servo = Servo(scenario.model, scenario.servo)
     with Plant(scenario.urdf_path, initial_positions=scenario.initial_positions,
                time_step_s=scenario.period_s, gravity_mps2=scenario.gravity_mps2) as plant:
-        started = time.perf_counter()
+        started = clock()
         for k in range(cycles):
             torque, _ = servo.step(k * scenario.period_s, plant.positions, plant.velocities)
             plant.step_once(torque)
-        return cycles * scenario.period_s / (time.perf_counter() - started)
+        return cycles * scenario.period_s / (clock() - started)
 
 
-def measure(root, scenario_name, repeat):
-    """{'runner', 'bare'}: best times real time of each over ``repeat`` alternations."""
+def measure(root, scenario_name, repeat, cpu=False):
+    """{'runner', 'bare'}: best times real time of each over ``repeat`` alternations.
+
+    With ``cpu`` both loops are timed by this thread's CPU time (PyBullet DIRECT
+    steps in it), which a shared machine's other processes do not inflate; the
+    runner's figure then covers its whole ``_loop`` (the cycles and the assembly
+    of the series after them), its wall figure only the cycles.
+    """
     sys.path.insert(0, root)
     from takegaki_control.resources import resolve_path
-    from takegaki_control.runners.inprocess_runner import run_inprocess
+    from takegaki_control.runners import inprocess_runner
     from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(resolve_path(scenario_name, 'scenarios'))
+    clock = time.thread_time if cpu else time.perf_counter
+    loop_cpu_s = []
+    if cpu:  # the CPU time of the runner's whole _loop: the cycles and the series' assembly
+        loop = inprocess_runner._loop
+
+        def timed_loop(*args):
+            started = time.thread_time()
+            series = loop(*args)
+            loop_cpu_s.append(time.thread_time() - started)
+            return series
+        inprocess_runner._loop = timed_loop
     bare_loop_real_time_factor(scenario, cycles=50)  # load the compiled kernels first
     runner, bare = [], []
     for _ in range(repeat):
-        runner.append(run_inprocess(scenario).real_time_factor)
-        bare.append(bare_loop_real_time_factor(scenario))
+        result = inprocess_runner.run_inprocess(scenario)
+        runner.append(scenario.duration_s / loop_cpu_s[-1] if cpu else result.real_time_factor)
+        bare.append(bare_loop_real_time_factor(scenario, clock=clock))
     return {'scenario': scenario.name, 'period_s': scenario.period_s,
             'cycles': scenario.cycles, 'runner': max(runner), 'bare': max(bare)}
 
 
-def _worker(root, scenario_name, repeat):
+def _worker(root, scenario_name, repeat, cpu):
     command = [sys.executable, os.path.abspath(__file__), '--worker', root,
-               '--scenario', scenario_name, '--repeat', str(repeat)]
+               '--scenario', scenario_name, '--repeat', str(repeat)] + (['--cpu'] if cpu else [])
     return json.loads(subprocess.run(command, check=True, capture_output=True,
                                      text=True).stdout.splitlines()[-1])
 
@@ -73,23 +91,28 @@ def main(args=None):
     parser.add_argument('--repeat', type=int, default=3)
     parser.add_argument('--baseline', help='a checkout to time the same way (e.g. of main)')
     parser.add_argument('--rounds', type=int, default=5)
+    parser.add_argument('--cpu', action='store_true',
+                        help='time by CPU time of the thread, not wall time')
     parser.add_argument('--worker', help=argparse.SUPPRESS)
     arguments = parser.parse_args(args)
     if arguments.worker:
-        print(json.dumps(measure(arguments.worker, arguments.scenario, arguments.repeat)))
+        print(json.dumps(measure(arguments.worker, arguments.scenario, arguments.repeat,
+                                 arguments.cpu)))
         return 0
     print(f'load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs')
     if not arguments.baseline:
-        runs = {'this': [measure(HERE, arguments.scenario, arguments.repeat)]}
+        runs = {'this': [measure(HERE, arguments.scenario, arguments.repeat, arguments.cpu)]}
     else:
         runs = {'this': [], 'baseline': []}
         for _ in range(arguments.rounds):
-            runs['this'].append(_worker(HERE, arguments.scenario, arguments.repeat))
+            runs['this'].append(_worker(HERE, arguments.scenario, arguments.repeat,
+                                        arguments.cpu))
             runs['baseline'].append(_worker(arguments.baseline, arguments.scenario,
-                                            arguments.repeat))
+                                            arguments.repeat, arguments.cpu))
     print(f'load average after: {os.getloadavg()[0]:.2f}')
     first = runs['this'][0]
-    print(f'{first["scenario"]}: period {first["period_s"] * 1e3:g} ms, {first["cycles"]} cycles')
+    print(f'{first["scenario"]}: period {first["period_s"] * 1e3:g} ms, {first["cycles"]} cycles'
+          f' ({"CPU" if arguments.cpu else "wall"} time)')
     for checkout, rounds in runs.items():
         runner = statistics.median(r['runner'] for r in rounds)
         bare = statistics.median(r['bare'] for r in rounds)
