@@ -30,7 +30,7 @@ from sim_bridge.crank_probe import handle_force_n
 from sim_bridge.stepping import DelayQueue
 
 from takegaki_control.analysis.run_outputs import write_run_outputs
-from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
+from takegaki_control.analysis.time_series import COLUMNS, TimeSeries, TimeSeriesBuilder
 from takegaki_control.errors import ConfigError
 from takegaki_control.law.servo import Servo
 from takegaki_control.law.servo_config import joint_space_map
@@ -224,7 +224,8 @@ class _EmulatedIo(_DirectIo):
         return saturated if self._permutation is None else saturated[self._permutation]
 
 
-#: Columns of every in-process row, in the order of the tuples ``_loop`` records.
+#: Columns of every in-process row (``missed`` stays False: in-process runs have no
+#: deadline, the plant waits for the servo).
 _ROW_COLUMNS = ('t_s', 'q', 'q_dot', 'torque', 'torque_unclamped', 'saturated', 'y', 'y_dot',
                 'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'integral', 'potential_energy',
                 'kinetic_energy', 'lyapunov', 'cycle_latency_s', 'missed')
@@ -240,10 +241,16 @@ def _loop(scenario, servo, io):
     joint_map = joint_space_map(servo.task) if target_bias else None
     bias = None
     crank = io.crank
-    builder = TimeSeriesBuilder(servo.names, model.joint_names, _metadata(scenario, servo))
+    m, n = servo.task.dimension, model.dof
+    shapes = {'scalar': (), 'joint': (n,), 'task': (m,)}
+    columns = {name: np.zeros((cycles + 1,) + shapes[COLUMNS[name][0]], COLUMNS[name][1])
+               for name in _ROW_COLUMNS}  # filled row by row: no per-cycle allocation
+    (t_column, q_column, q_dot_column, torque_column, unclamped_column, saturated_column,
+     y_column, y_dot_column, y_ref_column, y_ref_dot_column, y_ref_ddot_column, error_column,
+     integral_column, potential_column, kinetic_column, lyapunov_column,
+     latency_column) = (columns[name] for name in _ROW_COLUMNS[:-1])  # missed: all False
+    extras = TimeSeriesBuilder(servo.names, model.joint_names)
     clock = time.perf_counter
-    rows, extras = [], []  # one tuple of _ROW_COLUMNS per cycle (and its extra columns)
-    add_row, add_extra = rows.append, extras.append
     kinetic_energy = model.kinetic_energy
     loop_start = clock()
     for k in range(cycles + 1):
@@ -269,23 +276,37 @@ def _loop(scenario, servo, io):
             device_saturated = io.apply(delay.push(torque))
             if device_saturated is not None:
                 saturated = saturated | device_saturated
-        add_row((t_s, q_true, q_dot, torque, record.torque_unclamped, saturated, record.y,
-                 record.y_dot, record.y_ref, record.y_ref_dot, record.y_ref_ddot, record.error,
-                 record.integral, record.potential_energy, kinetic, lyapunov, latency,
-                 False))  # missed: in-process runs have no deadline, the plant waits
+        t_column[k] = t_s
+        q_column[k] = q_true
+        q_dot_column[k] = q_dot
+        torque_column[k] = torque
+        unclamped_column[k] = record.torque_unclamped
+        saturated_column[k] = saturated
+        y_column[k] = record.y
+        y_dot_column[k] = record.y_dot
+        y_ref_column[k] = record.y_ref
+        y_ref_dot_column[k] = record.y_ref_dot
+        y_ref_ddot_column[k] = record.y_ref_ddot
+        error_column[k] = record.error
+        integral_column[k] = record.integral
+        potential_column[k] = record.potential_energy
+        kinetic_column[k] = kinetic
+        lyapunov_column[k] = lyapunov
+        latency_column[k] = latency
         if record.adaptive is not None or crank is not None:
-            extra = dict(record.adaptive or {})
+            extra = {'t_s': t_s}
+            if record.adaptive is not None:
+                extra.update(record.adaptive)
             if crank is not None:
                 extra['crank_angle'] = crank_angle
                 extra['crank_rate_rad_s'], extra['handle_force_n'] = crank_state
-            add_extra(extra)
+            extras.append(extra)
     loop_wall_time_s = clock() - loop_start
-    for k, values in enumerate(rows):  # the columns, in the order the cycles ran
-        row = dict(zip(_ROW_COLUMNS, values))
-        if extras:
-            row.update(extras[k])
-        builder.append(row)
-    series = builder.build()
+    if len(extras):
+        extra_series = extras.build()
+        columns.update((name, extra_series[name]) for name in extra_series.columns
+                       if name != 't_s')
+    series = TimeSeries(columns, servo.names, model.joint_names, _metadata(scenario, servo))
     series.metadata['direct'] = io.direct
     if scenario.draws_hand_trace:
         series = _with_hand_positions(series, model)
