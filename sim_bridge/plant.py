@@ -321,8 +321,10 @@ class Plant:
         if self._stale:
             states = pybullet.getJointStates(self._body, self._joint_indices,
                                              physicsClientId=self._client)
-            self._q[:] = [state[0] for state in states]
-            self._qd[:] = [state[1] for state in states]
+            q, qd = self._q, self._qd
+            for i, state in enumerate(states):
+                q[i] = state[0]
+                qd[i] = state[1]
             self._stale = False
 
     @property
