@@ -418,13 +418,13 @@ def test_integral_after_a_never_ending_reference_is_rejected(model):
 
 
 @pytest.mark.parametrize('servo_spec', [
-    dict(system=CARTESIAN, gains={'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5], 'Q1': 0.5,
-                                  'S': [4, 4, 4, 1]},
-         integral={'start': 'always'}, reference={'kind': 'step', 'delta': [0.4, 0.3, 0.2, 0]}),
-    dict(system='joint', gains={'W': 400.0, 'Q1': 20.0, 'S': 50.0}, gravity_bias='target',
-         velocity={'feedforward': False}, effort_limits=[3.0, 40.0, 20.0, 2.0],
-         reference={'kind': 'cubic', 'target': [0.4, 0.2, 1.0, 0.1], 'duration_s': 0.02},
-         integral={'start': 'always'}),
+    {'system': CARTESIAN, 'gains': {'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5], 'Q1': 0.5,
+                                    'S': [4, 4, 4, 1]},
+     'integral': {'start': 'always'}, 'reference': {'kind': 'step', 'delta': [0.4, 0.3, 0.2, 0]}},
+    {'system': 'joint', 'gains': {'W': 400.0, 'Q1': 20.0, 'S': 50.0}, 'gravity_bias': 'target',
+     'velocity': {'feedforward': False}, 'effort_limits': [3.0, 40.0, 20.0, 2.0],
+     'reference': {'kind': 'cubic', 'target': [0.4, 0.2, 1.0, 0.1], 'duration_s': 0.02},
+     'integral': {'start': 'always'}},
 ], ids=['cartesian_integral', 'joint_target_bias_saturating'])
 def test_compiled_law_equals_the_numpy_law(model, servo_spec):
     """The compiled plain law (law_kernel) gives the numpy law's every record field to 1e-12.

@@ -24,10 +24,13 @@ def pack_law(W: np.ndarray, Q2: np.ndarray, Q1: np.ndarray, S: np.ndarray,
     """Pack the gains, effort limits and buffer offsets into the array ``law_pass`` reads.
 
     Args:
-        W, Q2, S: (m x m) gains; Q1: (n x n) joint damping.
+        W: (m x m) task stiffness.
+        Q2: (m x m) task damping.
+        Q1: (n x n) joint damping.
+        S: (m x m) integral gain.
         effort_limits: (n,) torque limits, N m (inf where none).
-        value_offset, jacobian_offset: Where y (m,) and J (m x n, row-major)
-            start in the ``servo_pass`` buffer.
+        value_offset: Where y (m,) starts in the ``servo_pass`` buffer.
+        jacobian_offset: Where J (m x n, row-major) starts in that buffer.
         velocity_feedforward: Damp y_dot - y_ref_dot (4-3) rather than y_dot.
     """
     m, n = W.shape[0], Q1.shape[0]
@@ -59,7 +62,8 @@ def law_pass(buffer: np.ndarray, joint_velocity: np.ndarray, reference_position:
     Args:
         buffer: The cycle's ``servo_pass`` buffer (y and J at the offsets in ``constants``).
         joint_velocity: (n,) x_dot used by the law.
-        reference_position, reference_velocity: (m,) y_ref and y_ref_dot.
+        reference_position: (m,) y_ref.
+        reference_velocity: (m,) y_ref_dot.
         gravity: (n,) the gravity term of the law (g(x) or the bias), N m.
         integral: (m,) running integral of the error; used if ``integral_started``.
         integral_started: Whether S int e acts (4-15).

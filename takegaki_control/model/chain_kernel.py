@@ -320,8 +320,10 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
     of one forward pass (the same terms as ``Kinematics.mass_matrix``).
 
     Args:
-        q, q_dot: (n,) joint positions and velocities.
-        chain, extra: As ``forward_pass``.
+        q: (n,) joint positions, rad or m.
+        q_dot: (n,) joint velocities, rad/s or m/s.
+        chain: As ``forward_pass``.
+        extra: As ``forward_pass``.
         inertia: (n, 3, 3) inertia of each body about its centre of mass, body frame.
     """
     n = q.shape[0]

@@ -251,7 +251,8 @@ class RobotModel:
         """Kinetic energy 1/2 x_dot^T R(x) x_dot at (``q``, ``q_dot``), J, in one compiled call.
 
         Args:
-            q, q_dot: (dof,) float64 joint positions (rad or m) and velocities, unchecked.
+            q: (dof,) float64 joint positions, rad or m (unchecked).
+            q_dot: (dof,) float64 joint velocities, rad/s or m/s (unchecked).
         """
         return kinetic_energy(q, q_dot, self._chain, self._extra, self._body_inertia)
 
