@@ -449,3 +449,14 @@ def test_compiled_law_equals_the_numpy_law(model, servo_spec):
         np.testing.assert_array_equal(mine.saturated, theirs.saturated)
         saturated_any |= bool(mine.saturated.any())
     assert saturated_any == (servo_spec.get('effort_limits') is not None)
+
+
+def test_strided_state_arrays_give_the_same_torque(model):
+    """A state given as strided views (not contiguous) steps exactly as its contiguous copy."""
+    spec = {'system': CARTESIAN, 'gains': {'W': [30, 30, 30, 5], 'Q2': [15, 20, 15, 5]},
+            'reference': {'kind': 'step', 'delta': [0.1, 0.0, 0.0, 0.0]}}
+    strided, contiguous = _servo(model, **spec), _servo(model, **spec)
+    for k in range(3):
+        q, q_dot = Q + 0.01 * k, Q_DOT - 0.1 * k
+        mine = strided.step(k * 1e-3, np.repeat(q, 2)[::2], np.repeat(q_dot, 2)[::2])[0]
+        np.testing.assert_array_equal(mine, contiguous.step(k * 1e-3, q, q_dot)[0])

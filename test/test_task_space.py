@@ -131,6 +131,8 @@ def test_fused_servo_pass_equals_separate_passes(model):
         if previous is not None:
             np.testing.assert_array_equal(previous[1], space.evaluate(previous[0], measured)[0])
         previous = (q, y)
+    strided = np.repeat(q, 2)[::2]  # a view the compiled kernel does not take as is
+    np.testing.assert_array_equal(space.evaluate_at(strided, measured)[1], y)
 
 
 def test_presets():

@@ -41,6 +41,7 @@ from takegaki_control.law.servo_config import (AdaptiveConfig, computed_torque_p
                                                ServoConfig)
 from takegaki_control.law.time_base import TimeBase
 from takegaki_control.law.velocity_estimator import VelocityEstimator
+from takegaki_control.model.chain_kernel import servo_pass
 from takegaki_control.model.kinematics import Kinematics
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.references import make_reference, Reference
@@ -161,6 +162,17 @@ class Servo:
             'y_dot', 'error', 'error_rate', 'torque_unclamped', 'torque', 'saturated'))
         self._law_scalars = layout['potential_energy'], layout['finite']
         self._pack_law()
+        self._load_kernels()
+
+    def _load_kernels(self):
+        # Compile (first run) or load from the disk cache the kernels a cycle calls, now
+        # rather than in the first cycle; on zeros, whatever the task's Python rows need.
+        n, m = self.model.dof, self.task.dimension
+        buffer = np.empty(self.task._pass_size)
+        servo_pass(np.zeros(n), self.task._constants, buffer)
+        if self._law_constants is not None:
+            law_pass(buffer, np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(n), np.zeros(m),
+                     False, self._law_constants, np.empty(self._law_size))
 
     def _pack_law(self):
         # The plain law runs compiled (law_kernel); adaptation, computed torque and
@@ -395,6 +407,8 @@ class Servo:
             self._pack_law()
         if self._law_constants is not None:
             # (3-19), (4-3), (4-15) in one compiled call (law_kernel).
+            if not joint_velocity.flags.c_contiguous:  # the kernel's one layout
+                joint_velocity = np.ascontiguousarray(joint_velocity)
             out = np.empty(self._law_size)
             law_pass(kinematics._buffer, joint_velocity, sample.position, sample.velocity,
                      self._gravity(kinematics, sample), self.integral.value,

@@ -204,6 +204,8 @@ class TaskSpace:
         Returns:
             tuple: the ``Kinematics`` at ``q`` (gravity, hand pose), y (m,), J (m x dof).
         """
+        if not q.flags.c_contiguous:  # the compiled kernel's one layout (no recompiling)
+            q = np.ascontiguousarray(q)
         buffer = np.empty(self._pass_size)
         servo_pass(q, self._constants, buffer)
         kinematics = Kinematics(self.model, q, buffer)
