@@ -10,6 +10,8 @@ The servo uses it for the plain law (no adaptation, no computed torque, no
 periodic component); the other laws keep their numpy code.
 """
 
+from typing import Any
+
 import numpy as np
 
 from takegaki_control.model.compiled import njit
@@ -41,7 +43,8 @@ def pack_law(W: np.ndarray, Q2: np.ndarray, Q1: np.ndarray, S: np.ndarray,
 
 def law_layout(m: int, n: int) -> dict:
     """Where each output of ``law_pass`` sits in its array: name -> slice (or index)."""
-    layout, start = {}, 0
+    layout: dict[str, Any] = {}
+    start = 0
     for name, size in (('y_dot', m), ('error', m), ('error_rate', m), ('task_force', m),
                        ('torque_unclamped', n), ('torque', n), ('saturated', n)):
         layout[name] = slice(start, start + size)
@@ -77,7 +80,7 @@ def law_pass(buffer: np.ndarray, joint_velocity: np.ndarray, reference_position:
     y0 = int(constants[2])
     j0 = int(constants[3])
     feedforward = constants[4] != 0.0
-    w0 = 5
+    w0 = _HEADER
     q20 = w0 + m * m
     q10 = q20 + m * m
     s0 = q10 + n * n
