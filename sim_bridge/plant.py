@@ -393,6 +393,12 @@ class Plant:
         Raises:
             InputError: Wrong length or a non-finite torque.
         """
+        if (type(joint_torques) is np.ndarray and joint_torques.shape == self._q.shape
+                and joint_torques.dtype == np.float64):
+            forces = joint_torques.tolist()  # the loop's case: n floats, one check each
+            if all(map(math.isfinite, forces)):
+                self.step_unchecked(forces)
+                return
         self.step_unchecked(self._checked_vector('joint_torques', joint_torques).tolist())
 
     def step_unchecked(self, joint_torques):
