@@ -115,3 +115,18 @@ def parameters_status(changed, last_stamp_ns):
     return StatusContent(wire.LEVEL_OK, f"applied {', '.join(changed)}",
                          ((wire.KEY_CHANGED, ' '.join(changed)),
                           (wire.KEY_APPLIES_AFTER, str(after))))
+
+
+def target_status(target, last_stamp_ns):
+    """The ``target`` status after a new target from ``/servo/target`` (for replaying a bag).
+
+    Args:
+        target: The target taken (task units).
+        last_stamp_ns: The stamp of the last state processed, ns, or None: the
+            target acts from the first state stamped after it.
+    """
+    after = -1 if last_stamp_ns is None else last_stamp_ns
+    values = [float(value) for value in target]
+    return StatusContent(wire.LEVEL_OK, f'new target {values}',
+                         ((wire.KEY_TARGET, ' '.join(repr(value) for value in values)),
+                          (wire.KEY_APPLIES_AFTER, str(after))))

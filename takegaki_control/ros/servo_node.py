@@ -58,7 +58,8 @@ from takegaki_control.ros.node_runtime import (converting_callback, declare_tabl
                                                LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
                                                read_only_after_start, RELIABLE_QOS, run_node,
                                                spin_node)
-from takegaki_control.ros.servo_diagnostics import control_loop_status, parameters_status
+from takegaki_control.ros.servo_diagnostics import (control_loop_status, parameters_status,
+                                                    target_status)
 from takegaki_control.ros.servo_parameters import model_from_parameters, TABLE
 from takegaki_control.ros.servo_tuning import ServoTuning
 
@@ -124,6 +125,9 @@ class ServoNode(Node):
         self._output_qos = output_qos
         self._adaptive = JointState()
         self._adaptive_publisher = None
+        self._answered = None
+        self._monitor_decimation = values['monitor_decimation']
+        self._monitor_countdown = 1  # the first answered cycle publishes them
         self._loop = None
         self._install_servo(self._tuning.config)
 
@@ -267,24 +271,39 @@ class ServoNode(Node):
         self._command.header.stamp = stamp
         self._command_effort[:] = torque
         self._effort_data[:] = torque
-        self._task_state.header.stamp = stamp
-        self._task_position[:] = record.y
-        self._task_velocity[:] = record.y_dot
-        self._reference.header.stamp = stamp
-        self._reference_position[:] = record.y_ref
-        self._reference_velocity[:] = record.y_ref_dot
-        self._reference_acceleration[:] = record.y_ref_ddot
-        if record.adaptive is not None:
-            self._adaptive.header.stamp = stamp
-            wire.adaptive_gain_values(record.adaptive, out=self._adaptive_values)
+        self._answered = (stamp, record)
 
     def _publish_answer(self):
+        """The cycle's message budget: the command; the rest only for matched readers."""
         self._command_publisher.publish(self._command)
-        self._effort_publisher.publish(self._effort)
-        self._task_publisher.publish(self._task_state)
-        self._reference_publisher.publish(self._reference)
-        if self.servo.adaptive is not None:
-            self._adaptive_publisher.publish(self._adaptive)
+        if self._effort_publisher.get_subscription_count():
+            self._effort_publisher.publish(self._effort)
+        self._monitor_countdown -= 1
+        if self._monitor_countdown <= 0:
+            self._monitor_countdown = self._monitor_decimation
+            self._publish_monitors(*self._answered)
+
+    def _publish_monitors(self, stamp, record):
+        """Task state, reference and adaptive gains of a cycle, each only if matched."""
+        publisher = self._task_publisher
+        if publisher.get_subscription_count():
+            self._task_state.header.stamp = stamp
+            self._task_position[:] = record.y
+            self._task_velocity[:] = record.y_dot
+            publisher.publish(self._task_state)
+        publisher = self._reference_publisher
+        if publisher.get_subscription_count():
+            self._reference.header.stamp = stamp
+            self._reference_position[:] = record.y_ref
+            self._reference_velocity[:] = record.y_ref_dot
+            self._reference_acceleration[:] = record.y_ref_ddot
+            publisher.publish(self._reference)
+        publisher = self._adaptive_publisher
+        if (record.adaptive is not None and publisher is not None
+                and publisher.get_subscription_count()):
+            self._adaptive.header.stamp = stamp
+            wire.adaptive_gain_values(record.adaptive, out=self._adaptive_values)
+            publisher.publish(self._adaptive)
 
     def _command_matched(self):
         return self._command_publisher.get_subscription_count() > 0
@@ -319,6 +338,9 @@ class ServoNode(Node):
             self._warn_rejection()
             return
         self.get_logger().info(f'new target {list(msg.data)} for {list(self.servo.names)}')
+        self._publish_status(_status(
+            target_status(msg.data, self._loop.watchdog.last_stamp_ns),
+            wire.status_name(self.get_name(), wire.TARGET_TASK), self.model.base_link))
 
     def safe_command(self):
         """The watchdog's command: u = g(x_last) within the effort limits (zero task force).
@@ -401,6 +423,9 @@ class ServoNode(Node):
                 self.servo.time_base.jump_s = values['clock_jump_s'] or None
                 self._loop.watchdog.timeout_s = values['watchdog_timeout_s']
                 self._loop.max_stamp_lead_s = values['max_stamp_lead_s']
+                self._monitor_decimation = values['monitor_decimation']
+                self._monitor_countdown = min(self._monitor_countdown,
+                                              self._monitor_decimation)
         except TakegakiError as error:  # validated above; report rather than crash
             self.get_logger().error(f'parameter change not applied: {error}')
             return

@@ -203,6 +203,11 @@ PARAMETERS = (
        minimum=0.0, maximum=3600.0, apply='node'),
     _p('diagnostics_period_s', 'double', 1.0, 's',
        'period of /diagnostics (steady clock)', minimum=0.1, maximum=10.0, apply='node'),
+    _p('monitor_decimation', 'integer', 1, 'cycles',
+       'publish /servo/task_state, /servo/reference and /servo/adaptive_gains on every N-th '
+       'answered cycle, each only while a subscription is matched (/joint_commands goes '
+       'out every cycle, /effort_controller/commands every cycle while matched)',
+       minimum=1, maximum=1000000, apply='node'),
 )
 
 #: The servo node's parameter table.

@@ -7,8 +7,9 @@ Status names follow ``diagnostic_updater`` (ROS 2), ``<node name>: <task>``,
 the node name without namespace or leading slash (``node.get_name()``), so
 the aggregator and ``rqt_robot_monitor`` group the statuses by node:
 
-- servo: ``servo: control loop`` (every ``diagnostics_period_s``) and
-  ``servo: parameters`` (after each change of the law);
+- servo: ``servo: control loop`` (every ``diagnostics_period_s``),
+  ``servo: parameters`` (after each change of the law) and ``servo: target``
+  (after each new target);
 - bridge: ``bridge: simulation``.
 
 Bags recorded before this convention carry ``/servo: servo``,
@@ -39,6 +40,16 @@ PARAMETER_EVENTS = '/parameter_events'
 RUN_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, TRUE_JOINT_STATES, JOINT_COMMANDS,
               EFFORT_COMMANDS, TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC, TARGET, DIAGNOSTICS,
               CLOCK, PARAMETER_EVENTS)
+
+
+#: What a lock-step run records: the control path (states in, commands out), the truth,
+#: the crank, targets, diagnostics and parameter events. Bag replay rebuilds the servo's
+#: task state, reference and adaptive gains from them through the core servo.
+REPLAY_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, TRUE_JOINT_STATES, JOINT_COMMANDS, TARGET,
+                 DIAGNOSTICS, PARAMETER_EVENTS)
+#: The servo's monitoring outputs (published only for matched readers, decimated by
+#: ``monitor_decimation``); a real-time run records them too.
+MONITOR_TOPICS = (TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC)
 
 
 def relative(topic):
@@ -137,11 +148,16 @@ SERVO_TASK = 'control loop'
 PARAMETERS_TASK = 'parameters'
 #: The bridge's status: step, sim time, counters, latency samples.
 BRIDGE_TASK = 'simulation'
+#: The servo's status after it took a new target from ``/servo/target``.
+TARGET_TASK = 'target'
 
 #: Keys of the servo's ``parameters`` status: the parameters changed (space-separated)
 #: and the stamp of the last state before the change acts (-1: before the first state).
 KEY_CHANGED = 'changed'
 KEY_APPLIES_AFTER = 'applies_after_stamp_ns'
+#: Key of the servo's ``target`` status: the target taken, space-separated ``repr`` floats
+#: (exact), applying after the stamp of its ``applies_after_stamp_ns``.
+KEY_TARGET = 'target'
 #: Keys of the servo's ``control loop`` status that bag replay reads.
 KEY_CYCLES = 'cycles'
 KEY_COMPUTE_MEAN_MS = 'cycle_compute_time_mean_ms'
@@ -168,12 +184,14 @@ def former_status_names(servo_node):
     """The status names of a run's servo ``servo_node`` (fully qualified) and bridge.
 
     Returns:
-        dict: ``bridge``, ``servo``, ``parameters`` -> the names, current and former.
+        dict: ``bridge``, ``servo``, ``parameters``, ``target`` -> the names, current and
+        former.
     """
     return {'bridge': (status_name('bridge', BRIDGE_TASK), 'bridge'),
             'servo': (status_name(servo_node, SERVO_TASK), f'{servo_node}: servo'),
             'parameters': (status_name(servo_node, PARAMETERS_TASK),
-                           f'{servo_node}: parameters')}
+                           f'{servo_node}: parameters'),
+            'target': (status_name(servo_node, TARGET_TASK),)}
 
 
 def diagnostic_values(status):

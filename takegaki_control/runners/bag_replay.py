@@ -178,7 +178,7 @@ class _Recording:
         self._adaptive_layouts = {}
         self._components = tuple(component_names)
         self.latency_us, self.amplifier_saturated = {}, {}
-        self.parameter_events, self.parameter_markers = [], []
+        self.parameter_events, self.parameter_markers, self.targets = [], [], []
         self.bridge_values, self.servo_values = None, None
         self.servo_compute = [0, 0.0, 0.0]  # cycles, sum of ms, max ms
         self.state_joint_names = None
@@ -202,6 +202,13 @@ class _Recording:
                 self.parameter_markers.append(
                     (int(values.get(wire.KEY_APPLIES_AFTER, -1)),
                      values.get(wire.KEY_CHANGED, '').split()))
+            elif status.name in names['target']:
+                values = diagnostic_values(status)
+                try:
+                    self.targets.append((int(values.get(wire.KEY_APPLIES_AFTER, -1)),
+                                         [float(v) for v in values[wire.KEY_TARGET].split()]))
+                except (KeyError, ValueError):
+                    continue
 
     def _parameter_event(self, message):
         if message.node == self._servo_node:
@@ -401,10 +408,14 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
     task = TaskSpace.from_spec(model, config.system, config.cylinder_centre)
     names, joint_names = task.names, tuple(model.joint_names)
     recording = _Recording(bag_dir, joint_names, names, servo_node)
+    replayed = None
+    if not recording.task_states:
+        replayed = _replay_servo(scenario, recording)
     stamps = sorted(recording.task_states)
     if not stamps:
         raise ConfigError('bag', os.fspath(bag_dir), 'holds no /servo/task_state message '
-                          f'with the components {list(names)}')
+                          f'with the components {list(names)} and no state answered by a '
+                          'command to rebuild them from')
     period_ns = round(scenario.period_s * NANOSECONDS_PER_SECOND)
     schedule = _GainSchedule(scenario, recording.parameter_events, recording.parameter_markers)
     limits = model.effort_limits if config.effort_limits is None else config.effort_limits
@@ -493,7 +504,36 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
         builder.append(row)
     series = builder.build()
     series.metadata['ros'] = _ros_section(recording, schedule, stamps, scenario, mode)
+    if replayed is not None:
+        series.metadata['ros']['servo_replay'] = replayed
     return series
+
+
+def _replay_servo(scenario, recording):
+    """Fill the task states, references and gains of a bag without them by the core servo.
+
+    Every recorded state that a command answered is stepped again
+    (:class:`~takegaki_control.runners.servo_replay.ServoReplay`), in stamp order.
+
+    Returns:
+        dict: ``cycles`` stepped and ``command_mismatches`` (rebuilt torque != command).
+    """
+    from takegaki_control.runners.servo_replay import ServoReplay
+    replay = ServoReplay(scenario, recording.parameter_events, recording.parameter_markers,
+                         recording.targets)
+    for t_ns in sorted(set(recording.states) & set(recording.commands)):
+        q, q_dot = recording.states[t_ns]
+        record = replay.step(t_ns, q, q_dot, recording.cranks.get(t_ns),
+                             recording.commands[t_ns])
+        if record is None:
+            continue
+        recording.task_states[t_ns] = (record.y.copy(), record.y_dot.copy())
+        recording.references[t_ns] = (record.y_ref.copy(), record.y_ref_dot.copy(),
+                                      record.y_ref_ddot.copy())
+        if record.adaptive is not None:
+            recording.adaptive[t_ns] = {name: np.array(value, dtype=float)
+                                        for name, value in record.adaptive.items()}
+    return {'cycles': len(replay.records), 'command_mismatches': replay.command_mismatches}
 
 
 def _target_bias(scenario, task, y0):

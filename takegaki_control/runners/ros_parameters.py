@@ -129,8 +129,15 @@ def recorder_parameters(bag_dir, custom_data=None, realtime=False):
     In lock-step the readers keep all (``subscription_depth: 0``): with the
     bridge's and the servo's keep-all writers no cycle is lost however far the
     recorder falls behind; in real time they keep the last 1000 per topic.
+
+    Topics (:func:`recorded_topics`): what analysis needs. Lock-step leaves out
+    the servo's task state, reference and adaptive gains, which bag replay
+    rebuilds exactly through the core servo from the states, commands and
+    parameter events (the servo then publishes none of them: nobody listens);
+    neither mode records ``/clock`` or ``/effort_controller/commands``.
     """
-    parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True}
+    parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True,
+                  'topics': list(recorded_topics(realtime))}
     if not realtime:
         parameters['subscription_depth'] = 0
     if custom_data:
@@ -179,9 +186,22 @@ def write_params_file(path, parameters):
     return path
 
 
-def servo_topics(scenario):
-    """The topics the servo publishes every cycle for ``scenario`` (the recorder records them)."""
-    topics = [wire.JOINT_COMMANDS, wire.EFFORT_COMMANDS, wire.TASK_STATE, wire.REFERENCE]
-    if scenario.servo.adaptive is not None:
-        topics.append(wire.ADAPTIVE_GAINS_TOPIC)
+def recorded_topics(realtime=False):
+    """The topics a run records: :data:`~takegaki_control.ros.wire.REPLAY_TOPICS`, in real time
+    also :data:`~takegaki_control.ros.wire.MONITOR_TOPICS`.
+
+    Real time is not replayed: a state the servo stepped may be missing from
+    the bag (keep-last writers), and the servo pairs a state with the latest
+    crank reading, not the one of its stamp.
+    """
+    return wire.REPLAY_TOPICS + (wire.MONITOR_TOPICS if realtime else ())
+
+
+def servo_topics(scenario, realtime=False):
+    """The servo's per-cycle topics the recorder records for ``scenario`` (the bridge waits)."""
+    topics = [wire.JOINT_COMMANDS]
+    if realtime:
+        topics += [wire.TASK_STATE, wire.REFERENCE]
+        if scenario.servo.adaptive is not None:
+            topics.append(wire.ADAPTIVE_GAINS_TOPIC)
     return topics

@@ -183,7 +183,8 @@ def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout
     try:
         for name in START_ORDER:
             if name == 'bridge':
-                _wait_for_recording(nodes, servo_topics(scenario), started + STARTUP_TIMEOUT_S)
+                _wait_for_recording(nodes, servo_topics(scenario, realtime),
+                                    started + STARTUP_TIMEOUT_S)
             nodes[name] = NodeProcess(name, node_command(name, launcher), params_path,
                                       environment, os.path.join(log_dir, f'{name}{suffix}.log'),
                                       niceness=niceness.get(name, 0))
