@@ -60,6 +60,7 @@ from takegaki_control.ros.node_runtime import (converting_callback, declare_tabl
                                                spin_node)
 from takegaki_control.ros.servo_diagnostics import (control_loop_status, parameters_status,
                                                     target_status)
+from takegaki_control.ros.serialized_message import SerializedMessage
 from takegaki_control.ros.servo_parameters import model_from_parameters, TABLE
 from takegaki_control.ros.servo_tuning import ServoTuning
 
@@ -115,11 +116,13 @@ class ServoNode(Node):
         self._state_qos = RELIABLE_QOS if lockstep else LATEST_QOS
         output_qos = LOCKSTEP_QOS if lockstep else LATEST_RELIABLE_QOS  # keep-all: no loss
         n = len(self.joint_names)
-        self._command = JointState()
-        self._command.name = list(self.joint_names)
-        self._command_effort = _shared_field(self._command, 'effort', n)
-        self._effort = Float64MultiArray()
-        self._effort_data = _shared_field(self._effort, 'data', n)
+        # The per-cycle outputs, serialized once; a cycle writes stamp and torques in place.
+        self._command = SerializedMessage(
+            JointState(name=list(self.joint_names), effort=[0.0] * n), ('effort',))
+        self._command_effort = self._command.views['effort']
+        self._effort = SerializedMessage(Float64MultiArray(data=[0.0] * n), ('data',),
+                                         stamped=False)
+        self._effort_data = self._effort.views['data']
         self._task_state = JointState()
         self._reference = JointState()
         self._output_qos = output_qos
@@ -268,16 +271,16 @@ class ServoNode(Node):
             self.get_logger().info('watchdog: valid states again, servo resumed')
 
     def _fill_answer(self, stamp, torque, record):
-        self._command.header.stamp = stamp
+        self._command.set_stamp(stamp.sec, stamp.nanosec)
         self._command_effort[:] = torque
         self._effort_data[:] = torque
         self._answered = (stamp, record)
 
     def _publish_answer(self):
         """The cycle's message budget: the command; the rest only for matched readers."""
-        self._command_publisher.publish(self._command)
+        self._command_publisher.publish(self._command.data())
         if self._effort_publisher.get_subscription_count():
-            self._effort_publisher.publish(self._effort)
+            self._effort_publisher.publish(self._effort.data())
         self._monitor_countdown -= 1
         if self._monitor_countdown <= 0:
             self._monitor_countdown = self._monitor_decimation
@@ -362,12 +365,11 @@ class ServoNode(Node):
                 'g(x_last)')
             self._publish_diagnostics(reset=False)
         torque = self.safe_command()
-        self._command.header.stamp.sec, self._command.header.stamp.nanosec = wire.stamp_parts(
-            watchdog.safe_stamp_ns(now_ns))
+        self._command.set_stamp(*wire.stamp_parts(watchdog.safe_stamp_ns(now_ns)))
         self._command_effort[:] = torque
-        self._command_publisher.publish(self._command)
+        self._command_publisher.publish(self._command.data())
         self._effort_data[:] = torque
-        self._effort_publisher.publish(self._effort)
+        self._effort_publisher.publish(self._effort.data())
 
     # -- diagnostics -----------------------------------------------------------------------
 
