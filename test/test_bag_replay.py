@@ -75,12 +75,14 @@ def adaptive_names(components):
 
 def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=(),
            amplifier=None, torque=None, mode='lockstep', true_state=False, reading_offset=0.0,
-           bridge_status=BRIDGE_STATUS):
+           bridge_status=BRIDGE_STATUS, monitors=True):
     """Write the bag of ``series`` as the three nodes would; ``events``: (log ns, message).
 
     With ``true_state`` the true q, q_dot go to /bridge/true_joint_states and
     /joint_states carries q + ``reading_offset`` (a potentiometer's reading).
-    ``bridge_status`` names the bridge's /diagnostics status.
+    ``bridge_status`` names the bridge's /diagnostics status. Without
+    ``monitors`` the servo's task state, reference and gains are left out (a
+    lock-step run's recording).
     """
     model = scenario.model
     joints = list(model.joint_names)
@@ -120,19 +122,20 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
             if k == 10:
                 junk = dict(command, effort=[99.0] * len(joints))
                 writer.write_message('/joint_commands', junk, t_ns + 3)
-            writer.write_message('/servo/task_state', {
-                'header': _header(t_ns), 'name': names, 'position': list(series['y'][k]),
-                'velocity': list(series['y_dot'][k])}, t_ns + 4)
-            writer.write_message('/servo/reference', {
-                'header': _header(t_ns), 'name': names, 'position': list(series['y_ref'][k]),
-                'velocity': list(series['y_ref_dot'][k]),
-                'effort': list(series['y_ref_ddot'][k])}, t_ns + 5)
-            if 'K1' in series:
-                values = np.concatenate([series[gain][k].ravel() for gain in
-                                         ('K1', 'K2', 'K3', 'k')])
-                writer.write_message('/servo/adaptive_gains', {
-                    'header': _header(t_ns), 'name': adaptive_names(names),
-                    'position': [float(v) for v in values]}, t_ns + 5)
+            if monitors:
+                writer.write_message('/servo/task_state', {
+                    'header': _header(t_ns), 'name': names, 'position': list(series['y'][k]),
+                    'velocity': list(series['y_dot'][k])}, t_ns + 4)
+                writer.write_message('/servo/reference', {
+                    'header': _header(t_ns), 'name': names, 'position': list(series['y_ref'][k]),
+                    'velocity': list(series['y_ref_dot'][k]),
+                    'effort': list(series['y_ref_ddot'][k])}, t_ns + 5)
+                if 'K1' in series:
+                    values = np.concatenate([series[gain][k].ravel() for gain in
+                                             ('K1', 'K2', 'K3', 'k')])
+                    writer.write_message('/servo/adaptive_gains', {
+                        'header': _header(t_ns), 'name': adaptive_names(names),
+                        'position': [float(v) for v in values]}, t_ns + 5)
             samples.append(f'{k}:{latency_us(k):.1f}')
             if k % 50 == 49 or k == len(series) - 1:
                 values = {'mode': mode, 'step': str(k), 'sim_time_s': repr(t_ns * 1e-9),
@@ -357,3 +360,98 @@ def test_true_state_is_preferred_to_the_readings(run, tmp_path):
                                     true_state=True, reading_offset=0.01), scenario)
     np.testing.assert_array_equal(replay['q'], series['q'])
     np.testing.assert_array_equal(replay['q_dot'], series['q_dot'])
+
+
+# -- a lock-step run's recording: no task state, reference or gains; rebuilt by the servo --
+
+REBUILT = ('y', 'y_dot', 'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'potential_energy')
+
+
+def test_a_bag_without_the_servo_outputs_rebuilds_them_through_the_servo(run, tmp_path):
+    """States and commands alone give the in-process y, y_ref, error and H back exactly.
+
+    Every answered state is stepped again through the core servo; each rebuilt
+    torque equals the recorded command.
+    """
+    scenario, series = run
+    replay = series_from_bag(record(tmp_path / 'bag', scenario, series, monitors=False),
+                             scenario)
+    assert len(replay) == len(series)
+    for column in REBUILT + ('q', 'torque'):
+        np.testing.assert_array_equal(replay[column], series[column], err_msg=column)
+    np.testing.assert_allclose(replay['lyapunov'], series['lyapunov'], rtol=1e-12, atol=1e-14)
+    assert replay.metadata['ros']['servo_replay'] == {'cycles': len(series),
+                                                      'command_mismatches': 0}
+    assert (compute_metrics(replay, scenario.analysis['tolerance'])['components']
+            == compute_metrics(series, scenario.analysis['tolerance'])['components'])
+
+
+def test_a_rebuilt_torque_other_than_the_recorded_command_is_counted(run, tmp_path):
+    """Commands that the scenario's servo would not have sent are counted as mismatches."""
+    scenario, series = run
+    torque = series['torque'].copy()
+    torque[5:8] += 1e-6
+    replay = series_from_bag(record(tmp_path / 'bag', scenario, series, torque=torque,
+                                    monitors=False), scenario)
+    assert replay.metadata['ros']['servo_replay']['command_mismatches'] == 3
+
+
+def test_rebuilt_outputs_follow_recorded_gain_and_target_changes(run, tmp_path):
+    """A W set (parameter event + marker) and a new target (the servo's 'target' status)
+    act in the rebuilt cycles from the cycle after the one each status names.
+
+    The expected cycles come from a core Servo changed by hand at those cycles.
+    """
+    from takegaki_control.law.servo import Servo
+    from takegaki_control.ros.servo_parameters import (config_from_parameters,
+                                                       parameters_from_config)
+    scenario, series = run
+    model = scenario.model
+    new_w = [60.0, 50.0, 40.0, 10.0]
+    target = [float(v) for v in series['y'][0] + [0.1, -0.05, 0.02, 0.0]]
+    # As the servo node builds it: the configuration from its parameters.
+    values = parameters_from_config(scenario.servo)
+    servo = Servo(model, config_from_parameters(values, model), clock_jump_s=0.5)
+    gains = config_from_parameters(dict(values, W=new_w), model).gains
+    torques, records = [], []
+    for k, t_s in enumerate(series.t_s):
+        if k == 81:
+            servo.use_gains(gains)
+        if k == 151:
+            servo.set_target(target)
+        torque, step = servo.step(k * 1e-3, series['q'][k], series['q_dot'][k])
+        torques.append(torque)
+        records.append(step)
+    period_ns = round(scenario.period_s * 1e9)
+    status = _diagnostics(150 * period_ns, 'servo: target', {
+        'target': ' '.join(repr(v) for v in target),
+        'applies_after_stamp_ns': str(150 * period_ns)})
+    events = _w_events(scenario, 80, new_w) + [(150 * period_ns, ('/diagnostics', status))]
+    replay = series_from_bag(record(tmp_path / 'bag', scenario, series, events=events,
+                                    torque=np.array(torques), monitors=False), scenario)
+    assert replay.metadata['ros']['servo_replay']['command_mismatches'] == 0
+    for column in ('y', 'y_ref', 'y_ref_dot', 'error'):
+        np.testing.assert_array_equal(replay[column], [getattr(r, column) for r in records],
+                                      err_msg=column)
+    np.testing.assert_array_equal(replay['y_ref'][151:], np.broadcast_to(
+        target, replay['y_ref'][151:].shape))
+    assert not np.allclose(replay['y_ref'][150], target)
+
+
+def test_adaptive_gains_are_rebuilt_when_the_bag_has_none(tmp_path):
+    """Without /servo/adaptive_gains the rebuilt K1, K2, K3, k are the in-process run's.
+
+    To rounding: the servo node (and so the replay) takes its adaptive rates from
+    its parameters, the in-process servo from the scenario's configuration
+    (1e-16 apart); the commands recorded from the in-process run then differ by
+    as little.
+    """
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_13.yaml')).variant(
+        {'duration_s': 0.1}, name='adaptive_rebuilt')
+    series = run_inprocess(scenario).series
+    replay = series_from_bag(record(tmp_path / 'bag', scenario, series, monitors=False),
+                             scenario)
+    for column in ('K1', 'K2', 'K3', 'k', 'potential_energy', 'y_ref', 'y'):
+        np.testing.assert_allclose(replay[column], series[column], rtol=1e-12, atol=1e-12,
+                                   err_msg=column)
+    assert replay.metadata['ros']['servo_replay']['cycles'] == len(series)

@@ -86,7 +86,8 @@ class ServoReplay:
             change = self._pending.pop(0)[1]
             if isinstance(change, np.ndarray):  # a target from /servo/target
                 self.servo.set_target(change)
-            elif change.rebuilds:
+                continue
+            if change.rebuilds:
                 self.servo = self._new_servo(change.config)
                 self._needs = self.servo.task.needs_measurements
                 self._measured_velocity = self.servo.config.velocity_source == 'measured'
