@@ -45,9 +45,9 @@ THETA4 = '{name: theta4, weights: {joint2: 1.0, joint3: 1.0, joint4: 1.0}}'
 CARTESIAN = f'[x, y, z, {THETA4}]'
 WAIT_S = 10.0
 #: This file's ROS_DOMAIN_IDs (conftest.TEST_DOMAINS): the in-process tests take the
-#: first 15 in order, the subprocess tests the next two.
+#: first 15 in order, the subprocess tests the next two, the message-budget tests the rest.
 DOMAINS = domain_range(__file__)
-HARNESS_DOMAIN_IDS = iter(DOMAINS[:15])
+HARNESS_DOMAIN_IDS = iter(list(DOMAINS[:15]) + list(DOMAINS[17:]))
 BASE = {'lockstep': True, 'watchdog_timeout_s': 0.0, 'diagnostics_period_s': 0.1,
         'W': [10.0, 20.0, 30.0, 40.0], 'Q1': [1.0, 2.0, 3.0, 4.0], 'Q2': [0.5, 0.5, 0.5, 0.5],
         'target': [0.1, 0.2, 0.3, 0.4]}
@@ -68,7 +68,7 @@ class Harness:
         args: rclpy command-line arguments (e.g. ``--params-file``).
     """
 
-    def __init__(self, parameters, args=None):
+    def __init__(self, parameters, args=None, listen=True):
         self.domain_id = next(HARNESS_DOMAIN_IDS, None)
         assert self.domain_id is not None, 'more harnesses than domains for them'
         self.context = Context()
@@ -83,15 +83,18 @@ class Harness:
         subscriptions = [
             self.node.create_subscription(JointState, 'joint_commands', self.commands.append,
                                           RELIABLE_QOS),
-            self.node.create_subscription(Float64MultiArray, 'effort_controller/commands',
-                                          self.efforts.append, RELIABLE_QOS),
-            self.node.create_subscription(JointState, 'servo/task_state', self.tasks.append,
-                                          RELIABLE_QOS),
-            self.node.create_subscription(JointState, 'servo/reference',
-                                          self.references.append, RELIABLE_QOS),
             self.node.create_subscription(DiagnosticArray, 'diagnostics',
                                           self.diagnostics.append, 10),
         ]
+        if listen:  # else only the commands and diagnostics are read
+            subscriptions += [
+                self.node.create_subscription(Float64MultiArray, 'effort_controller/commands',
+                                              self.efforts.append, RELIABLE_QOS),
+                self.node.create_subscription(JointState, 'servo/task_state',
+                                              self.tasks.append, RELIABLE_QOS),
+                self.node.create_subscription(JointState, 'servo/reference',
+                                              self.references.append, RELIABLE_QOS),
+            ]
         self.state_publisher = self.node.create_publisher(JointState, 'joint_states',
                                                           RELIABLE_QOS)
         self.target_publisher = self.node.create_publisher(Float64MultiArray, 'servo/target', 10)
@@ -141,6 +144,16 @@ class Harness:
             len(received) > count for received, count in zip(outputs, first))), 'no command'
         return stamp_s, answers()[0]
 
+    def answer(self, t_s, q=Q_A):
+        """Publish a state and wait for its command only; return the stamp (sec, nanosec)."""
+        first = len(self.commands)
+        self.publish_state(t_s, q)
+        stamp = (int(t_s), int(round((t_s - int(t_s)) * 1e9)))
+        assert self.spin_until(lambda: any(
+            (c.header.stamp.sec, c.header.stamp.nanosec) == stamp
+            for c in self.commands[first:])), 'no command'
+        return stamp
+
     def wait_future(self, future):
         """Spin until ``future`` is done and return its result."""
         assert self.spin_until(future.done), 'no parameter service response'
@@ -183,8 +196,8 @@ def harness():
     """Factory of Harness objects, closed after the test."""
     made = []
 
-    def make(parameters=None, args=None):
-        made.append(Harness(BASE if parameters is None else parameters, args))
+    def make(parameters=None, args=None, listen=True):
+        made.append(Harness(BASE if parameters is None else parameters, args, listen))
         return made[-1]
 
     yield make
@@ -357,11 +370,14 @@ def test_target_topic_switches_the_target(harness, model):
     h.target_publisher.publish(Float64MultiArray(data=new_target))
     h.target_publisher.publish(Float64MultiArray(data=[1.0, 2.0]))  # wrong length: rejected
     switched = False
+    last_old_stamp_s = 1.0
     for cycle in range(1, 200):
         stamp_s, command = h.step(1.0 + 0.01 * cycle)
         if np.allclose(h.references[-1].position, new_target, rtol=0.0, atol=1e-15):
             expected.set_target(new_target)
             switched = True
+        else:
+            last_old_stamp_s = stamp_s
         torque, record = expected.step(stamp_s, Q_A, Q_DOT_A)
         np.testing.assert_allclose(command.effort, torque, rtol=0.0, atol=1e-12)
         if switched:
@@ -369,6 +385,10 @@ def test_target_topic_switches_the_target(harness, model):
     assert switched
     np.testing.assert_array_equal(record.y_ref, new_target)
     h.latest_diagnostics(lambda v: v.get('rejected.servo/target') == '1')
+    # For bag replay: the target taken, exactly, and the last stamp before it acts.
+    status = h.latest_diagnostics(lambda v: v['status_name'] == 'servo: target')
+    assert [float(v) for v in status['target'].split()] == new_target
+    assert int(status['applies_after_stamp_ns']) == round(last_old_stamp_s * 1e9)
 
 
 def test_switching_servo_system_at_run_time(harness, model):
@@ -534,3 +554,66 @@ def test_executable_exits_cleanly_on_signal(signum, params_file, domain_id):
     output += rest
     assert process.returncode == 0, output.decode(errors='replace')
     assert b'Traceback' not in output
+
+
+# -- the message budget: the command every cycle, the rest for matched readers -----------------
+
+class _CountingPublisher:
+    """A node's publisher that counts what the node publishes through it."""
+
+    def __init__(self, publisher):
+        self.publisher = publisher
+        self.published = 0
+
+    def publish(self, message):
+        self.published += 1
+        self.publisher.publish(message)
+
+    def get_subscription_count(self):
+        return self.publisher.get_subscription_count()
+
+
+def _stamps(messages):
+    return [(m.header.stamp.sec, m.header.stamp.nanosec) for m in messages]
+
+
+def test_unread_outputs_are_not_published_until_a_reader_matches(harness):
+    """Read on /joint_commands only, the servo publishes no task state, reference or effort
+    array; once a /servo/task_state reader is matched, every answered cycle goes to it.
+    """
+    h = harness(listen=False)
+    node = h.servo_node
+    counting = {name: _CountingPublisher(getattr(node, name)) for name in
+                ('_task_publisher', '_reference_publisher', '_effort_publisher')}
+    for name, publisher in counting.items():
+        setattr(node, name, publisher)
+    for cycle in range(5):
+        h.answer(1.0 + 0.01 * cycle)
+    assert {name: c.published for name, c in counting.items()} == dict.fromkeys(counting, 0)
+    tasks = []
+    h.node.create_subscription(JointState, 'servo/task_state', tasks.append, RELIABLE_QOS)
+    assert h.spin_until(lambda: counting['_task_publisher'].get_subscription_count() > 0)
+    stamps = [h.answer(1.1 + 0.01 * cycle) for cycle in range(3)]
+    assert h.spin_until(lambda: len(tasks) == 3), 'no task state'
+    assert _stamps(tasks) == stamps
+    assert counting['_reference_publisher'].published == 0
+    assert counting['_effort_publisher'].published == 0
+
+
+def test_monitor_decimation_publishes_every_nth_cycle_and_is_validated(harness):
+    """monitor_decimation 3: task state and reference of cycles 1, 4, 7; the command and the
+    effort array every cycle. 0 is refused with a reason naming the parameter.
+    """
+    h = harness(dict(BASE, monitor_decimation=3))
+    stamps = [h.answer(1.0 + 0.01 * cycle) for cycle in range(7)]
+    assert h.spin_until(lambda: len(h.tasks) == 3 and len(h.references) == 3
+                        and len(h.efforts) == 7), (len(h.tasks), len(h.efforts))
+    assert _stamps(h.tasks) == _stamps(h.references) == [stamps[0], stamps[3], stamps[6]]
+    result = h.wait_future(h.client.set_parameters(
+        [Parameter('monitor_decimation', value=0)])).results[0]
+    assert not result.successful and 'monitor_decimation' in result.reason
+    assert h.wait_future(h.client.set_parameters(
+        [Parameter('monitor_decimation', value=1)])).results[0].successful
+    more = [h.answer(1.1 + 0.01 * cycle) for cycle in range(2)]
+    assert h.spin_until(lambda: len(h.tasks) == 5), len(h.tasks)
+    assert _stamps(h.tasks)[3:] == more
