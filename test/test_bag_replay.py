@@ -397,10 +397,10 @@ def test_a_rebuilt_torque_other_than_the_recorded_command_is_counted(run, tmp_pa
 
 
 def test_rebuilt_outputs_follow_recorded_gain_and_target_changes(run, tmp_path):
-    """A W set (parameter event + marker) and a new target (the servo's 'target' status)
-    act in the rebuilt cycles from the cycle after the one each status names.
+    """A recorded W set and a new target act in the rebuilt cycles after the ones named.
 
-    The expected cycles come from a core Servo changed by hand at those cycles.
+    The W set comes as a parameter event and the servo's ``parameters`` marker,
+    the target as its ``target`` status. The expected cycles come from a core Servo changed by hand at those cycles.
     """
     from takegaki_control.law.servo import Servo
     from takegaki_control.ros.servo_parameters import (config_from_parameters,

@@ -578,8 +578,11 @@ def _stamps(messages):
 
 
 def test_unread_outputs_are_not_published_until_a_reader_matches(harness):
-    """Read on /joint_commands only, the servo publishes no task state, reference or effort
-    array; once a /servo/task_state reader is matched, every answered cycle goes to it.
+    """Unread outputs are not published; a matched reader gets every answered cycle.
+
+    Read on /joint_commands only, the servo publishes no task state, reference
+    or effort array; once a /servo/task_state reader is matched, every answered
+    cycle goes to it.
     """
     h = harness(listen=False)
     node = h.servo_node
@@ -601,8 +604,10 @@ def test_unread_outputs_are_not_published_until_a_reader_matches(harness):
 
 
 def test_monitor_decimation_publishes_every_nth_cycle_and_is_validated(harness):
-    """monitor_decimation 3: task state and reference of cycles 1, 4, 7; the command and the
-    effort array every cycle. 0 is refused with a reason naming the parameter.
+    """monitor_decimation N publishes task state and reference every N-th cycle; 0 is refused.
+
+    With 3: cycles 1, 4, 7; the command and the effort array every cycle. 0 is
+    refused with a reason naming the parameter; 1 then publishes every cycle.
     """
     h = harness(dict(BASE, monitor_decimation=3))
     stamps = [h.answer(1.0 + 0.01 * cycle) for cycle in range(7)]

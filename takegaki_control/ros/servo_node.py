@@ -58,9 +58,9 @@ from takegaki_control.ros.node_runtime import (converting_callback, declare_tabl
                                                LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
                                                read_only_after_start, RELIABLE_QOS, run_node,
                                                spin_node)
+from takegaki_control.ros.serialized_message import SerializedMessage
 from takegaki_control.ros.servo_diagnostics import (control_loop_status, parameters_status,
                                                     target_status)
-from takegaki_control.ros.serialized_message import SerializedMessage
 from takegaki_control.ros.servo_parameters import model_from_parameters, TABLE
 from takegaki_control.ros.servo_tuning import ServoTuning
 

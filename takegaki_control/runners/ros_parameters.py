@@ -187,9 +187,10 @@ def write_params_file(path, parameters):
 
 
 def recorded_topics(realtime=False):
-    """The topics a run records: :data:`~takegaki_control.ros.wire.REPLAY_TOPICS`, in real time
-    also :data:`~takegaki_control.ros.wire.MONITOR_TOPICS`.
+    """The topics a run records.
 
+    :data:`~takegaki_control.ros.wire.REPLAY_TOPICS`, in real time also
+    :data:`~takegaki_control.ros.wire.MONITOR_TOPICS`.
     Real time is not replayed: a state the servo stepped may be missing from
     the bag (keep-last writers), and the servo pairs a state with the latest
     crank reading, not the one of its stamp.

@@ -5,7 +5,7 @@ commands, the parameter events and the servo's ``parameters`` statuses), not
 the task state, reference and adaptive gains the servo computed each cycle
 (the servo's message budget, ``docs/servo_node.md``). :func:`replay_servo`
 steps a :class:`~takegaki_control.law.servo.Servo` built as the servo node
-builds it (:class:`~takegaki_control.ros.servo_tuning.ServoTuning` from the
+builds it (``ServoTuning`` of :mod:`takegaki_control.ros.servo_tuning` from the
 scenario's parameters, the default ``clock_jump_s``) over every recorded state
 the servo answered, in stamp order, with the crank reading of the same stamp,
 and applies each recorded change of the servo's parameters (each new target)
