@@ -400,7 +400,8 @@ def test_rebuilt_outputs_follow_recorded_gain_and_target_changes(run, tmp_path):
     """A recorded W set and a new target act in the rebuilt cycles after the ones named.
 
     The W set comes as a parameter event and the servo's ``parameters`` marker,
-    the target as its ``target`` status. The expected cycles come from a core Servo changed by hand at those cycles.
+    the target as its ``target`` status. The expected cycles come from a core
+    Servo changed by hand at those cycles.
     """
     from takegaki_control.law.servo import Servo
     from takegaki_control.ros.servo_parameters import (config_from_parameters,

@@ -9,8 +9,8 @@ builds it (``ServoTuning`` of :mod:`takegaki_control.ros.servo_tuning` from the
 scenario's parameters, the default ``clock_jump_s``) over every recorded state
 the servo answered, in stamp order, with the crank reading of the same stamp,
 and applies each recorded change of the servo's parameters (each new target)
-from the cycle its ``parameters`` (``target``) status names, as the node did. The servo is deterministic,
-so each cycle's y, y_dot, reference and gains are the node's; each rebuilt
+from the cycle its ``parameters`` (``target``) status names, as the node
+did. The servo is deterministic, so each cycle's y, y_dot, reference and gains are the node's; each rebuilt
 torque is compared with the recorded command, and a cycle where they differ
 is counted (:attr:`ServoReplay.command_mismatches`; a real-time run whose
 servo paired a state with an older crank reading would differ).
