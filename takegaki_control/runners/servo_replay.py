@@ -1,19 +1,20 @@
 """The servo's per-cycle outputs rebuilt from a run's inputs: the core servo over a bag.
 
-ROS-free. A run over ROS records what control needs (the states, the
-commands, the parameter events and the servo's ``parameters`` statuses), not
-the task state, reference and adaptive gains the servo computed each cycle
-(the servo's message budget, ``docs/servo_node.md``). :func:`replay_servo`
-steps a :class:`~takegaki_control.law.servo.Servo` built as the servo node
-builds it (``ServoTuning`` of :mod:`takegaki_control.ros.servo_tuning` from the
-scenario's parameters, the default ``clock_jump_s``) over every recorded state
-the servo answered, in stamp order, with the crank reading of the same stamp,
-and applies each recorded change of the servo's parameters (each new target)
-from the cycle its ``parameters`` (``target``) status names, as the node
-did. The servo is deterministic, so each cycle's y, y_dot, reference and gains are the node's; each rebuilt
-torque is compared with the recorded command, and a cycle where they differ
-is counted (:attr:`ServoReplay.command_mismatches`; a real-time run whose
-servo paired a state with an older crank reading would differ).
+ROS-free. A lock-step run over ROS records what control needs (the states,
+the commands, the parameter events and the servo's statuses), not the task
+state, reference and adaptive gains the servo computed each cycle (the
+servo's message budget, ``docs/servo_node.md``). :class:`ServoReplay` steps
+a :class:`~takegaki_control.law.servo.Servo` built as the servo node builds
+it (``ServoTuning`` of :mod:`takegaki_control.ros.servo_tuning` from the
+scenario's parameters, the default ``clock_jump_s``) over every recorded
+state the servo answered, in stamp order, with the crank reading of the same
+stamp, and applies each recorded change of the servo's parameters (each new
+target) from the cycle its ``parameters`` (``target``) status names, as the
+node did. The servo is deterministic, so each cycle's y, y_dot, reference
+and gains are the node's; each rebuilt torque is compared with the recorded
+command, and a cycle where they differ is counted
+(:attr:`ServoReplay.command_mismatches`; a real-time run whose servo paired
+a state with an older crank reading would differ).
 """
 
 import numpy as np
