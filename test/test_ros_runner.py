@@ -115,6 +115,25 @@ def test_lockstep_over_ros_equals_inprocess_sample_by_sample(lockstep_run):
     np.testing.assert_allclose(ros['lyapunov'], local['lyapunov'], rtol=0.0, atol=1e-9)
 
 
+def test_lockstep_run_records_the_control_path_and_replay_rebuilds_the_rest(lockstep_run):
+    """The lock-step bag holds the control path only; bag replay rebuilt the rest.
+
+    One state and one command per cycle, none of the servo's monitoring
+    outputs (nobody else listens, so the servo published none); bag replay
+    rebuilt them through the core servo, every rebuilt torque equal to its command.
+    """
+    scenario, out, _ = lockstep_run
+    counts = {topic.name: topic.message_count
+              for topic in bag_info(os.path.join(out, 'bag')).topics}
+    assert counts['/joint_states'] == counts['/joint_commands'] == scenario.cycles + 1
+    for topic in ('/servo/task_state', '/servo/reference', '/effort_controller/commands',
+                  '/clock'):
+        assert topic not in counts, topic
+    with open(os.path.join(out, 'metrics.json'), encoding='utf-8') as stream:
+        replayed = json.load(stream)['ros']['servo_replay']
+    assert replayed == {'cycles': scenario.cycles + 1, 'command_mismatches': 0}
+
+
 def test_run_leaves_params_logs_scenario_and_metrics(lockstep_run):
     """OUT holds params.yaml (the three nodes' sections), logs, scenario.yaml, metrics, figures."""
     _, out, metrics = lockstep_run
@@ -167,8 +186,7 @@ def test_bag_reads_back_with_mcap_and_metadata_is_rosbag2_v9(lockstep_run):
                 counts[channel.topic] += 1
     assert counts == expected
     assert sum(counts.values()) == document['message_count']
-    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
-                  '/clock'):
+    for topic in ('/joint_states', '/joint_commands'):
         assert counts[topic] == 1001, topic
     assert document['custom_data'][CUSTOM_DATA_SCENARIO].startswith('name: fig6_5_short')
 
@@ -372,8 +390,7 @@ def test_tuned_run_holds_every_cycle_and_acts_at_the_planned_steps(tuned_run):
     scenario, result, tuner = tuned_run
     _tuned_series(tuned_run)
     counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
-    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
-                  '/clock'):
+    for topic in ('/joint_states', '/joint_commands'):
         assert counts[topic] == scenario.cycles + 1, topic
 
 
@@ -682,8 +699,7 @@ def test_a_paused_recorder_loses_no_cycle(tmp_path_factory):
     assert paused, 'the recorder was never paused'
     assert not shared_memory_ports, shared_memory_ports
     counts = {topic.name: topic.message_count for topic in bag_info(result.bag_dir).topics}
-    for topic in ('/joint_states', '/joint_commands', '/servo/task_state', '/servo/reference',
-                  '/clock'):
+    for topic in ('/joint_states', '/joint_commands'):
         assert counts[topic] == scenario.cycles + 1, (topic, counts)
     series = series_from_bag(result.bag_dir, scenario)
     assert np.all(np.isfinite(series['torque'])) and np.all(np.isfinite(series['q']))
