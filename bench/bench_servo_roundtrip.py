@@ -15,6 +15,15 @@ other, each in its own process:
     the previous one arrived (RELIABLE), for the echo and the servo with
     ``lockstep:=true``; cycles per second, and times real time at --rate-hz.
 
+(d) ``--publish-options``: the cost of one publish of the servo's 4-joint
+    command from rclpy in this process, per option: the typed message (what
+    rclpy converts to C and serializes), its pre-serialized bytes
+    (:class:`~takegaki_control.ros.serialized_message.SerializedMessage`, as
+    the servo and the bridge publish), ``serialize_message`` + bytes, and the
+    ``get_subscription_count`` the servo's message budget asks each cycle;
+    each with no reader and with one reader (a second context, ROS domain 98).
+    Wall and CPU time per call, medians of --repeat.
+
 In (a) and (b) states go out at --rate-hz for --seconds after a warm-up.
 Prints the p50/p99/max round trip, the servo/echo ratios of p50 and p99, the
 fraction of states answered and the servo's own compute time (its
@@ -29,7 +38,7 @@ and prints the medians. Every DDS process runs with
 ``ROS_DOMAIN_ID`` 99, the servo runs 100 (sequentially).
 
 Run: ``.venv/bin/python bench/bench_servo_roundtrip.py [--seconds 10] [--rate-hz 1000]
-[--repeat 3]``
+[--repeat 3]`` or ``... --publish-options [--repeat 3]``
 """
 
 import argparse
@@ -67,6 +76,7 @@ SWAY_RAD, SWAY_HZ = 0.01, 0.5
 #: First stamp (s); stamps are FIRST_STAMP_S + k / rate.
 FIRST_STAMP_S = 1.0
 ECHO_DOMAIN_ID, SERVO_DOMAIN_ID = 99, 100
+PUBLISH_DOMAIN_ID = 98
 
 PROBE_PERIOD_S = 0.05
 STOP_TIMEOUT_S = 5.0
@@ -394,6 +404,79 @@ class Driver:
                 'resends': outstanding['resends']}
 
 
+def publish_options(count, repeat):
+    """(d): wall and CPU time per publish option, us; return ``{(reader, option): (wall, cpu)}``."""
+    from rclpy.serialization import serialize_message
+    from takegaki_control.ros.node_runtime import LOCKSTEP_QOS
+    from takegaki_control.ros.serialized_message import SerializedMessage
+    contexts = []
+    for name in ('bench_publisher', 'bench_reader'):
+        context = Context()
+        rclpy.init(context=context, domain_id=PUBLISH_DOMAIN_ID,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        contexts.append((context, rclpy.create_node(name, context=context)))
+    (_, node), (_, reader_node) = contexts
+    message = JointState(name=list(JOINT_NAMES), effort=[0.0] * len(JOINT_NAMES))
+    serialized = SerializedMessage(message, ('effort',))
+    torque = np.array([0.1, -2.0, 3.5, 0.25])
+    results = {}
+    try:
+        for reader in (False, True):
+            publisher = node.create_publisher(JointState, f'options_{int(reader)}', LOCKSTEP_QOS)
+            if reader:
+                reader_node.create_subscription(JointState, f'options_{int(reader)}',
+                                                lambda message: None, RELIABLE_QOS)
+                deadline = time.monotonic() + 10.0
+                while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+                    time.sleep(0.05)
+
+            def typed():
+                message.header.stamp.nanosec = 1
+                message.effort = torque.tolist()
+                publisher.publish(message)
+
+            def pre_serialized():
+                serialized.set_stamp(0, 1)
+                serialized.views['effort'][:] = torque
+                publisher.publish(serialized.data())
+
+            def serialize_then_bytes():
+                message.header.stamp.nanosec = 1
+                message.effort = torque.tolist()
+                publisher.publish(serialize_message(message))
+
+            options = (('typed message', typed), ('pre-serialized bytes', pre_serialized),
+                       ('serialize_message + bytes', serialize_then_bytes),
+                       ('get_subscription_count', publisher.get_subscription_count))
+            for label, call in options:
+                samples = []
+                for _ in range(repeat):
+                    for _ in range(200):
+                        call()
+                    gc.disable()
+                    wall, cpu = time.perf_counter_ns(), time.process_time_ns()
+                    for _ in range(count):
+                        call()
+                    samples.append(((time.perf_counter_ns() - wall) / count * 1e-3,
+                                    (time.process_time_ns() - cpu) / count * 1e-3))
+                    gc.enable()
+                results[(reader, label)] = tuple(np.median(np.array(samples), axis=0))
+    finally:
+        for context, each in contexts:
+            each.destroy_node()
+            context.try_shutdown()
+    return results
+
+
+def report_publish_options(results, count):
+    """Print (d)."""
+    print(f'publish options (4-joint JointState command, keep-all reliable writer, '
+          f'{count} calls each, us per call):')
+    for (reader, label), (wall_us, cpu_us) in results.items():
+        print(f'  {"one reader" if reader else "no reader ":<10}  {label:<26} '
+              f'wall {wall_us:7.1f}  cpu {cpu_us:7.1f}')
+
+
 def make_executor(kind, context):
     """``events``: rclpy's EventsExecutor (SingleThreadedExecutor where missing); ``single``."""
     if kind == 'events':
@@ -505,6 +588,10 @@ def main(args=None):
     parser.add_argument('--repeat', type=int, default=1,
                         help='repeat (a), (b), (c) this often; also print the medians')
     parser.add_argument('--skip-lockstep', action='store_true', help='only (a) and (b)')
+    parser.add_argument('--publish-options', action='store_true',
+                        help='only (d): the cost of each way to publish the command')
+    parser.add_argument('--publish-count', type=int, default=5000,
+                        help='(d): calls per option and repeat')
     arguments = parser.parse_args(args)
     if not (arguments.seconds > 0 and arguments.rate_hz > 0 and arguments.repeat > 0):
         parser.error('--seconds, --rate-hz and --repeat must be positive')
@@ -513,6 +600,10 @@ def main(args=None):
           f' warm-up {arguments.warmup_s:g} s, {arguments.repeat} repeat(s), '
           f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
     print('command: ' + shlex.join([sys.executable] + sys.argv))
+    if arguments.publish_options:
+        report_publish_options(publish_options(arguments.publish_count, arguments.repeat),
+                               arguments.publish_count)
+        return 0
     summary = []
     for repeat in range(arguments.repeat):
         if arguments.repeat > 1:

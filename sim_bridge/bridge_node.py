@@ -72,6 +72,7 @@ from takegaki_control.ros.node_runtime import (flush_publishers, GuardedParamete
                                                LOCKSTEP_QOS, make_executor, read_only_after_start,
                                                RELIABLE_QOS, run_node, shut_down,
                                                spin_until_stopped)
+from takegaki_control.ros.serialized_message import SerializedMessage
 from takegaki_control.ros.wire import relative
 
 _START_POLL_PERIOD_S = 0.02
@@ -151,10 +152,19 @@ class BridgeNode(Node):
             JointState, relative(wire.JOINT_COMMANDS), self._on_command, RELIABLE_QOS,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible))
 
-        self._state = JointState(name=list(self._joint_names))
-        self._crank_state = JointState(name=['crank'])
-        self._true_state = JointState(name=list(self._joint_names))
-        self._clock_message = ClockMessage()
+        # The per-step messages, serialized once; a step writes stamp and values in place.
+        n = len(self._joint_names)
+        measured = ('position', 'velocity') if config.publish_velocity else ('position',)
+        self._clock_message = SerializedMessage(ClockMessage(), stamp='clock')
+        self._state = SerializedMessage(
+            JointState(name=list(self._joint_names), position=[0.0] * n,
+                       velocity=[0.0] * n if config.publish_velocity else []), measured)
+        self._crank_state = SerializedMessage(
+            JointState(name=['crank'], position=[0.0],
+                       velocity=[0.0] if config.publish_velocity else []), measured)
+        self._true_state = SerializedMessage(
+            JointState(name=list(self._joint_names), position=[0.0] * n, velocity=[0.0] * n),
+            ('position', 'velocity'))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._stepper = Stepper(config, self._plant.effort_limits, self._apply,
                                 self._plant.gravity_torque, self._publish_state,
@@ -262,29 +272,32 @@ class BridgeNode(Node):
         a real-time servo's latest reading is usually of the state's instant; a
         lock-step servo pairs the two by stamp whatever their arrival order.
         """
-        stamp = _time_message(self._stepper.time_ns)
+        sec, nanosec = wire.stamp_parts(self._stepper.time_ns)
         reading = self._arm.read_sensors()
-        self._clock_message.clock = stamp
-        self._clock_publisher.publish(self._clock_message)
+        clock = self._clock_message
+        clock.set_stamp(sec, nanosec)
+        self._clock_publisher.publish(clock.data())
         state = self._state
-        state.header.stamp = stamp
-        state.position = reading.joint_positions.tolist()
-        if self.config.publish_velocity:
-            state.velocity = self._plant.velocities.tolist()
+        state.set_stamp(sec, nanosec)
+        views = state.views
+        views['position'][:] = reading.joint_positions
+        velocity = self.config.publish_velocity
+        if velocity:
+            views['velocity'][:] = self._plant.velocities
         if self._crank_publisher is not None:  # before the state: the servo pairs by stamp
             crank_state = self._crank_state
-            crank_state.header.stamp = stamp
-            crank_state.position = [float(reading.crank_angle)]
-            if self.config.publish_velocity:
-                crank_state.velocity = [float(self._crank.velocity)]
-            self._crank_publisher.publish(crank_state)
-        self._state_publisher.publish(state)
+            crank_state.set_stamp(sec, nanosec)
+            crank_state.views['position'][0] = reading.crank_angle
+            if velocity:
+                crank_state.views['velocity'][0] = self._crank.velocity
+            self._crank_publisher.publish(crank_state.data())
+        self._state_publisher.publish(state.data())
         if self._true_state_publisher is not None:
             true_state = self._true_state
-            true_state.header.stamp = stamp
-            true_state.position = self._plant.positions.tolist()
-            true_state.velocity = self._plant.velocities.tolist()
-            self._true_state_publisher.publish(true_state)
+            true_state.set_stamp(sec, nanosec)
+            true_state.views['position'][:] = self._plant.positions
+            true_state.views['velocity'][:] = self._plant.velocities
+            self._true_state_publisher.publish(true_state.data())
 
     def _publish_diagnostics(self, waiting=False):
         level, message, values = self._stepper.diagnostics(waiting)

@@ -24,6 +24,12 @@ _MARKER_SEC, _MARKER_NANOSEC = 0x7E5A3C19, 0x3B9AC9F7
 _MARKER_FLOAT = float.fromhex('0x1.5a3c19e7b2d4fp+1000')
 
 
+def _field(message, path):
+    for name in path.split('.'):
+        message = getattr(message, name)
+    return message
+
+
 def _find_once(buffer, pattern, what):
     offset = buffer.find(pattern)
     if offset < 0 or buffer.find(pattern, offset + 1) >= 0:
@@ -39,7 +45,8 @@ class SerializedMessage:
             published layout set: names, and each array of ``arrays`` at its length.
         arrays: Names of the float64 sequence fields to write (e.g. ``('effort',)``
             or ``('position', 'velocity')``); each must be non-empty.
-        stamped: The message has ``header.stamp`` (written by :meth:`set_stamp`).
+        stamp: Dotted path of the ``builtin_interfaces/Time`` field :meth:`set_stamp`
+            writes (``header.stamp``; ``clock`` for ``rosgraph_msgs/Clock``), or None.
 
     Attributes:
         views: Field name -> numpy float64 view into the buffer (write to publish).
@@ -48,7 +55,7 @@ class SerializedMessage:
         ValueError: A field cannot be located in the serialization.
     """
 
-    def __init__(self, template, arrays, stamped=True):
+    def __init__(self, template, arrays=(), stamp='header.stamp'):
         self._type = type(template)
         original = serialize_message(template)
         if original[:2] != b'\x00\x01':  # CDR little-endian encapsulation
@@ -64,12 +71,12 @@ class SerializedMessage:
             setattr(marked, field, values)
             lengths[field] = (values, length)
             marker += length * 2.0 ** 960
-        if stamped:
-            marked.header.stamp.sec = _MARKER_SEC
-            marked.header.stamp.nanosec = _MARKER_NANOSEC
+        if stamp is not None:
+            time = _field(marked, stamp)
+            time.sec, time.nanosec = _MARKER_SEC, _MARKER_NANOSEC
         buffer = bytearray(serialize_message(marked))
         self._stamp_offset = None
-        if stamped:
+        if stamp is not None:
             self._stamp_offset = _find_once(
                 buffer, struct.pack('<iI', _MARKER_SEC, _MARKER_NANOSEC), 'header.stamp')
         self.views = {}
@@ -80,11 +87,12 @@ class SerializedMessage:
             raise ValueError('the markers changed the serialized layout')
         self._buffer = buffer
         buffer[:] = original  # same layout: the markers only changed values
-        if stamped:
-            self.set_stamp(template.header.stamp.sec, template.header.stamp.nanosec)
+        if stamp is not None:
+            time = _field(template, stamp)
+            self.set_stamp(time.sec, time.nanosec)
 
     def set_stamp(self, sec, nanosec):
-        """Write ``header.stamp`` (``builtin_interfaces/Time`` fields)."""
+        """Write the stamp (``builtin_interfaces/Time`` fields: s, ns)."""
         struct.pack_into('<iI', self._buffer, self._stamp_offset, sec, nanosec)
 
     def data(self):

@@ -8,7 +8,10 @@ by name, the state's stamp echoed) and ``/effort_controller/commands``
 convention); the task state and the reference go to ``/servo/task_state``
 and ``/servo/reference``, and with adaptation the gains after the cycle's
 update (5-11) to ``/servo/adaptive_gains`` (JointState: names
-:func:`~takegaki_control.ros.wire.adaptive_gain_names`, position = values, the state's stamp). A
+:func:`~takegaki_control.ros.wire.adaptive_gain_names`, position = values, the state's stamp).
+Message budget: only ``/joint_commands`` goes out every cycle; the others
+are published only to matched readers, the monitoring topics every
+``monitor_decimation``-th cycle (``docs/servo_node.md``). A
 malformed, partial, non-finite, implausible (``plausibility``) or stale
 (``time_base``) state is rejected with a reason, counted in ``/diagnostics``
 and not answered, so the bridge holds or its watchdog acts; a cycle whose
@@ -121,7 +124,7 @@ class ServoNode(Node):
             JointState(name=list(self.joint_names), effort=[0.0] * n), ('effort',))
         self._command_effort = self._command.views['effort']
         self._effort = SerializedMessage(Float64MultiArray(data=[0.0] * n), ('data',),
-                                         stamped=False)
+                                         stamp=None)
         self._effort_data = self._effort.views['data']
         self._task_state = JointState()
         self._reference = JointState()

@@ -43,6 +43,13 @@ hand_position      model kinematics of q (crank and circle/carrot references)
 
 Not in a bag, so not in the series: ``torque_unclamped`` and ``integral``.
 
+A lock-step run over ROS records no ``/servo/task_state``, ``/servo/reference``
+or ``/servo/adaptive_gains`` (the servo's message budget): without them the
+core servo is stepped again over every answered state
+(:mod:`takegaki_control.runners.servo_replay`), which gives the servo's y,
+y_dot, reference and gains exactly; ``ros.servo_replay`` in the metrics
+counts the cycles and any rebuilt torque that differs from its command.
+
 The scenario comes from the bag's ``custom_data`` (``takegaki_control.scenario``,
 its YAML text, written by the ROS runner), else from ``scenario.yaml`` next to
 the bag. :func:`write_bag_outputs` turns a bag into ``metrics.json``, figures

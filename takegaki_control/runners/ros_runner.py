@@ -27,6 +27,12 @@ last state arrived, and every node waits for its readers' acknowledgements
 before it exits. Real time (``realtime=True``): the bridge steps on a
 wall-clock timer at the servo period and the servo answers what it receives.
 
+What the recorder records (:func:`~takegaki_control.runners.ros_parameters.recorded_topics`):
+states, commands, truth, crank, targets, diagnostics and parameter events; in
+lock-step not the servo's task state, reference and gains (nor ``/clock``), so
+the servo publishes none of them (nobody listens) and bag replay rebuilds
+them exactly through the core servo.
+
 The scenario's raw YAML goes into the bag's ``custom_data``
 (``takegaki_control.scenario``) and next to it (``OUT/scenario.yaml``), so
 ``takegaki analyze OUT/bag`` recomputes the same metrics and figures from
