@@ -405,7 +405,7 @@ class Driver:
 
 
 def publish_options(count, repeat):
-    """(d): wall and CPU time per publish option, us; return ``{(reader, option): (wall, cpu)}``."""
+    """(d): wall and CPU time per publish option, us: ``{(reader, option): (wall, cpu)}``."""
     from rclpy.serialization import serialize_message
     from takegaki_control.ros.node_runtime import LOCKSTEP_QOS
     from takegaki_control.ros.serialized_message import SerializedMessage

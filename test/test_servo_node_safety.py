@@ -18,6 +18,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -63,6 +64,8 @@ class Direct:
         self.node._command_publisher.publish = self._capture
 
     def _capture(self, message):
+        if isinstance(message, bytes):  # the servo publishes its command pre-serialized
+            message = deserialize_message(message, JointState)
         stamp = message.header.stamp
         self.commands.append((stamp.sec * 1_000_000_000 + stamp.nanosec,
                               np.array(message.effort)))
