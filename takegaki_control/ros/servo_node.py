@@ -126,8 +126,7 @@ class ServoNode(Node):
         self._effort = SerializedMessage(Float64MultiArray(data=[0.0] * n), ('data',),
                                          stamp=None)
         self._effort_data = self._effort.views['data']
-        self._task_state = JointState()
-        self._reference = JointState()
+        self._task_names = None  # the task messages' names; set by _install_servo
         self._output_qos = output_qos
         self._adaptive = JointState()
         self._adaptive_publisher = None
@@ -190,15 +189,14 @@ class ServoNode(Node):
         values = self._values
         servo = Servo(self.model, config, clock_jump_s=values['clock_jump_s'] or None)
         names = list(servo.names)
-        if names != list(self._task_state.name):
-            m = len(names)
-            self._task_state.name = names
-            self._task_position = _shared_field(self._task_state, 'position', m)
-            self._task_velocity = _shared_field(self._task_state, 'velocity', m)
-            self._reference.name = list(names)
-            self._reference_position = _shared_field(self._reference, 'position', m)
-            self._reference_velocity = _shared_field(self._reference, 'velocity', m)
-            self._reference_acceleration = _shared_field(self._reference, 'effort', m)
+        if names != self._task_names:
+            self._task_names = names
+            zeros = [0.0] * len(names)
+            self._task_state = SerializedMessage(
+                JointState(name=names, position=zeros, velocity=zeros), ('position', 'velocity'))
+            self._reference = SerializedMessage(
+                JointState(name=names, position=zeros, velocity=zeros, effort=zeros),
+                ('position', 'velocity', 'effort'))
         if servo.adaptive is not None:
             adaptive_names = wire.adaptive_gain_names(names)
             if adaptive_names != list(self._adaptive.name):
@@ -293,17 +291,20 @@ class ServoNode(Node):
         """Task state, reference and adaptive gains of a cycle, each only if matched."""
         publisher = self._task_publisher
         if publisher.get_subscription_count():
-            self._task_state.header.stamp = stamp
-            self._task_position[:] = record.y
-            self._task_velocity[:] = record.y_dot
-            publisher.publish(self._task_state)
+            task_state = self._task_state
+            task_state.set_stamp(stamp.sec, stamp.nanosec)
+            task_state.views['position'][:] = record.y
+            task_state.views['velocity'][:] = record.y_dot
+            publisher.publish(task_state.data())
         publisher = self._reference_publisher
         if publisher.get_subscription_count():
-            self._reference.header.stamp = stamp
-            self._reference_position[:] = record.y_ref
-            self._reference_velocity[:] = record.y_ref_dot
-            self._reference_acceleration[:] = record.y_ref_ddot
-            publisher.publish(self._reference)
+            reference = self._reference
+            reference.set_stamp(stamp.sec, stamp.nanosec)
+            views = reference.views
+            views['position'][:] = record.y_ref
+            views['velocity'][:] = record.y_ref_dot
+            views['effort'][:] = record.y_ref_ddot  # acceleration (docs/servo_node.md)
+            publisher.publish(reference.data())
         publisher = self._adaptive_publisher
         if (record.adaptive is not None and publisher is not None
                 and publisher.get_subscription_count()):
