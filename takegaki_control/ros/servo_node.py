@@ -8,7 +8,10 @@ by name, the state's stamp echoed) and ``/effort_controller/commands``
 convention); the task state and the reference go to ``/servo/task_state``
 and ``/servo/reference``, and with adaptation the gains after the cycle's
 update (5-11) to ``/servo/adaptive_gains`` (JointState: names
-:func:`~takegaki_control.ros.wire.adaptive_gain_names`, position = values, the state's stamp). A
+:func:`~takegaki_control.ros.wire.adaptive_gain_names`, position = values, the state's stamp).
+Message budget: only ``/joint_commands`` goes out every cycle; the others
+are published only to matched readers, the monitoring topics every
+``monitor_decimation``-th cycle (``docs/servo_node.md``). A
 malformed, partial, non-finite, implausible (``plausibility``) or stale
 (``time_base``) state is rejected with a reason, counted in ``/diagnostics``
 and not answered, so the bridge holds or its watchdog acts; a cycle whose
@@ -58,7 +61,9 @@ from takegaki_control.ros.node_runtime import (converting_callback, declare_tabl
                                                LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
                                                read_only_after_start, RELIABLE_QOS, run_node,
                                                spin_node)
-from takegaki_control.ros.servo_diagnostics import control_loop_status, parameters_status
+from takegaki_control.ros.serialized_message import SerializedMessage
+from takegaki_control.ros.servo_diagnostics import (control_loop_status, parameters_status,
+                                                    target_status)
 from takegaki_control.ros.servo_parameters import model_from_parameters, TABLE
 from takegaki_control.ros.servo_tuning import ServoTuning
 
@@ -114,16 +119,20 @@ class ServoNode(Node):
         self._state_qos = RELIABLE_QOS if lockstep else LATEST_QOS
         output_qos = LOCKSTEP_QOS if lockstep else LATEST_RELIABLE_QOS  # keep-all: no loss
         n = len(self.joint_names)
-        self._command = JointState()
-        self._command.name = list(self.joint_names)
-        self._command_effort = _shared_field(self._command, 'effort', n)
-        self._effort = Float64MultiArray()
-        self._effort_data = _shared_field(self._effort, 'data', n)
-        self._task_state = JointState()
-        self._reference = JointState()
+        # The per-cycle outputs, serialized once; a cycle writes stamp and torques in place.
+        self._command = SerializedMessage(
+            JointState(name=list(self.joint_names), effort=[0.0] * n), ('effort',))
+        self._command_effort = self._command.views['effort']
+        self._effort = SerializedMessage(Float64MultiArray(data=[0.0] * n), ('data',),
+                                         stamp=None)
+        self._effort_data = self._effort.views['data']
+        self._task_names = None  # the task messages' names; set by _install_servo
         self._output_qos = output_qos
         self._adaptive = JointState()
         self._adaptive_publisher = None
+        self._answered = None
+        self._monitor_decimation = values['monitor_decimation']
+        self._monitor_countdown = 1  # the first answered cycle publishes them
         self._loop = None
         self._install_servo(self._tuning.config)
 
@@ -180,15 +189,14 @@ class ServoNode(Node):
         values = self._values
         servo = Servo(self.model, config, clock_jump_s=values['clock_jump_s'] or None)
         names = list(servo.names)
-        if names != list(self._task_state.name):
-            m = len(names)
-            self._task_state.name = names
-            self._task_position = _shared_field(self._task_state, 'position', m)
-            self._task_velocity = _shared_field(self._task_state, 'velocity', m)
-            self._reference.name = list(names)
-            self._reference_position = _shared_field(self._reference, 'position', m)
-            self._reference_velocity = _shared_field(self._reference, 'velocity', m)
-            self._reference_acceleration = _shared_field(self._reference, 'effort', m)
+        if names != self._task_names:
+            self._task_names = names
+            zeros = [0.0] * len(names)
+            self._task_state = SerializedMessage(
+                JointState(name=names, position=zeros, velocity=zeros), ('position', 'velocity'))
+            self._reference = SerializedMessage(
+                JointState(name=names, position=zeros, velocity=zeros, effort=zeros),
+                ('position', 'velocity', 'effort'))
         if servo.adaptive is not None:
             adaptive_names = wire.adaptive_gain_names(names)
             if adaptive_names != list(self._adaptive.name):
@@ -264,27 +272,45 @@ class ServoNode(Node):
             self.get_logger().info('watchdog: valid states again, servo resumed')
 
     def _fill_answer(self, stamp, torque, record):
-        self._command.header.stamp = stamp
+        self._command.set_stamp(stamp.sec, stamp.nanosec)
         self._command_effort[:] = torque
         self._effort_data[:] = torque
-        self._task_state.header.stamp = stamp
-        self._task_position[:] = record.y
-        self._task_velocity[:] = record.y_dot
-        self._reference.header.stamp = stamp
-        self._reference_position[:] = record.y_ref
-        self._reference_velocity[:] = record.y_ref_dot
-        self._reference_acceleration[:] = record.y_ref_ddot
-        if record.adaptive is not None:
-            self._adaptive.header.stamp = stamp
-            wire.adaptive_gain_values(record.adaptive, out=self._adaptive_values)
+        self._answered = (stamp, record)
 
     def _publish_answer(self):
-        self._command_publisher.publish(self._command)
-        self._effort_publisher.publish(self._effort)
-        self._task_publisher.publish(self._task_state)
-        self._reference_publisher.publish(self._reference)
-        if self.servo.adaptive is not None:
-            self._adaptive_publisher.publish(self._adaptive)
+        """The cycle's message budget: the command; the rest only for matched readers."""
+        self._command_publisher.publish(self._command.data())
+        if self._effort_publisher.get_subscription_count():
+            self._effort_publisher.publish(self._effort.data())
+        self._monitor_countdown -= 1
+        if self._monitor_countdown <= 0:
+            self._monitor_countdown = self._monitor_decimation
+            self._publish_monitors(*self._answered)
+
+    def _publish_monitors(self, stamp, record):
+        """Task state, reference and adaptive gains of a cycle, each only if matched."""
+        publisher = self._task_publisher
+        if publisher.get_subscription_count():
+            task_state = self._task_state
+            task_state.set_stamp(stamp.sec, stamp.nanosec)
+            task_state.views['position'][:] = record.y
+            task_state.views['velocity'][:] = record.y_dot
+            publisher.publish(task_state.data())
+        publisher = self._reference_publisher
+        if publisher.get_subscription_count():
+            reference = self._reference
+            reference.set_stamp(stamp.sec, stamp.nanosec)
+            views = reference.views
+            views['position'][:] = record.y_ref
+            views['velocity'][:] = record.y_ref_dot
+            views['effort'][:] = record.y_ref_ddot  # acceleration (docs/servo_node.md)
+            publisher.publish(reference.data())
+        publisher = self._adaptive_publisher
+        if (record.adaptive is not None and publisher is not None
+                and publisher.get_subscription_count()):
+            self._adaptive.header.stamp = stamp
+            wire.adaptive_gain_values(record.adaptive, out=self._adaptive_values)
+            publisher.publish(self._adaptive)
 
     def _command_matched(self):
         return self._command_publisher.get_subscription_count() > 0
@@ -319,6 +345,9 @@ class ServoNode(Node):
             self._warn_rejection()
             return
         self.get_logger().info(f'new target {list(msg.data)} for {list(self.servo.names)}')
+        self._publish_status(_status(
+            target_status(msg.data, self._loop.watchdog.last_stamp_ns),
+            wire.status_name(self.get_name(), wire.TARGET_TASK), self.model.base_link))
 
     def safe_command(self):
         """The watchdog's command: u = g(x_last) within the effort limits (zero task force).
@@ -340,12 +369,11 @@ class ServoNode(Node):
                 'g(x_last)')
             self._publish_diagnostics(reset=False)
         torque = self.safe_command()
-        self._command.header.stamp.sec, self._command.header.stamp.nanosec = wire.stamp_parts(
-            watchdog.safe_stamp_ns(now_ns))
+        self._command.set_stamp(*wire.stamp_parts(watchdog.safe_stamp_ns(now_ns)))
         self._command_effort[:] = torque
-        self._command_publisher.publish(self._command)
+        self._command_publisher.publish(self._command.data())
         self._effort_data[:] = torque
-        self._effort_publisher.publish(self._effort)
+        self._effort_publisher.publish(self._effort.data())
 
     # -- diagnostics -----------------------------------------------------------------------
 
@@ -401,6 +429,9 @@ class ServoNode(Node):
                 self.servo.time_base.jump_s = values['clock_jump_s'] or None
                 self._loop.watchdog.timeout_s = values['watchdog_timeout_s']
                 self._loop.max_stamp_lead_s = values['max_stamp_lead_s']
+                self._monitor_decimation = values['monitor_decimation']
+                self._monitor_countdown = min(self._monitor_countdown,
+                                              self._monitor_decimation)
         except TakegakiError as error:  # validated above; report rather than crash
             self.get_logger().error(f'parameter change not applied: {error}')
             return

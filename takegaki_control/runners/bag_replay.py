@@ -43,6 +43,13 @@ hand_position      model kinematics of q (crank and circle/carrot references)
 
 Not in a bag, so not in the series: ``torque_unclamped`` and ``integral``.
 
+A lock-step run over ROS records no ``/servo/task_state``, ``/servo/reference``
+or ``/servo/adaptive_gains`` (the servo's message budget): without them the
+core servo is stepped again over every answered state
+(:mod:`takegaki_control.runners.servo_replay`), which gives the servo's y,
+y_dot, reference and gains exactly; ``ros.servo_replay`` in the metrics
+counts the cycles and any rebuilt torque that differs from its command.
+
 The scenario comes from the bag's ``custom_data`` (``takegaki_control.scenario``,
 its YAML text, written by the ROS runner), else from ``scenario.yaml`` next to
 the bag. :func:`write_bag_outputs` turns a bag into ``metrics.json``, figures
@@ -179,7 +186,7 @@ class _Recording:
         self._adaptive_layouts = {}
         self._components = tuple(component_names)
         self.latency_us, self.amplifier_saturated = {}, {}
-        self.parameter_events, self.parameter_markers = [], []
+        self.parameter_events, self.parameter_markers, self.targets = [], [], []
         self.bridge_values, self.servo_values = None, None
         self.servo_compute = [0, 0.0, 0.0]  # cycles, sum of ms, max ms
         self.state_joint_names = None
@@ -203,6 +210,13 @@ class _Recording:
                 self.parameter_markers.append(
                     (int(values.get(wire.KEY_APPLIES_AFTER, -1)),
                      values.get(wire.KEY_CHANGED, '').split()))
+            elif status.name in names['target']:
+                values = diagnostic_values(status)
+                try:
+                    self.targets.append((int(values.get(wire.KEY_APPLIES_AFTER, -1)),
+                                         [float(v) for v in values[wire.KEY_TARGET].split()]))
+                except (KeyError, ValueError):
+                    continue
 
     def _parameter_event(self, message):
         if message.node == self._servo_node:
@@ -402,6 +416,9 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
     task = TaskSpace.from_spec(model, config.system, config.cylinder_centre)
     names, joint_names = task.names, tuple(model.joint_names)
     recording = _Recording(bag_dir, joint_names, names, servo_node)
+    replayed = None
+    if not recording.task_states:
+        replayed = _replay_servo(scenario, recording)
     stamps = _cycle_stamps(recording)
     if not stamps:
         raise ConfigError('bag', os.fspath(bag_dir), 'holds no servo cycle: no '
@@ -502,6 +519,8 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
         series = with_cup_columns(series, model, scenario.analysis['cup'], scenario.gravity_mps2)
     series.metadata['ros'] = _ros_section(recording, schedule, stamps, scenario, mode)
     series.metadata['loop'] = _loop_section(recording, stamps, mode)
+    if replayed is not None:
+        series.metadata['ros']['servo_replay'] = replayed
     return series
 
 
@@ -540,6 +559,33 @@ def _task_states(recording, task, stamps, q, q_dot):
         y_dot = jacobian @ q_dot[i] if np.all(np.isfinite(q_dot[i])) else np.full(len(y), np.nan)
         result[t_ns] = (np.array(y, dtype=float), y_dot)
     return result
+
+
+def _replay_servo(scenario, recording):
+    """Fill the task states, references and gains of a bag without them by the core servo.
+
+    Every recorded state that a command answered is stepped again
+    (:class:`~takegaki_control.runners.servo_replay.ServoReplay`), in stamp order.
+
+    Returns:
+        dict: ``cycles`` stepped and ``command_mismatches`` (rebuilt torque != command).
+    """
+    from takegaki_control.runners.servo_replay import ServoReplay
+    replay = ServoReplay(scenario, recording.parameter_events, recording.parameter_markers,
+                         recording.targets)
+    for t_ns in sorted(set(recording.states) & set(recording.commands)):
+        q, q_dot = recording.states[t_ns]
+        record = replay.step(t_ns, q, q_dot, recording.cranks.get(t_ns),
+                             recording.commands[t_ns])
+        if record is None:
+            continue
+        recording.task_states[t_ns] = (record.y.copy(), record.y_dot.copy())
+        recording.references[t_ns] = (record.y_ref.copy(), record.y_ref_dot.copy(),
+                                      record.y_ref_ddot.copy())
+        if record.adaptive is not None:
+            recording.adaptive[t_ns] = {name: np.array(value, dtype=float)
+                                        for name, value in record.adaptive.items()}
+    return {'cycles': len(replay.records), 'command_mismatches': replay.command_mismatches}
 
 
 def _target_bias(scenario, task, y0):
