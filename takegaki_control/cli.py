@@ -1,4 +1,4 @@
-"""The ``takegaki`` command: run scenarios, analyse bags, check gains, inspect models."""
+"""The ``takegaki`` command: run scenarios, analyse bags, check gains, sweep, inspect models."""
 
 import argparse
 import json
@@ -11,6 +11,7 @@ from takegaki_control.certificates.gain_certificates import add_check_gains_subc
 from takegaki_control.errors import EXIT_CONFIG_ERROR, TakegakiError
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
+from takegaki_control.sweeps.sweep_command import add_sweep_subcommand
 
 
 def _model_command(arguments):
@@ -124,6 +125,7 @@ def build_parser():
                          help="output directory (default: the bag's parent directory)")
     analyze.set_defaults(handler=_analyze_command)
     add_check_gains_subcommand(commands)
+    add_sweep_subcommand(commands)
     return parser
 
 

@@ -41,24 +41,9 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
         dict: The metrics as written.
     """
     os.makedirs(out_dir, exist_ok=True)
+    metrics = run_metrics(series, scenario, compare_series)
     tolerance = 1e-3 if scenario is None else scenario.analysis['tolerance']
-    metrics = {'scenario': {
-        'name': series.metadata.get('scenario') if scenario is None else scenario.name,
-        'description': series.metadata.get('description', '') if scenario is None
-        else scenario.description,
-        'source_path': None if scenario is None else scenario.source_path}}
-    metrics.update(compute_metrics(series, tolerance))
-    label = 'compare'
-    if compare_series is not None:
-        if scenario is not None and scenario.compare_label:
-            label = scenario.compare_label
-        metrics['compare'] = dict(label=label, **compute_metrics(compare_series, tolerance))
-    criteria = {} if scenario is None else dict(scenario.pass_criteria)
-    if compare_series is not None and scenario is not None:
-        # The comparison run's own criteria, on its metrics.
-        for key, bounds in scenario.compared().pass_criteria.items():
-            criteria.setdefault(f'compare.{key}', bounds)
-    metrics['pass'] = evaluate_criteria(metrics, criteria, series.component_names)
+    label = metrics['compare']['label'] if compare_series is not None else 'compare'
     figures = scenario is None or scenario.analysis['figures']
     if figures:
         if scenario is None:
@@ -84,6 +69,42 @@ def write_run_outputs(series, out_dir, scenario=None, compare_series=None, extra
     with open(os.path.join(out_dir, 'metrics.json'), 'w', encoding='utf-8') as stream:
         json.dump(metrics, stream, indent=2, allow_nan=False)
         stream.write('\n')
+    return metrics
+
+
+def run_metrics(series, scenario=None, compare_series=None):
+    """The metrics of ``metrics.json`` without writing anything (figures, series, extras aside).
+
+    ``takegaki run`` and ``takegaki sweep`` both compute a run's metrics and its
+    pass/fail here, so a sweep's row is what one ``takegaki run`` of its scenario gives.
+
+    Args:
+        series: ``TimeSeries`` of the run.
+        scenario: The ``Scenario`` (tolerances, pass criteria, comparison label), or None.
+        compare_series: ``TimeSeries`` of the comparison run, or None.
+
+    Returns:
+        dict: ``scenario``, ``components``, ``run``, ``compare`` (with a comparison run)
+        and ``pass``.
+    """
+    tolerance = 1e-3 if scenario is None else scenario.analysis['tolerance']
+    metrics = {'scenario': {
+        'name': series.metadata.get('scenario') if scenario is None else scenario.name,
+        'description': series.metadata.get('description', '') if scenario is None
+        else scenario.description,
+        'source_path': None if scenario is None else scenario.source_path}}
+    metrics.update(compute_metrics(series, tolerance))
+    label = 'compare'
+    if compare_series is not None:
+        if scenario is not None and scenario.compare_label:
+            label = scenario.compare_label
+        metrics['compare'] = dict(label=label, **compute_metrics(compare_series, tolerance))
+    criteria = {} if scenario is None else dict(scenario.pass_criteria)
+    if compare_series is not None and scenario is not None:
+        # The comparison run's own criteria, on its metrics.
+        for key, bounds in scenario.compared().pass_criteria.items():
+            criteria.setdefault(f'compare.{key}', bounds)
+    metrics['pass'] = evaluate_criteria(metrics, criteria, series.component_names)
     return metrics
 
 

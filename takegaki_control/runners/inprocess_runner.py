@@ -136,7 +136,7 @@ def run_inprocess(scenario, direct=None):
              and len(scenario.events) == 0 and scenario.crank is None)
     if direct and not ideal:
         raise ConfigError('direct', direct, 'needs an ideal arm: no devices, events or crank')
-    plant = Plant(scenario.urdf_path, time_step_s=scenario.physics_step_s,
+    plant = Plant(scenario.plant_urdf_path, time_step_s=scenario.physics_step_s,
                   gravity_mps2=scenario.gravity_mps2)
     try:
         permutation = joint_permutation(plant.joint_names, model)
@@ -299,6 +299,17 @@ def _with_hand_positions(series, model):
     return TimeSeries(columns, series.component_names, series.joint_names, series.metadata)
 
 
+def run_with_comparison(scenario):
+    """Run a scenario and, with a ``compare`` section, its comparison run.
+
+    Returns:
+        tuple: (RunResult, RunResult of the comparison run or None).
+    """
+    result = run_inprocess(scenario)
+    compared = scenario.compared()
+    return result, None if compared is None else run_inprocess(compared)
+
+
 def run_scenario_inprocess(path, out_dir):
     """Run a scenario file in-process and write ``metrics.json``, figures and the series.
 
@@ -314,11 +325,7 @@ def run_scenario_inprocess(path, out_dir):
     """
     scenario = Scenario.from_file(path)
     os.makedirs(out_dir, exist_ok=True)
-    result = run_inprocess(scenario)
-    compare = None
-    compared = scenario.compared()
-    if compared is not None:
-        compare = run_inprocess(compared)
+    result, compare = run_with_comparison(scenario)
     timing = {'wall_time_s': result.wall_time_s, 'loop_wall_time_s': result.loop_wall_time_s,
               'real_time_factor': result.real_time_factor}
     return write_run_outputs(result.series, out_dir, scenario,

@@ -56,7 +56,7 @@ def bridge_parameters(scenario, realtime=False):
     """
     raw = scenario.raw
     parameters = {
-        'urdf_path': scenario.urdf_path,
+        'urdf_path': scenario.plant_urdf_path,   # the plant's arm (arm.plant_urdf)
         'initial_positions': initial_positions_urdf_order(scenario),
         'period_s': float(scenario.period_s),
         'physics_step_s': float(scenario.physics_step_s),

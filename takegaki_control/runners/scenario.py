@@ -19,6 +19,7 @@ from takegaki_control.analysis.metrics import check_bounds, check_criterion_key
 from takegaki_control.errors import ConfigError, ConfigTypeError, TakegakiError
 from takegaki_control.law.servo_config import ServoConfig
 from takegaki_control.model.robot_model import RobotModel
+from takegaki_control.model.urdf import urdf_joint_names
 from takegaki_control.resources import resolve_path
 from takegaki_control.task import TaskSpace
 from takegaki_control.validation import (boolean, choice, finite_float, float_vector, integer,
@@ -28,7 +29,7 @@ SCENARIO_KEYS = ('name', 'description', 'arm', 'servo', 'period_s', 'physics_ste
                  'duration_s', 'computation_delay_cycles', 'devices', 'crank', 'events',
                  'pass_criteria', 'analysis', 'compare')
 ARM_KEYS = ('urdf', 'base_link', 'tip_link', 'initial_positions', 'initial_positions_frame',
-            'gravity_mps2')
+            'gravity_mps2', 'plant_urdf')
 POSITION_FRAMES = ('joint', 'absolute')
 CRANK_KEYS = ('enabled', 'radius_m', 'centre_world', 'initial_angle_rad', 'grip', 'hand_link',
               'max_grip_offset_m', 'max_force_n', 'arm_mass_kg', 'handle_mass_kg',
@@ -126,7 +127,7 @@ class Scenario:
     Attributes:
         name: Scenario name (output files, figures).
         description: Free text.
-        urdf_path: Absolute path of the arm's URDF.
+        urdf_path: Absolute path of the arm's URDF (the servo's model).
         model: ``RobotModel`` of the arm (base/tip as configured).
         initial_positions: Joint positions q at t = 0, rad (converted from
             absolute angles if the file gives those).
@@ -147,6 +148,9 @@ class Scenario:
         compare: The validated ``compare`` section (raw overrides) or None.
         raw: The scenario as a plain mapping (what the file said, validated).
         source_path: File the scenario came from, or None.
+        plant_urdf_path: Absolute path of the URDF the plant simulates: ``arm.plant_urdf``
+            (the same joints, other masses: a model error the servo does not know),
+            else ``urdf_path``.
     """
 
     name: str
@@ -169,6 +173,12 @@ class Scenario:
     compare: dict
     raw: dict = field(repr=False)
     source_path: str = None
+    plant_urdf_path: str = None
+
+    def __post_init__(self):
+        """Default the plant's URDF to the servo's."""
+        if self.plant_urdf_path is None:
+            object.__setattr__(self, 'plant_urdf_path', self.urdf_path)
 
     @classmethod
     def from_file(cls, path):
@@ -211,6 +221,7 @@ class Scenario:
                                          gravity_world=(0.0, 0.0, -gravity))
         except TakegakiError as error:
             raise ConfigError('arm.urdf', urdf_path, f'no usable arm model ({error})') from None
+        plant_urdf_path = cls._plant_urdf(arm.get('plant_urdf'), base_dir, model)
         frame = choice('arm.initial_positions_frame',
                        arm.get('initial_positions_frame', 'joint'), POSITION_FRAMES)
         initial = float_vector('arm.initial_positions',
@@ -253,7 +264,7 @@ class Scenario:
             period_s=period_s, physics_step_s=physics_step_s, duration_s=duration_s,
             computation_delay_cycles=int(delay), devices=devices, crank=crank,
             events=events, pass_criteria=criteria, analysis=analysis, compare=compare,
-            raw=copy.deepcopy(values), source_path=source_path)
+            raw=copy.deepcopy(values), source_path=source_path, plant_urdf_path=plant_urdf_path)
         if compare is not None:
             scenario.compared()  # validate the comparison run now, naming compare.*
         return scenario
@@ -261,13 +272,29 @@ class Scenario:
     # --- sections -------------------------------------------------------------------------
 
     @staticmethod
-    def _urdf_path(urdf, base_dir):
-        urdf = string('arm.urdf', urdf, non_empty=True)
+    def _urdf_path(urdf, base_dir, field_name='arm.urdf'):
+        urdf = string(field_name, urdf, non_empty=True)
         if base_dir is not None and not os.path.isabs(urdf):
             candidate = os.path.join(base_dir, urdf)
             if os.path.isfile(candidate):
                 return os.path.abspath(candidate)
-        return resolve_path(urdf, 'urdf', field='arm.urdf')
+        return resolve_path(urdf, 'urdf', field=field_name)
+
+    @classmethod
+    def _plant_urdf(cls, urdf, base_dir, model):
+        """The plant's URDF path (None if not given); it must hold the model's joints."""
+        if urdf is None:
+            return None
+        path = cls._urdf_path(urdf, base_dir, field_name='arm.plant_urdf')
+        try:
+            names = urdf_joint_names(path)
+        except TakegakiError as error:
+            raise ConfigError('arm.plant_urdf', path, f'no usable arm ({error})') from None
+        if sorted(names) != sorted(model.joint_names):
+            raise ConfigError('arm.plant_urdf', path,
+                              f'its movable joints {list(names)} are not those of arm.urdf '
+                              f'{list(model.joint_names)}')
+        return path
 
     @staticmethod
     def _crank(values):
