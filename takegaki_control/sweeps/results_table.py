@@ -88,10 +88,13 @@ class ResultsTable:
         """The ``point`` numbers of the rows on disk (a torn last line is cut off first)."""
         if self.header() is None:
             return set()
-        self._cut_torn_line()
+        self.cut_torn_line()
         return {row['point'] for row in read_rows(self.path)}
 
-    def _cut_torn_line(self):
+    def cut_torn_line(self):
+        """Cut a last line without its newline (a row whose write was interrupted)."""
+        if not os.path.isfile(self.path):
+            return
         with open(self.path, 'rb+') as stream:
             data = stream.read()
             end = data.rfind(b'\n') + 1

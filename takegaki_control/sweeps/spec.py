@@ -97,7 +97,7 @@ class SweepSpec:
         """
         from takegaki_control.runners.scenario import deep_merge
 
-        values = mapping('sweep', values, SPEC_KEYS, required=True)
+        values = mapping('', values, SPEC_KEYS, required=True)
         name = string('name', values.get('name'), non_empty=True)
         description = string('description', values.get('description', ''))
         base_dir = None if source_path is None else os.path.dirname(source_path)

@@ -128,6 +128,7 @@ def run_sweep(spec, out_dir, executor=None, progress=True, analyse=True, stream=
         raise SweepInterrupted(bar.done, len(tasks), table_path) from None
     finally:
         table.close()
+        table.cut_torn_line()
     bar.close()
     wall_time_s = bar.elapsed_s
     table.sort()
