@@ -211,3 +211,26 @@ def test_run_scenario_inprocess_writes_outputs(tmp_path):
         assert (out / name).stat().st_size > 0
     series = TimeSeries.load(str(out / 'series.npz'))
     assert len(series) == 301 and series.metadata['scenario'] == 'short'
+
+
+def test_the_plant_simulates_arm_plant_urdf_while_the_servo_keeps_arm_urdf(tmp_path):
+    """arm.plant_urdf (heavier links) changes the motion; the servo's model stays arm.urdf's."""
+    from takegaki_control.sweeps.plant_urdf import scaled_mass_urdf
+
+    nominal = Scenario.from_file(os.path.join(SCENARIOS, 'fig6_2.yaml')).variant(
+        {'duration_s': 0.3, 'analysis': {'figures': False, 'save_series': False}})
+    heavy = tmp_path / 'heavy.urdf'
+    heavy.write_text(scaled_mass_urdf(nominal.urdf_path, {'link3': 1.5, 'link4': 1.5}),
+                     encoding='utf-8')
+    loaded = nominal.variant({'arm': {'plant_urdf': str(heavy)}})
+    assert loaded.plant_urdf_path == str(heavy) and loaded.urdf_path == nominal.urdf_path
+    np.testing.assert_array_equal(loaded.model.body_masses, nominal.model.body_masses)
+    q_nominal = run_inprocess(nominal).series['q']
+    q_loaded = run_inprocess(loaded).series['q']
+    assert np.max(np.abs(q_loaded - q_nominal)) > 1e-3        # the plant is heavier
+    other = tmp_path / 'other.urdf'
+    other.write_text(open(nominal.urdf_path, encoding='utf-8').read().replace(
+        'name="joint4"', 'name="wrist"'), encoding='utf-8')
+    with pytest.raises(ConfigError) as error:
+        nominal.variant({'arm': {'plant_urdf': str(other)}})
+    assert str(error.value.field) == 'arm.plant_urdf'

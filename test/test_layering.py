@@ -7,7 +7,9 @@ parsed with ``ast`` (imports inside functions count too). Two rules:
   ``takegaki_control/ros/`` and ``sim_bridge/bridge_node.py`` (the test, bench
   and launch trees are not scanned: they are allowed to);
 - the core (``model/``, ``task/``, ``law/``, ``references/``) imports none of
-  ``takegaki_control``'s ROS, runner, certificate, bag or cli modules.
+  ``takegaki_control``'s ROS, runner, certificate, bag or cli modules;
+- ``sweeps/`` runs in process only: it imports none of the ROS layer, the ROS
+  runner and its processes and domains, or the bag.
 """
 
 import ast
@@ -27,6 +29,11 @@ CORE = ('takegaki_control/model/', 'takegaki_control/task/', 'takegaki_control/l
         'takegaki_control/references/')
 OUTER = ('takegaki_control.ros', 'takegaki_control.runners', 'takegaki_control.certificates',
          'takegaki_control.bag', 'takegaki_control.cli')
+#: The sweeps (in-process runs only) and what they must not import.
+SWEEPS = 'takegaki_control/sweeps/'
+NOT_IN_SWEEPS = ('takegaki_control.ros', 'takegaki_control.runners.ros_runner',
+                 'takegaki_control.runners.processes', 'takegaki_control.runners.domains',
+                 'takegaki_control.bag')
 
 
 def _modules(root):
@@ -95,6 +102,10 @@ def layering_violations(root):
             if core and _within(name, OUTER):
                 violations.setdefault((relative, line, 'core'), (
                     f'{relative}:{line}: core module imports {name} (an outer layer)'))
+            if relative.startswith(SWEEPS) and _within(name, NOT_IN_SWEEPS):
+                violations.setdefault((relative, line, 'sweeps'), (
+                    f'{relative}:{line}: sweeps module imports {name} (sweeps run in '
+                    'process, without ROS)'))
     return [violations[key] for key in sorted(violations)]
 
 
@@ -120,6 +131,9 @@ PLANTED = {
     # A ROS import in the ROS layer and in the bridge node: allowed.
     'takegaki_control/ros/planted.py': '"""Planted."""\n\nimport rclpy.node\n',
     'sim_bridge/bridge_node.py': '"""Planted."""\n\nfrom sensor_msgs.msg import JointState\n',
+    # The sweeps may not start ROS runs.
+    'takegaki_control/sweeps/planted.py': ('"""Planted."""\n\n'
+                                           'from takegaki_control.runners import ros_runner\n'),
     # A runner may import the core.
     'takegaki_control/runners/planted.py': '"""Planted."""\n\nfrom takegaki_control import law\n',
 }
@@ -138,8 +152,11 @@ def test_the_checker_flags_planted_violations(tmp_path, capsys):
     assert flagged == {'takegaki_control/law/planted.py:8', 'takegaki_control/law/planted.py:9',
                        'takegaki_control/model/planted.py:3',
                        'takegaki_control/model/planted.py:4',
-                       'takegaki_control/references/planted.py:3'}
+                       'takegaki_control/references/planted.py:3',
+                       'takegaki_control/sweeps/planted.py:3'}
     assert any('imports rclpy (ROS)' in v for v in violations)
     assert any('imports takegaki_control.runners.scenario' in v for v in violations)
     assert any('imports takegaki_control.ros' in v and 'model' in v for v in violations)
     assert any('imports takegaki_control.cli' in v for v in violations)
+    assert any('sweeps module imports takegaki_control.runners.ros_runner' in v
+               for v in violations)

@@ -13,7 +13,7 @@ def test_cells_read_back_exactly():
 def test_a_torn_last_line_is_cut_off_so_its_point_runs_again(tmp_path):
     """A row cut mid-line (a killed writer) is dropped; whole rows are kept."""
     table = ResultsTable(str(tmp_path / 'results.csv'), ('point', 'value'))
-    table.open()
+    table.open_for_append()
     table.append({'point': 0, 'value': 1.0})
     table.append({'point': 1, 'value': 2.0})
     table.close()
@@ -26,7 +26,7 @@ def test_a_torn_last_line_is_cut_off_so_its_point_runs_again(tmp_path):
 def test_sort_rewrites_the_rows_in_point_order(tmp_path):
     """Rows appended as runs finish (any order) end sorted by point, nothing lost."""
     table = ResultsTable(str(tmp_path / 'results.csv'), ('point', 'value'))
-    table.open()
+    table.open_for_append()
     for point in (3, 0, 2, 1):
         table.append({'point': point, 'value': point * 0.5})
     table.close()

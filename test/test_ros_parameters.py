@@ -36,3 +36,17 @@ def test_initial_positions_follow_the_urdf_order(tmp_path):
     assert initial_positions_urdf_order(reordered) == pytest.approx([0.1, 0.2, 0.3, 0.4])
     assert bridge_parameters(scenario)['initial_positions'] == pytest.approx(
         [0.1, 0.2, 0.3, 0.4])
+
+
+def test_the_bridge_simulates_arm_plant_urdf_and_the_servo_models_arm_urdf(tmp_path):
+    """Over ROS too the bridge loads arm.plant_urdf and the servo node arm.urdf."""
+    from takegaki_control.runners.ros_parameters import servo_node_parameters
+    from takegaki_control.sweeps.plant_urdf import scaled_mass_urdf
+
+    nominal = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_2.yaml'))
+    heavy = tmp_path / 'heavy.urdf'
+    heavy.write_text(scaled_mass_urdf(nominal.urdf_path, {'link4': 1.2}), encoding='utf-8')
+    loaded = nominal.variant({'arm': {'plant_urdf': str(heavy)}})
+    assert bridge_parameters(loaded)['urdf_path'] == str(heavy)
+    assert servo_node_parameters(loaded)['urdf_path'] == nominal.urdf_path
+    assert bridge_parameters(nominal)['urdf_path'] == nominal.urdf_path

@@ -24,7 +24,7 @@ def _roa_spec():
 
 @pytest.fixture(scope='module')
 def roa(tmp_path_factory):
-    """The region-of-attraction sweep of ``_roa_spec`` (run once for this module)."""
+    """Run the region-of-attraction sweep of ``_roa_spec`` once for this module."""
     out = tmp_path_factory.mktemp('roa')
     outcome = run_sweep(_roa_spec(), str(out), ProcessPoolExecutor(), progress=False)
     return out, outcome

@@ -101,7 +101,7 @@ class ResultsTable:
             if end < len(data):
                 stream.truncate(end)
 
-    def open(self):
+    def open_for_append(self):
         """Open for appending (writing the header to a new or empty file)."""
         new = self.header() is None
         self._stream = open(self.path, 'w' if new else 'a', newline='', encoding='utf-8')

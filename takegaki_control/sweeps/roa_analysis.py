@@ -89,7 +89,7 @@ def analyse_region(spec, out_dir, rows):
         for column, i in zip(plane, index):
             if abs(y0[i] - row[column]) > 1e-9:
                 raise ConfigError('analysis.components', components,
-                                  f"axis {column} = {row[column]} but the start has "
+                                  f'axis {column} = {row[column]} but the start has '
                                   f'{space.names[i]} = {y0[i]}: the axes do not set them')
         starts.append(q0)
     certified = np.array([region.contains(q0) for q0 in starts])

@@ -120,7 +120,7 @@ def run_sweep(spec, out_dir, executor=None, progress=True, analyse=True, stream=
         table.append(row)
         bar.update()
 
-    table.open()
+    table.open_for_append()
     try:
         executor.run(todo, function, on_row)
     except KeyboardInterrupt:

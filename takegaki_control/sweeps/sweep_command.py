@@ -24,8 +24,8 @@ def _sweep_command(arguments):
         print(f'takegaki sweep: {interrupted}', file=sys.stderr)
         return EXIT_INTERRUPTED
     summary = outcome.summary
-    print(f"sweep {spec.name}: {outcome.total} points, {outcome.ran} run now in "
-          f"{outcome.wall_time_s:.1f} s ({outcome.runs_per_s:.2f} runs/s, "
+    print(f'sweep {spec.name}: {outcome.total} points, {outcome.ran} run now in '
+          f'{outcome.wall_time_s:.1f} s ({outcome.runs_per_s:.2f} runs/s, '
           f"{summary['executor']}, {summary.get('workers')} workers)")
     print(f'  table: {outcome.table_path}')
     if outcome.analysis is not None:
@@ -57,7 +57,7 @@ def add_sweep_subcommand(subparsers):
     parser.add_argument('--out', required=True, help='output directory (table, scenarios, '
                         'figures); an existing one of the same sweep is resumed')
     parser.add_argument('--dask', default=None, metavar='ADDRESS',
-                        help="run on a Dask distributed scheduler (tcp://host:8786), or "
+                        help='run on a Dask distributed scheduler (tcp://host:8786), or '
                         "'local' for a LocalCluster here (default: the sweep file's "
                         'executor.dask, else a local process pool)')
     parser.add_argument('--workers', type=int, default=None,
