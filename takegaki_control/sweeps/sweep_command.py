@@ -12,16 +12,20 @@ def _sweep_command(arguments):
 
     # Explicitly: a sweep started with & from a script has SIGINT ignored on entry.
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    spec = SweepSpec.from_file(arguments.spec)
-    executor = make_executor(serial=arguments.serial,
-                             dask=arguments.dask if arguments.dask is not None else spec.dask,
-                             workers=(arguments.workers if arguments.workers is not None
-                                      else spec.workers))
     try:
+        spec = SweepSpec.from_file(arguments.spec)
+        executor = make_executor(
+            serial=arguments.serial,
+            dask=arguments.dask if arguments.dask is not None else spec.dask,
+            workers=arguments.workers if arguments.workers is not None else spec.workers)
         outcome = run_sweep(spec, arguments.out, executor, progress=not arguments.quiet,
                             analyse=not arguments.no_analysis)
     except SweepInterrupted as interrupted:
         print(f'takegaki sweep: {interrupted}', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:       # before the runs or in the analysis
+        print('takegaki sweep: interrupted; the rows written are kept, run the same command '
+              'again to finish', file=sys.stderr)
         return EXIT_INTERRUPTED
     summary = outcome.summary
     print(f'sweep {spec.name}: {outcome.total} points, {outcome.ran} run now in '
