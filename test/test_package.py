@@ -7,11 +7,13 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORE_MODULES = ['takegaki_control', 'takegaki_control.analysis', 'takegaki_control.bag',
                 'takegaki_control.runners.scenario', 'takegaki_control.runners.inprocess_runner',
-                'takegaki_control.certificates.gain_certificates', 'sim_bridge']
+                'takegaki_control.certificates.gain_certificates', 'sim_bridge',
+                'takegaki_control.sweeps', 'takegaki_control.sweeps.analyses',
+                'takegaki_control.sweeps.roa_analysis', 'takegaki_control.sweeps.dask_executor']
 
 
 def test_core_imports_without_rclpy():
-    """Importing the core, analysis, bag I/O, runner and sim_bridge never loads rclpy."""
+    """Importing the core, analysis, bag I/O, runner, sweeps and sim_bridge never loads rclpy."""
     code = ('import sys\n' + ''.join(f'import {name}\n' for name in CORE_MODULES)
             + "print('rclpy' in sys.modules)\n")
     environment = dict(os.environ, PYTHONPATH=ROOT)
