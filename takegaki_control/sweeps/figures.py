@@ -24,11 +24,18 @@ def _grid(x, y, values):
     return xs, ys, matrix
 
 
+def _geometric(centres):
+    """Whether positive centres spanning a factor of 8 or more are better drawn on a log axis."""
+    return len(centres) > 1 and centres[0] > 0.0 and centres[-1] / centres[0] >= 8.0
+
+
 def _edges(centres):
-    """Cell edges around sorted centres (log-spaced centres get log-spaced edges)."""
+    """Cell edges around sorted centres (geometric midpoints for a log axis)."""
     if len(centres) == 1:
         return np.array([centres[0] * 0.9, centres[0] * 1.1]) if centres[0] else np.array(
             [-0.5, 0.5])
+    if _geometric(centres):
+        return np.exp(_edges(np.log(centres)))
     middle = 0.5 * (centres[1:] + centres[:-1])
     return np.concatenate([[2 * centres[0] - middle[0]], middle,
                            [2 * centres[-1] - middle[-1]]])
@@ -131,9 +138,16 @@ def gain_map_figure(path, x, y, maps, verdicts, names, title):
             note = '(3-40): hatched = not certified'
         else:
             note = '(3-40): n/a (law (3-19), gravity_bias current)'
+        for centres, set_scale, axis in ((xs, axes.set_xscale, axes.xaxis),
+                                         (ys, axes.set_yscale, axes.yaxis)):
+            if _geometric(centres):
+                set_scale('log')
+            axis.set_ticks(centres, [f'{v:g}' for v in centres])
+            axis.set_ticks([], minor=True)
         axes.set_xlabel(names[0])
         axes.set_ylabel(names[1])
-        axes.set_title(f'{title}: {name}\n{note}', fontsize=9)
+        axes.set_title(f'{title}: {name} (grey: not settled by the end)\n{note}',
+                       fontsize=9)
         axes.legend(handles=[
             Line2D([], [], marker='o', linestyle='none', markerfacecolor='none',
                    markeredgecolor='black', label='(4-13) holds'),
