@@ -472,6 +472,8 @@ def test_analyze_of_a_bag_with_gaps_says_what_the_loop_lost(run, tmp_path, capsy
         for key, value in values.items():
             assert (value is None) == (reference[name][key] is None), (name, key)
     assert 'null' not in printed
+
+
 # -- a lock-step run's recording: no task state, reference or gains; rebuilt by the servo --
 
 REBUILT = ('y', 'y_dot', 'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'potential_energy')
