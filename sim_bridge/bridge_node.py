@@ -6,7 +6,8 @@ DC amplifier, backlash, friction, potentiometers, payload and disturbance
 events) and optionally a :class:`~sim_bridge.crank.Crank` in the hand. It
 publishes ``/clock`` (it is the source of simulation time, so it runs with
 ``use_sim_time`` false), the potentiometer readings on ``/joint_states``
-(and ``/crank/joint_states``), ``/diagnostics``, and takes effort commands
+(and ``/crank/joint_states``, the grip force on ``/crank/grip_wrench``:
+:mod:`sim_bridge.grip_wrench`), ``/diagnostics``, and takes effort commands
 by joint name from ``/joint_commands``. Every torque applied is clamped to
 the URDF's effort limits (counted: the ideal amplifier has no limit), and
 the URDF is checked before PyBullet loads it (:mod:`sim_bridge.urdf_check`).
@@ -65,6 +66,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from sim_bridge.bridge_config import BridgeConfig, PARAMETERS
+from sim_bridge.grip_wrench import GripWrenchPublisher
 from sim_bridge.stepping import CommandParser, Stepper
 from takegaki_control.errors import ConfigError, EXIT_OK, EXIT_RUNTIME_ERROR
 from takegaki_control.ros import wire
@@ -142,9 +144,12 @@ class BridgeNode(Node):
         if config.publish_true_state:
             self._true_state_publisher = self.create_publisher(
                 JointState, relative(wire.TRUE_JOINT_STATES), output_qos)
+        self._grip_wrench = None
         if self._crank is not None:
             self._crank_publisher = self.create_publisher(
                 JointState, relative(wire.CRANK_JOINT_STATES), output_qos)
+            self._grip_wrench = GripWrenchPublisher(self, self._crank, self._plant.client_id,
+                                                    output_qos)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
                                                             output_qos)
         self._command_subscription = self.create_subscription(
@@ -278,6 +283,7 @@ class BridgeNode(Node):
             if self.config.publish_velocity:
                 crank_state.velocity = [float(self._crank.velocity)]
             self._crank_publisher.publish(crank_state)
+            self._grip_wrench.publish(stamp)
         self._state_publisher.publish(state)
         if self._true_state_publisher is not None:
             true_state = self._true_state
@@ -346,7 +352,8 @@ class BridgeNode(Node):
         """Wait (at most ``timeout_s`` in all) until matched readers acknowledged everything."""
         return flush_publishers((self._clock_publisher, self._state_publisher,
                                  self._crank_publisher, self._true_state_publisher,
-                                 self._diagnostics_publisher), timeout_s)
+                                 self._diagnostics_publisher,
+                                 self._grip_wrench and self._grip_wrench.publisher), timeout_s)
 
     def close(self):
         """Stop stepping and disconnect the physics (idempotent)."""

@@ -48,10 +48,12 @@ def test_crank_turn_time_interpolates_the_full_turn():
 
 
 def test_crank_rate_smoothness_is_the_coefficient_of_variation_over_the_turn():
-    """Crank-rate smoothness is std/mean of the rate over the first turn.
+    """Crank-rate smoothness is std/mean of the differenced reading over the first turn.
 
     An even turn has CV 0 and min/mean 1; a rate w0 (1 + a sin(2 pi t / T)) over whole
-    periods has CV a / sqrt(2) and min/mean 1 - a; the true rate column is preferred.
+    periods has CV a / sqrt(2) and min/mean 1 - a. The rate is the crank reading
+    differenced (the thesis's measurement), whatever a true-rate column says: a series
+    whose true rate is constant still shows the reading's variation.
     """
     t_s = np.linspace(0.0, 20.0, 20001)
     even = experiment_metrics(_joint_series(np.zeros((t_s.size, 2)), np.zeros((t_s.size, 2)),
@@ -60,11 +62,11 @@ def test_crank_rate_smoothness_is_the_coefficient_of_variation_over_the_turn():
     assert even['crank_rate_min_over_mean'] == pytest.approx(1.0, abs=1e-9)
     assert even['crank_rate_mean_rad_s'] == pytest.approx(0.5)
     w0, a = 2.0 * math.pi / 10.0, 0.4  # one turn in 10 s, five modulation periods
-    rate = w0 * (1.0 + a * np.sin(2.0 * math.pi * t_s / 2.0))
+    even_rate = np.full(t_s.size, w0)  # a true-rate column the metric must not use
     angle = w0 * (t_s - a * (np.cos(2.0 * math.pi * t_s / 2.0) - 1.0) * 2.0 / (2.0 * math.pi))
     uneven = experiment_metrics(_joint_series(np.zeros((t_s.size, 2)),
                                               np.zeros((t_s.size, 2)), t_s,
-                                              crank_angle=angle, crank_rate_rad_s=rate))
+                                              crank_angle=angle, crank_rate_rad_s=even_rate))
     assert uneven['crank_turn_time_s'] == pytest.approx(10.0, abs=1e-3)
     assert uneven['crank_rate_cv'] == pytest.approx(a / math.sqrt(2.0), rel=1e-3)
     assert uneven['crank_rate_min_over_mean'] == pytest.approx(1.0 - a, rel=1e-3)

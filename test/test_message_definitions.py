@@ -17,6 +17,7 @@ RECORDED_TYPES = (
     'rosgraph_msgs/msg/Clock',
     'diagnostic_msgs/msg/DiagnosticArray',
     'rcl_interfaces/msg/ParameterEvent',
+    'geometry_msgs/msg/WrenchStamped',
 )
 
 FALLBACK_FILES = (
@@ -26,6 +27,7 @@ FALLBACK_FILES = (
     'diagnostic_msgs/DiagnosticStatus', 'diagnostic_msgs/KeyValue',
     'rcl_interfaces/ParameterEvent', 'rcl_interfaces/Parameter',
     'rcl_interfaces/ParameterValue', 'rcl_interfaces/ParameterType',
+    'geometry_msgs/WrenchStamped', 'geometry_msgs/Wrench', 'geometry_msgs/Vector3',
 )
 
 

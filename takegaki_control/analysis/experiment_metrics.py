@@ -31,14 +31,20 @@ plant's joint positions, not the potentiometer readings):
   between samples), s; None if the crank never turns a full turn.
 - ``crank_rate_mean_rad_s``, ``crank_rate_cv``,
   ``crank_rate_min_over_mean``: the crank's angular rate w(t) over the
-  first turn (over the whole run without a full turn), from the true crank
-  rate column ``crank_rate_rad_s`` (else central differences of the
-  reading): its mean, its coefficient of variation std(w)/|mean(w)| (the
-  smoothness metric: 0 for a perfectly even turn) and min(w)/mean(w) (1 for
-  an even turn, <= 0 if the crank stops or turns back).
+  first turn (over the whole run without a full turn), as the thesis
+  measured it: central differences (``np.gradient``) of the crank reading
+  ``crank_angle`` (the crank's potentiometer, the servo's phi), rad/s; a
+  true-rate column ``crank_rate_rad_s`` (simulation ground truth) is not
+  used, so a run in process and one over ROS, whose series carry the same
+  readings, give the same numbers. Its mean, its coefficient of variation
+  std(w)/|mean(w)| (the smoothness metric: 0 for a perfectly even turn) and
+  min(w)/mean(w) (1 for an even turn, <= 0 if the crank stops or turns
+  back).
 - ``handle_force_max_n``, ``handle_force_rms_n``: max and RMS over samples
   of |F|, F the grip constraint force between hand and handle (column
-  ``handle_force_n``), N.
+  ``handle_force_n``: simulation ground truth, the force PyBullet's grip
+  constraint applied in the physics step before each sample; over ROS the
+  bridge's ``/crank/grip_wrench``), N. None if some sample lacks it.
 - ``torque_saturation_fraction``: fraction of (cycle, joint) pairs whose
   command was limited (servo effort limit or amplifier current limit);
   ``torque_saturation_fraction_max_joint``: the largest per-joint fraction
@@ -129,8 +135,7 @@ def _crank_metrics(series, t_s):
         return result
     turn = crank_turn_time(t_s, angle)
     result['crank_turn_time_s'] = turn
-    rate = series.get('crank_rate_rad_s')
-    rate = np.gradient(angle, t_s) if rate is None else np.asarray(rate, dtype=float)
+    rate = np.gradient(angle, t_s)  # the reading differenced, as the thesis did
     if turn is not None:
         rate = rate[t_s - t_s[0] <= turn]
     mean = float(np.mean(rate))

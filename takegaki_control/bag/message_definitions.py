@@ -69,6 +69,12 @@ _FALLBACK_TYPE_HASHES = {
         'RIHS01_ddfe6442cffc462317adb5c92536a7b6dd55858c5c3e1e328165a6b73c2831af',
     'rcl_interfaces/msg/ParameterValue':
         'RIHS01_115fc089a387e23c7ecd3525c9189c379109119d6ab82e8dfbde0fdf6a7f9b68',
+    'geometry_msgs/msg/WrenchStamped':
+        'RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77',
+    'geometry_msgs/msg/Wrench':
+        'RIHS01_018e8519d57c16adbe97c9fe1460ef21fec7e31bc541de3d653a35895677ce52',
+    'geometry_msgs/msg/Vector3':
+        'RIHS01_cc12fe83e4c02719f1ce8070bfd14aecd40f75a96696a67a2a1f37f7dbb0765d',
 }
 
 

@@ -24,6 +24,10 @@ from takegaki_control.validation import NANOSECONDS_PER_SECOND
 
 JOINT_STATES = '/joint_states'
 CRANK_JOINT_STATES = '/crank/joint_states'
+#: The crank grip's constraint force, ground truth (geometry_msgs/WrenchStamped, N).
+CRANK_GRIP_WRENCH = '/crank/grip_wrench'
+#: ``header.frame_id`` of the grip wrench: the simulation's world frame.
+GRIP_WRENCH_FRAME = 'world'
 TRUE_JOINT_STATES = '/bridge/true_joint_states'
 JOINT_COMMANDS = '/joint_commands'
 EFFORT_COMMANDS = '/effort_controller/commands'
@@ -36,9 +40,9 @@ CLOCK = '/clock'
 PARAMETER_EVENTS = '/parameter_events'
 
 #: Every topic of a run, in the recorder's default order.
-RUN_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, TRUE_JOINT_STATES, JOINT_COMMANDS,
-              EFFORT_COMMANDS, TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC, TARGET, DIAGNOSTICS,
-              CLOCK, PARAMETER_EVENTS)
+RUN_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, CRANK_GRIP_WRENCH, TRUE_JOINT_STATES,
+              JOINT_COMMANDS, EFFORT_COMMANDS, TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC,
+              TARGET, DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
 
 
 def relative(topic):

@@ -37,7 +37,11 @@ lyapunov           kinetic + potential (+ the (3-36) terms of the in-process
                    runner with the 'target' gravity bias)
 cycle_latency_s    state-to-command latency of each step, wall clock, from the
                    bridge's ``/diagnostics`` ``latency_samples_us``
-crank_angle        ``/crank/joint_states``
+crank_angle        ``/crank/joint_states`` position (the crank potentiometer)
+crank_rate_rad_s   ``/crank/joint_states`` velocity (the true crank rate), when the
+                   bridge published it (``publish_velocity``)
+handle_force_n     ``/crank/grip_wrench`` force (x, y, z): the grip constraint
+                   force, ground truth (:mod:`sim_bridge.grip_wrench`)
 hand_position      model kinematics of q (crank and circle/carrot references)
 ================== =============================================================
 
@@ -78,8 +82,8 @@ CUSTOM_DATA_MODE = 'takegaki_control.mode'
 #: Name of the scenario file the runner leaves next to the bag.
 SCENARIO_FILE = 'scenario.yaml'
 TOPICS = (wire.JOINT_STATES, wire.TRUE_JOINT_STATES, wire.JOINT_COMMANDS, wire.TASK_STATE,
-          wire.REFERENCE, wire.ADAPTIVE_GAINS_TOPIC, wire.CRANK_JOINT_STATES, wire.DIAGNOSTICS,
-          wire.PARAMETER_EVENTS)
+          wire.REFERENCE, wire.ADAPTIVE_GAINS_TOPIC, wire.CRANK_JOINT_STATES,
+          wire.CRANK_GRIP_WRENCH, wire.DIAGNOSTICS, wire.PARAMETER_EVENTS)
 
 # rcl_interfaces/ParameterType -> the ParameterValue field holding the value.
 _PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
@@ -175,6 +179,7 @@ class _Recording:
         self.states, self.commands, self.task_states = {}, {}, {}
         self.true_states = {}
         self.references, self.cranks, self.adaptive = {}, {}, {}
+        self.crank_rates, self.grip_forces = {}, {}
         self._adaptive_layouts = {}
         self._components = tuple(component_names)
         self.latency_us, self.amplifier_saturated = {}, {}
@@ -257,8 +262,16 @@ class _Recording:
             self.adaptive.setdefault(stamp_ns(message.header.stamp), gains)
 
     def _crank_state(self, message):
+        t_ns = stamp_ns(message.header.stamp)
         if len(message.position):
-            self.cranks.setdefault(stamp_ns(message.header.stamp), float(message.position[0]))
+            self.cranks.setdefault(t_ns, float(message.position[0]))
+        if len(message.velocity):
+            self.crank_rates.setdefault(t_ns, float(message.velocity[0]))
+
+    def _grip_wrench(self, message):
+        force = message.wrench.force
+        self.grip_forces.setdefault(stamp_ns(message.header.stamp),
+                                    np.array([force.x, force.y, force.z], dtype=np.float64))
 
     #: topic -> reader of its messages.
     _READERS = {
@@ -271,6 +284,7 @@ class _Recording:
         wire.REFERENCE: _reference,
         wire.ADAPTIVE_GAINS_TOPIC: _adaptive_message,
         wire.CRANK_JOINT_STATES: _crank_state,
+        wire.CRANK_GRIP_WRENCH: _grip_wrench,
     }
 
     def _adaptive_gains(self, names, values):
@@ -488,6 +502,10 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
             row['missed'] = False  # the bridge waits for every command: no deadline to miss
         if t_ns in recording.cranks:
             row['crank_angle'] = recording.cranks[t_ns]
+        if t_ns in recording.crank_rates:
+            row['crank_rate_rad_s'] = recording.crank_rates[t_ns]
+        if t_ns in recording.grip_forces:
+            row['handle_force_n'] = recording.grip_forces[t_ns]
         if trace and finite_state:
             row['hand_position'] = model.kinematics(q_i).hand_position.copy()
         builder.append(row)
