@@ -19,8 +19,11 @@ is started only once the recorder has subscribed the servo's topics, starts
 stepping only once the servo and the recorder are subscribed to the states
 and a short settling delay has passed (late discovery matches), and
 the servo holds its first answer until its command publisher is matched, so
-no sample is lost at the start. Nor later: in lock-step the bridge's and the
-servo's writers keep all and the recorder's readers keep all, so a recorder
+no sample is lost at the start (and the servo's compiled kernels are in the
+cache before its node starts, :mod:`~takegaki_control.runners.kernel_warmup`,
+so its first answer comes within the bridge's lock-step timeout). Nor
+later: in lock-step the bridge's and the servo's writers keep all and the
+recorder's readers keep all, so a recorder
 the scheduler starves falls behind and catches up (a keep-last writer would
 drop what it had not acknowledged); the bridge ends once the answer to its
 last state arrived, and every node waits for its readers' acknowledgements
@@ -65,6 +68,7 @@ import time
 from takegaki_control.errors import ConfigError
 from takegaki_control.runners.bag_replay import write_bag_outputs
 from takegaki_control.runners.domains import reserved_domain
+from takegaki_control.runners.kernel_warmup import warm_kernels
 from takegaki_control.runners.processes import (install_stop_handlers, node_command,
                                                 node_environment, NodeProcess, restore_handlers,
                                                 STOP_TIMEOUT_S, write_fastdds_profile)
@@ -163,6 +167,7 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
 
 
 def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout_s, text):
+    warm_kernels(scenario)  # the servo's first cycle must not compile: lock-step timeout
     started = time.monotonic()
     os.makedirs(out_dir, exist_ok=True)
     bag_dir = os.path.abspath(os.path.join(out_dir, bag_name))
