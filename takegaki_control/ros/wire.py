@@ -67,6 +67,17 @@ def stamp_s(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def stamp_seconds(t_ns):
+    """The seconds :func:`stamp_s` reads from the stamp of ``t_ns`` nanoseconds (>= 0).
+
+    ``sec + nanosec * 1e-9`` may differ from ``t_ns / 1e9`` or ``k * P`` in the
+    last bit; the in-process runner steps its servo at these times, as the servo
+    node does, so lock-step runs over ROS and in process stay bit-identical.
+    """
+    sec, nanosec = stamp_parts(t_ns)
+    return sec + nanosec * 1e-9
+
+
 # -- the adaptive gains on /servo/adaptive_gains -------------------------------------------
 
 #: The adaptive gains of (5-4), in their order on the wire.

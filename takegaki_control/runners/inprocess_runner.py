@@ -9,7 +9,11 @@ Cycle k (k = 0 … N, N = duration / period) reads the state at t_k = k·P
 and steps the servo; the command then acts over [t_k, t_k + P) (or, with
 ``computation_delay_cycles`` d > 0, over [t_{k+d}, t_{k+d} + P); until the
 first command arrives, the arm gets the first command, as if the servo had
-been holding it). The last cycle only records the final state.
+been holding it). The last cycle only records the final state. t_k is the
+time the servo node reads from the stamp of k·P in whole nanoseconds
+(:func:`~takegaki_control.ros.wire.stamp_seconds`; it can differ from k·P in
+the last bit, which the devices' friction and backlash amplify over seconds),
+so a lock-step run over ROS gives the same samples bit for bit.
 
 The Lyapunov column is H = 1/2 x_dot^T R(x) x_dot + (spring part of the
 servo record: 1/2 e^T W e, or e^T K2 e / 2 adaptive), with R the arm's true
@@ -34,10 +38,12 @@ from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
 from takegaki_control.errors import ConfigError
 from takegaki_control.law.servo import Servo
 from takegaki_control.law.servo_config import joint_space_map
+from takegaki_control.ros.wire import stamp_seconds
 from takegaki_control.runners.joint_order import joint_permutation
 from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle)
+from takegaki_control.validation import whole_nanoseconds
 
 
 @dataclass
@@ -233,7 +239,7 @@ class _EmulatedIo(_DirectIo):
 
 def _loop(scenario, servo, io):
     model = scenario.model
-    period_s = scenario.period_s
+    period_ns = whole_nanoseconds('period_s', scenario.period_s)
     cycles = scenario.cycles
     delay = DelayQueue(scenario.computation_delay_cycles)
     crank_names = servo.task.needs_measurements
@@ -245,7 +251,7 @@ def _loop(scenario, servo, io):
     clock = time.perf_counter
     loop_start = clock()
     for k in range(cycles + 1):
-        t_s = k * period_s
+        t_s = stamp_seconds(k * period_ns)  # the servo node's clock (module docstring)
         q, crank_angle, q_true, q_dot = io.read()
         if crank is not None:  # true crank rate and grip force at t_k (issue 10 metrics)
             crank_state = (crank.velocity, handle_force_n(crank, io.client_id))
