@@ -154,8 +154,8 @@ def test_fig7_6_crank_turns_once_fast_with_a_bounded_handle_force():
 
     7-6 (crank, r = 1 m in (B-7), carrot, 50 ms, the thesis's W, Q1, Q2, S, the arm with
     its rotor inertia): one turn in 5.29 s emulated and 4.23 s ideal (thesis: about 26 s);
-    |handle force| at most 10.8 N / 10.9 N (bound 50 N); crank-rate CV std/mean 0.76 /
-    0.68; the hand stays on the 0.175 m circle the controller never knew.
+    |handle force| at most 10.8 N / 10.9 N (bound 50 N); crank-rate CV std/mean 0.74 /
+    0.67 (the differenced reading); the hand stays on the 0.175 m circle the controller never knew.
     """
     scenario = _scenario('fig7_6', {'duration_s': 7.0})
     assert scenario.raw['servo']['gains']['W'] == [15.2, 120, 1.5, 1.5, 0.0]

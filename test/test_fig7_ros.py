@@ -15,6 +15,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
+from takegaki_control.analysis.metrics import compute_metrics  # noqa: E402
 from takegaki_control.runners.bag_replay import series_from_bag  # noqa: E402
 from takegaki_control.runners.inprocess_runner import run_inprocess  # noqa: E402
 from takegaki_control.runners.ros_runner import run_ros  # noqa: E402
@@ -77,6 +78,37 @@ def test_fig7_6_over_ros_with_the_rotor_inertia_matches_its_inprocess_run(tmp_pa
     ros, local = _same_samples_over_ros(scenario, tmp_path, FIG7_6_DOMAIN)
     assert np.max(np.abs(ros['crank_angle'] - local['crank_angle'])) <= 1e-9
     assert np.ptp(local['crank_angle']) > 1e-2  # the crank turns: a stale reading would show
+
+
+#: The experiment metrics of the crank run that must agree over ROS and in process.
+CRANK_METRICS = ('handle_force_max_n', 'handle_force_rms_n', 'crank_turn_time_s',
+                 'crank_rate_mean_rad_s', 'crank_rate_cv', 'crank_rate_min_over_mean')
+
+
+def test_fig7_6_over_ros_gives_the_experiment_metrics_of_its_inprocess_run(tmp_path):
+    """fig7_6 over ROS (9 s, past the turn) has the in-process experiment metrics, to 1e-9.
+
+    The bridge publishes the grip constraint force on /crank/grip_wrench, the recorder
+    records it and bag replay makes it the handle_force_n column (before, the bag had no
+    grip force: handle_force_max_n was None and the run failed its criteria); the crank
+    rate of both is the differenced crank reading; and the in-process servo steps at the
+    stamps' times, so the emulated run does not drift apart (it did from about 7 s, by
+    up to 0.6 N of grip force). Every cycle has a finite grip force in the bag.
+    """
+    scenario = Scenario.from_file(FIG7_6).variant({'duration_s': 9.0})
+    result = run_ros(scenario, str(tmp_path / 'run'), domain_id=FIG7_6_DOMAIN)
+    ros = series_from_bag(result.bag_dir, scenario)
+    local = run_inprocess(scenario).series
+    assert ros['handle_force_n'].shape == (len(ros), 3)
+    assert np.all(np.isfinite(ros['handle_force_n']))
+    tolerance = scenario.analysis['tolerance']
+    over_ros = compute_metrics(ros, tolerance)['run']['experiment']
+    in_process = compute_metrics(local, tolerance)['run']['experiment']
+    assert over_ros['crank_turn_time_s'] is not None  # a full turn within the 9 s
+    for name in CRANK_METRICS:
+        assert over_ros[name] is not None, name
+        assert abs(over_ros[name] - in_process[name]) <= 1e-9, name
+    assert over_ros['handle_force_max_n'] > 1.0
 
 
 def _adaptive_gains(series, name):

@@ -3,12 +3,14 @@
 import json
 import math
 import os
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from takegaki_control.analysis import compute_metrics, TimeSeries
 from takegaki_control.errors import ConfigError
+from takegaki_control.ros import wire
 from takegaki_control.runners.inprocess_runner import (component_units, run_inprocess,
                                                        run_scenario_inprocess)
 from takegaki_control.runners.scenario import Scenario
@@ -42,6 +44,22 @@ def test_run_is_deterministic():
     assert a.keys() == b.keys()
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_servo_steps_at_the_times_the_servo_node_reads_from_the_stamps():
+    """The in-process servo clock is the servo node's: sec + nanosec·1e-9 of k·P in ns.
+
+    A 50 ms period over 3 s: the sample times equal, bit for bit, what a servo node reads
+    from the bridge's integer-nanosecond stamps (some differ from k·P in the last bit),
+    so a lock-step run over ROS can equal the in-process run exactly.
+    """
+    scenario = _scenario(period_s=0.05, duration_s=3.0)
+    t_s = run_inprocess(scenario).series.t_s
+    stamps = [wire.stamp_s(SimpleNamespace(sec=sec, nanosec=nanosec)) for sec, nanosec in
+              (wire.stamp_parts(k * 50_000_000) for k in range(len(t_s)))]
+    assert len(t_s) == 61
+    assert t_s.tolist() == stamps
+    assert np.any(t_s != np.arange(len(t_s)) * 0.05)
 
 
 def test_direct_plant_path_equals_the_emulated_arm():

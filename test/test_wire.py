@@ -45,3 +45,19 @@ def test_sim_times_round_trip_through_a_stamp_in_integer_nanoseconds():
     for k in (0, 1, 999, 1000, 123456789):
         sec, nanosec = wire.stamp_parts(k * 1_000_000)
         assert wire.stamp_ns(SimpleNamespace(sec=sec, nanosec=nanosec)) == k * 1_000_000
+
+
+def test_stamp_seconds_are_the_seconds_a_node_reads_from_the_stamp():
+    """stamp_seconds(t_ns) is bit for bit stamp_s of the stamp of t_ns (not k·P, not t_ns/1e9).
+
+    For P = 50 ms, k·P and sec + nanosec·1e-9 differ in the last bit at some k (k = 3:
+    0.15000000000000002 against 0.15): the servo node sees the latter.
+    """
+    period_ns = 50_000_000
+    differs = 0
+    for k in range(400):
+        sec, nanosec = wire.stamp_parts(k * period_ns)
+        seen = wire.stamp_s(SimpleNamespace(sec=sec, nanosec=nanosec))
+        assert wire.stamp_seconds(k * period_ns) == seen
+        differs += seen != k * 0.05
+    assert differs > 0

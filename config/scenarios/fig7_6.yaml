@@ -43,8 +43,9 @@
 # Ours (python -m takegaki_control.cli run config/scenarios/fig7_6.yaml, or
 # test/test_fig7.py), emulated / ideal: one turn in 5.29 s / 4.23 s (thesis:
 # about 26 s); handle force max 10.8 N / 10.9 N, RMS 1.60 N / 1.89 N;
-# crank-rate CV 0.76 / 0.68 (std/mean of the true crank rate over the turn;
-# the thesis gives no number, its Fig. 7-6(a) shows stops); z within 1.3 mm;
+# crank-rate CV 0.74 / 0.67 (std/mean over the turn of the crank reading
+# differenced, as the thesis measured the rate; the thesis gives no number,
+# its Fig. 7-6(a) shows stops); the same over ROS (test/test_fig7_ros.py); z within 1.3 mm;
 # no torque saturation. The hand's tilt (e2x, e2y) swings by up to 0.93 rad
 # on both (W = 1.5 on e2x, e2y, no integral there): the weak spot of this run.
 name: fig7_6
