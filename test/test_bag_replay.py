@@ -36,6 +36,8 @@ TYPES = {
     '/bridge/true_joint_states': 'sensor_msgs/msg/JointState',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
+    '/crank/joint_states': 'sensor_msgs/msg/JointState',
+    '/crank/grip_wrench': 'geometry_msgs/msg/WrenchStamped',
 }
 DOUBLE_ARRAY = 8
 #: The bridge's /diagnostics status (diagnostic_updater's '<node name>: <task>').
@@ -117,6 +119,8 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
             # The answer is logged before its state; a watchdog command repeats the stamp.
             writer.write_message('/joint_commands', command, t_ns + 1)
             writer.write_message('/joint_states', state, t_ns + 2)
+            if 'crank_angle' in series:  # the bridge's crank reading and grip force
+                _record_crank(writer, series, k, t_ns, velocity)
             if k == 10:
                 junk = dict(command, effort=[99.0] * len(joints))
                 writer.write_message('/joint_commands', junk, t_ns + 3)
@@ -144,6 +148,18 @@ def record(bag_dir, scenario, series, velocity=True, scenario_text=True, events=
                                      t_ns + 6)
                 samples = []
     return bag_dir
+
+
+def _record_crank(writer, series, k, t_ns, velocity):
+    writer.write_message('/crank/joint_states', {
+        'header': _header(t_ns), 'name': ['crank'],
+        'position': [float(series['crank_angle'][k])],
+        'velocity': [float(series['crank_rate_rad_s'][k])] if velocity else []}, t_ns + 1)
+    x, y, z = (float(v) for v in series['handle_force_n'][k])
+    writer.write_message('/crank/grip_wrench', {
+        'header': {'stamp': _stamp(t_ns), 'frame_id': 'world'},
+        'wrench': {'force': {'x': x, 'y': y, 'z': z},
+                   'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}, t_ns + 1)
 
 
 @pytest.fixture(scope='module')
@@ -357,3 +373,32 @@ def test_true_state_is_preferred_to_the_readings(run, tmp_path):
                                     true_state=True, reading_offset=0.01), scenario)
     np.testing.assert_array_equal(replay['q'], series['q'])
     np.testing.assert_array_equal(replay['q_dot'], series['q_dot'])
+
+
+@pytest.mark.parametrize('velocity', [True, False])
+def test_crank_reading_rate_and_grip_force_come_back(tmp_path, velocity):
+    """The crank reading, its true rate and the grip force of /crank/grip_wrench come back.
+
+    fig7_6 (0.5 s): crank_angle and handle_force_n (x, y, z) equal the in-process run's
+    exactly, the experiment's handle-force and crank-rate metrics to 1e-12 (relative:
+    the bag's times are t_ns / 1e9);
+    crank_rate_rad_s comes from /crank/joint_states velocity only when the bridge
+    published it.
+    """
+    scenario = Scenario.from_file(os.path.join(SCENARIOS, 'fig7_6.yaml')).variant(
+        {'duration_s': 0.5})
+    series = run_inprocess(scenario).series
+    assert np.max(np.abs(series['handle_force_n'])) > 0.0
+    replay = series_from_bag(record(str(tmp_path / 'bag'), scenario, series, velocity=velocity),
+                             scenario)
+    np.testing.assert_array_equal(replay['crank_angle'], series['crank_angle'])
+    np.testing.assert_array_equal(replay['handle_force_n'], series['handle_force_n'])
+    assert ('crank_rate_rad_s' in replay) == velocity
+    if velocity:
+        np.testing.assert_array_equal(replay['crank_rate_rad_s'], series['crank_rate_rad_s'])
+    tolerance = scenario.analysis['tolerance']
+    replayed = compute_metrics(replay, tolerance)['run']['experiment']
+    expected = compute_metrics(series, tolerance)['run']['experiment']
+    for name in ('handle_force_max_n', 'handle_force_rms_n', 'crank_rate_mean_rad_s',
+                 'crank_rate_cv'):
+        assert replayed[name] == pytest.approx(expected[name], rel=1e-12), name
