@@ -24,6 +24,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
 
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
@@ -124,6 +125,9 @@ class ServoStandIn:
         self.publisher = node.create_publisher(JointState, '/joint_commands', QOS)
         node.create_subscription(JointState, '/joint_states', self._on_state, QOS)
         node.create_subscription(JointState, '/crank/joint_states', self.cranks.append, QOS)
+        self.grip_wrenches = []
+        node.create_subscription(WrenchStamped, '/crank/grip_wrench', self.grip_wrenches.append,
+                                 QOS)
         node.create_subscription(Clock, '/clock', lambda m: self.clocks.append(
             stamp_ns(m.clock)), QOS)
         node.create_subscription(diagnostic_msgs.DiagnosticArray, '/diagnostics',
@@ -277,6 +281,7 @@ def test_lockstep_holds_the_arm_still(held_runs):
     values = servo.last_values()
     assert values['missing_commands'] == '0'
     assert int(values['commands_applied']) == 199  # 200 periods, one answered by junk
+    assert servo.grip_wrenches == []  # no crank, no grip force topic
 
 
 def test_lockstep_is_deterministic(held_runs):
@@ -323,7 +328,11 @@ def test_rejected_command_is_counted_and_the_policy_applied(held_runs):
 
 
 def test_potentiometer_quantisation_and_crank_topic(tmp_path):
-    """π/2048 potentiometers give readings on that grid; the crank publishes joint `crank`."""
+    """π/2048 potentiometers give readings on that grid; the crank publishes joint `crank`.
+
+    With the crank the bridge also publishes its grip force on /crank/grip_wrench, stamped
+    as the states (without a crank it publishes none).
+    """
     devices = ('devices:="{potentiometer: {resolution_rad: %r}, '
                'crank_potentiometer: {resolution_rad: %r}}"' % (RESOLUTION_RAD, RESOLUTION_RAD))
     servo, code, stderr = run_to_end(tmp_path, DOMAINS[2], lockstep_params(
@@ -343,6 +352,15 @@ def test_potentiometer_quantisation_and_crank_topic(tmp_path):
     assert np.max(np.abs(crank_steps - np.round(crank_steps))) < 1e-9
     state_stamps = {stamp_ns(m.header.stamp) for m in servo.states}
     assert {stamp_ns(m.header.stamp) for m in servo.cranks} <= state_stamps
+    # the grip force, stamped as the crank reading of its step, world frame, no moments
+    wrenches = {stamp_ns(m.header.stamp): m for m in servo.grip_wrenches}
+    assert len(wrenches) >= 20 and set(wrenches) <= state_stamps
+    assert {m.header.frame_id for m in wrenches.values()} == {'world'}
+    force = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]
+                      for m in wrenches.values()])
+    assert np.all(np.isfinite(force)) and np.max(np.abs(force)) > 0.0
+    assert all(m.wrench.torque.x == m.wrench.torque.y == m.wrench.torque.z == 0.0
+               for m in wrenches.values())
 
 
 @pytest.fixture(scope='module')
