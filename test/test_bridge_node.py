@@ -23,8 +23,8 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 diagnostic_msgs = pytest.importorskip('diagnostic_msgs.msg')
+WrenchStamped = pytest.importorskip('geometry_msgs.msg').WrenchStamped
 
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
