@@ -25,6 +25,10 @@ from takegaki_control.validation import NANOSECONDS_PER_SECOND
 
 JOINT_STATES = '/joint_states'
 CRANK_JOINT_STATES = '/crank/joint_states'
+#: The crank grip's constraint force, ground truth (geometry_msgs/WrenchStamped, N).
+CRANK_GRIP_WRENCH = '/crank/grip_wrench'
+#: ``header.frame_id`` of the grip wrench: the simulation's world frame.
+GRIP_WRENCH_FRAME = 'world'
 TRUE_JOINT_STATES = '/bridge/true_joint_states'
 JOINT_COMMANDS = '/joint_commands'
 EFFORT_COMMANDS = '/effort_controller/commands'
@@ -37,16 +41,17 @@ CLOCK = '/clock'
 PARAMETER_EVENTS = '/parameter_events'
 
 #: Every topic of a run, in the recorder's default order.
-RUN_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, TRUE_JOINT_STATES, JOINT_COMMANDS,
-              EFFORT_COMMANDS, TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC, TARGET, DIAGNOSTICS,
-              CLOCK, PARAMETER_EVENTS)
+RUN_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, CRANK_GRIP_WRENCH, TRUE_JOINT_STATES,
+              JOINT_COMMANDS, EFFORT_COMMANDS, TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC,
+              TARGET, DIAGNOSTICS, CLOCK, PARAMETER_EVENTS)
 
 
 #: What a lock-step run records: the control path (states in, commands out), the truth,
-#: the crank, targets, diagnostics and parameter events. Bag replay rebuilds the servo's
-#: task state, reference and adaptive gains from them through the core servo.
-REPLAY_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, TRUE_JOINT_STATES, JOINT_COMMANDS, TARGET,
-                 DIAGNOSTICS, PARAMETER_EVENTS)
+#: the crank and its grip force, targets, diagnostics and parameter events. Bag replay
+#: rebuilds the servo's task state, reference and adaptive gains from them through the
+#: core servo.
+REPLAY_TOPICS = (JOINT_STATES, CRANK_JOINT_STATES, CRANK_GRIP_WRENCH, TRUE_JOINT_STATES,
+                 JOINT_COMMANDS, TARGET, DIAGNOSTICS, PARAMETER_EVENTS)
 #: The servo's monitoring outputs (published only for matched readers, decimated by
 #: ``monitor_decimation``); a real-time run records them too.
 MONITOR_TOPICS = (TASK_STATE, REFERENCE, ADAPTIVE_GAINS_TOPIC)
@@ -72,6 +77,17 @@ def stamp_parts(t_ns):
 def stamp_s(stamp):
     """A ``builtin_interfaces/Time`` in seconds (float)."""
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_seconds(t_ns):
+    """The seconds :func:`stamp_s` reads from the stamp of ``t_ns`` nanoseconds (>= 0).
+
+    ``sec + nanosec * 1e-9`` may differ from ``t_ns / 1e9`` or ``k * P`` in the
+    last bit; the in-process runner steps its servo at these times, as the servo
+    node does, so lock-step runs over ROS and in process stay bit-identical.
+    """
+    sec, nanosec = stamp_parts(t_ns)
+    return sec + nanosec * 1e-9
 
 
 # -- the adaptive gains on /servo/adaptive_gains -------------------------------------------

@@ -125,7 +125,8 @@ def servo_node_parameters(scenario, realtime=False):
 
 #: The topics published every cycle, which a real-time recorder reads best effort.
 REALTIME_BEST_EFFORT_TOPICS = (
-    wire.JOINT_STATES, wire.CRANK_JOINT_STATES, wire.TRUE_JOINT_STATES, wire.JOINT_COMMANDS,
+    wire.JOINT_STATES, wire.CRANK_JOINT_STATES, wire.CRANK_GRIP_WRENCH,
+    wire.TRUE_JOINT_STATES, wire.JOINT_COMMANDS,
     wire.EFFORT_COMMANDS, wire.TASK_STATE, wire.REFERENCE, wire.ADAPTIVE_GAINS_TOPIC, wire.CLOCK)
 
 
