@@ -18,8 +18,10 @@ from sim_bridge import HARDWARE_SECTIONS
 
 from takegaki_control.analysis.cup_tilt import spill_threshold_rad
 from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.certificates.gain_conditions import task_dynamics
 from takegaki_control.runners.inprocess_runner import run_inprocess
 from takegaki_control.runners.scenario import Scenario
+from takegaki_control.task import joint_positions, TaskSpace
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
@@ -149,10 +151,123 @@ def test_fig7_3_integral_action_brings_the_ideal_hand_within_half_a_millimetre()
     assert result['passed'], result
 
 
+#: Fig. 7-3 with only the drives' Coulomb + viscous friction emulated: no amplifier, backlash
+#: or potentiometers, the true velocity, no delay (the ideal compare run plus friction).
+FRICTION_ONLY = {'devices': {'amplifier': None, 'backlash': None, 'potentiometer': None},
+                 'computation_delay_cycles': 0, 'servo': {'velocity': {'source': 'measured'}}}
+
+
+def _static_load_nm(scenario, q):
+    """Joint torque that holds the arm and the cup still at ``q``, N m (g(q) + the cup's)."""
+    model = scenario.model
+    (payload,) = scenario.events.events
+    _, rotation = model.hand_pose(q)
+    jacobian = model.jacobian(q)
+    arm = rotation @ np.asarray(payload.offset_m, dtype=float)
+    cup_jacobian = jacobian[:3] - np.cross(arm, jacobian[3:].T).T   # v + w x r
+    return model.gravity(q) - payload.mass_kg * cup_jacobian.T @ model.gravity_world
+
+
+def _sampled_loop_radius(scenario, q, delay_cycles, differenced, position_s=None):
+    """Spectral radius of Ca.C.S. (3-19) + (4-15) linearised at ``q``, sampled, no friction.
+
+    Plant (R(q) + J_r + m_cup J_p^T J_p) e_ddot = u (g(x) cancels, the cup a point mass at
+    the hand), torque held over the period P; u = -J^T (W J e + S z + Q2 J v) - Q1 v with v
+    the true rate or (e_k - e_k-1) / P, z_k+1 = z_k + P J e_k, applied ``delay_cycles``
+    (0 or 1) cycles late. ``position_s`` replaces S on (x, y, z). The unit mode of the free
+    (e3x) integral is dropped. Returns (radius, frequency of its mode in Hz).
+    """
+    model, gains, period_s = scenario.model, scenario.servo.gains, scenario.period_s
+    n = model.dof
+    space = TaskSpace.from_spec(model, list(scenario.component_names))
+    jacobian = task_dynamics(model, space, q)['jacobian']
+    integral = np.array(gains.S, dtype=float)
+    if position_s is not None:
+        integral[:3, :3] = np.diag(position_s)
+    (payload,) = scenario.events.events
+    inertia = (model.mass_matrix(q) + np.diag(scenario.devices.rotor_inertia['inertia_kg_m2'])
+               + payload.mass_kg * jacobian[:3].T @ jacobian[:3])
+    augmented = np.zeros((3 * n, 3 * n))
+    augmented[:n, n:2 * n] = np.eye(n)
+    augmented[n:2 * n, 2 * n:] = np.linalg.inv(inertia)
+    scaled = augmented * period_s / 2 ** 10  # exp by scaling and squaring
+    transition, term = np.eye(3 * n), np.eye(3 * n)
+    for order in range(1, 25):
+        term = term @ scaled / order
+        transition = transition + term
+    for _ in range(10):
+        transition = transition @ transition
+    phi, gamma = transition[:2 * n, :2 * n], transition[:2 * n, 2 * n:]
+    m = space.dimension
+    size = 4 * n + m   # state (e_k, v_k, e_k-1, z_k, u pending)
+    e, v, previous, pending = (np.eye(n, size, offset) for offset in (0, n, 2 * n, 3 * n + m))
+    z = np.eye(m, size, 3 * n)
+    rate = (e - previous) / period_s if differenced else v
+    torque = (-jacobian.T @ (gains.W @ jacobian @ e + integral @ z + gains.Q2 @ jacobian @ rate)
+              - gains.Q1 @ rate)
+    applied = pending if delay_cycles else torque
+    loop = np.vstack([phi @ np.vstack([e, v]) + gamma @ applied, e, z + period_s * jacobian @ e,
+                      torque if delay_cycles else np.zeros((n, size))])
+    eigenvalues = np.linalg.eigvals(loop)
+    eigenvalues = eigenvalues[np.abs(eigenvalues - 1.0) > 1e-7]
+    largest = eigenvalues[np.argmax(np.abs(eigenvalues))]
+    return float(abs(largest)), float(abs(np.angle(largest)) / (2 * math.pi * period_s))
+
+
+def test_fig7_3_emulated_sampled_loop_is_unstable_and_bounded_by_friction_only():
+    """Why friction cannot be lowered: fig7_3's emulated sampled loop is unstable at its target.
+
+    Linearised at the target pose (no friction), 50 ms: spectral radius 0.990 with the true
+    velocity and no delay, 1.046 at 1.43 Hz (elbow and wrist, joints 3, 5, 6) with the
+    one-cycle delay and the differenced velocity; with no integral on (x, y, z), or the
+    thesis's S = (8.75, 10, 10), still > 1.04: the delay, not S, destabilises it. Friction
+    is what bounds the emulated run (without friction it diverges: 41 mm at 30 s).
+    """
+    scenario = _scenario('fig7_3')
+    space = TaskSpace.from_spec(scenario.model, list(scenario.component_names))
+    start = np.array(scenario.raw['arm']['initial_positions'])
+    q = joint_positions(space, space.value(start) + np.array(DELTA_M), start)
+    ideal, _ = _sampled_loop_radius(scenario, q, 0, False)
+    emulated, frequency_hz = _sampled_loop_radius(scenario, q, 1, True)
+    assert ideal < 0.995 < 1.03 < emulated
+    assert 1.0 < frequency_hz < 2.0
+    for position_s in ((0.0, 0.0, 0.0), (8.75, 10.0, 10.0)):
+        assert _sampled_loop_radius(scenario, q, 1, True, position_s)[0] > 1.03, position_s
+
+
+def test_fig7_3_friction_alone_holds_the_hand_millimetres_off_until_the_integral_turns():
+    """The bound of the emulated final error: Coulomb friction against the integral.
+
+    Fig. 7-3 with only the friction emulated (else ideal), 30 s: the hand overshoots at
+    ~20 s and sticks > 0.5 mm off (measured 4.0 mm; ideal 0.23, all devices 6.6). Over the
+    last 6 s joints 1-5 do not move, and the servo torque minus the static load (arm + cup)
+    lies inside each joint's Coulomb band |.| <= F_c: friction holds the hand. The integral
+    turns the torque of joints 1, 2 at 0.023 / 0.040 N m/s, so they cannot break away for
+    another > 30 s (measured 78 / 37 s): the hand stays millimetres off in stick-slip, the
+    time to cross a band, 2 F_c / |J^T S e|, growing as 1 / e (8 times longer at 0.5 mm).
+    """
+    scenario = _scenario('fig7_3', dict(FRICTION_ONLY, duration_s=30.0))
+    series, metrics = _metrics(scenario)
+    assert metrics['run']['experiment']['hand_final_error_mm'] > 2.0
+    coulomb_nm = np.asarray(scenario.raw['devices']['friction']['coulomb_nm'])
+    stuck = series.t_s >= series.t_s[-1] - 6.0
+    q, torque = series['q'][stuck], series['torque'][stuck]
+    assert np.all(np.ptp(q[:, :5], axis=0) < 1e-6)
+    held = np.array([tau - _static_load_nm(scenario, angles) for tau, angles in zip(torque, q)])
+    assert np.all(np.abs(held[:, :5]) <= coulomb_nm[:5] + 1e-6)
+    rate = np.polyfit(series.t_s[stuck], torque, 1)[0]
+    remaining_s = (coulomb_nm - np.sign(rate) * held[-1]) / np.abs(rate)
+    assert np.all(remaining_s[:2] > 30.0), remaining_s
+
+
 @pytest.mark.xfail(strict=True, reason=(
-    'not reached: with emulation on the hand hunts 4-6 mm from the target (final 6.6 mm '
-    'at 30 s; thesis 2-5 mm): Coulomb friction 1 N m at joints 1, 2 is ~2.5 N at the hand, '
-    '25 mm of W e, and the integral S = W/2 1/s breaks it away only slowly; see fig7_3.yaml'))
+    'not reachable with these devices: final 6.6 mm emulated at 30 s (thesis 2-5 mm). '
+    'Friction alone (else ideal) leaves 4.0 mm: the hand sticks after an overshoot at 20 s '
+    'with joints 1, 2 inside their 1 N m Coulomb bands, and the integral needs > 30 s more '
+    'to turn them (test_fig7_3_friction_alone_holds_the_hand_millimetres_off_until_the_'
+    'integral_turns); without friction the emulated loop is unstable (radius 1.046, '
+    'test_fig7_3_emulated_sampled_loop_is_unstable_and_bounded_by_friction_only); see '
+    'fig7_3.yaml'))
 def test_fig7_3_final_position_error_with_emulation_on_is_below_half_a_millimetre():
     """7-3 emulated: final hand error < 0.5 mm after integral action (not reached)."""
     _, metrics = _full_run('fig7_3')
