@@ -218,7 +218,7 @@ def test_fig7_3_emulated_sampled_loop_is_unstable_and_bounded_by_friction_only()
     """Why friction cannot be lowered: fig7_3's emulated sampled loop is unstable at its target.
 
     Linearised at the target pose (no friction), 50 ms: spectral radius 0.990 with the true
-    velocity and no delay, 1.046 at 1.43 Hz (elbow and wrist, joints 3, 5, 6) with the
+    velocity and no delay, 1.045 at 1.43 Hz (elbow and wrist, joints 3, 5, 6) with the
     one-cycle delay and the differenced velocity; with no integral on (x, y, z), or the
     thesis's S = (8.75, 10, 10), still > 1.04: the delay, not S, destabilises it. Friction
     is what bounds the emulated run (without friction it diverges: 41 mm at 30 s).
@@ -265,7 +265,7 @@ def test_fig7_3_friction_alone_holds_the_hand_millimetres_off_until_the_integral
     'Friction alone (else ideal) leaves 4.0 mm: the hand sticks after an overshoot at 20 s '
     'with joints 1, 2 inside their 1 N m Coulomb bands, and the integral needs > 30 s more '
     'to turn them (test_fig7_3_friction_alone_holds_the_hand_millimetres_off_until_the_'
-    'integral_turns); without friction the emulated loop is unstable (radius 1.046, '
+    'integral_turns); without friction the emulated loop is unstable (radius 1.045, '
     'test_fig7_3_emulated_sampled_loop_is_unstable_and_bounded_by_friction_only); see '
     'fig7_3.yaml'))
 def test_fig7_3_final_position_error_with_emulation_on_is_below_half_a_millimetre():

@@ -68,8 +68,36 @@
 # Run on to 60 s the emulated hand hunts slowly (period ~40 s, shrinking):
 # 6 mm at 30 s, through 0.3 mm at 52 s, 2.7 mm at 60 s.
 # Note 0.5 mm is below one potentiometer step at the hand (pi/2048 rad x
-# ~0.55 m from joints 1, 2 = 0.8 mm): the integral holds the readings, and
-# the true hand may sit up to half a step per joint away from them.
+# ~0.55 m from joints 1, 2 = 0.8 mm), but the noise dithers it: with the
+# quantisation alone the hand ends 0.37 mm off.
+#
+# Why < 0.5 mm is not reached emulated (issue 10), the final error at 30 s
+# by device, each alone on the ideal compare run (true velocity, no delay,
+# J_r and cup kept), in-process:
+#   ideal 0.23 mm; + friction 4.04; + backlash 0.23; + amplifier 0.23;
+#   + quantisation (noise 0) 0.37; + noise (no quantisation) 0.30;
+#   + one-cycle delay 91.7 (diverges); + differenced velocity 0.24;
+#   + delay and differenced velocity 238 (diverges); all 6.56;
+#   all but friction 40.8 (diverges).
+# 1) Friction sets the error: alone it leaves 4.0 mm. The hand overshoots
+#    at ~20 s and sticks; joints 1-5 stand still with the servo torque minus
+#    the static load (arm + cup) inside each Coulomb band, and the integral
+#    turns the joint 1, 2 torques at 0.023 / 0.040 N m/s: another 78 / 37 s
+#    before they can break away. A stuck error e needs up to 2 F_c /
+#    |J^T S e| to cross the band, growing as 1 / e (stick-slip: 60 s
+#    emulated, the error is 6.1 mm median over 30-40 s, 1.8 mm over 50-60 s,
+#    2.7 mm at 60 s). Neither a longer settle nor a median over the last
+#    seconds brings it below 0.5 mm in a run of minutes.
+# 2) Friction cannot be lowered: the one-cycle delay makes the sampled loop
+#    unstable at the target (linearised, no friction: radius 1.045 at 1.43 Hz,
+#    elbow and wrist; 0.990 ideal; delay alone 1.021), whatever S on (x, y,
+#    z) (S = 0: 1.043, the thesis's (8.75, 10, 10): 1.043, S = W: 1.048).
+#    Friction is what bounds it. Nor is 1 N m implausible: at N = 100 it is
+#    10 mN m at the motor, the order of a small DC servo motor's own brush
+#    and bearing friction (J_m 5e-5..1e-4 kg m^2, fig7_6.yaml) before the
+#    chains' losses.
+# 3) The thesis's S = (8.75, 10, 10) on (x, y, z): 6.0 mm at 60 s.
+# test/test_fig7_cup.py checks 1) and 2) (the strict xfail's reason).
 # The ramp lags the reference: x by up to 84 mm, 74 mm at T (the thesis too).
 name: fig7_3
 description: >-
