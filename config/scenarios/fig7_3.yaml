@@ -92,11 +92,14 @@
 #    unstable at the target (linearised, no friction: radius 1.045 at 1.43 Hz,
 #    elbow and wrist; 0.990 ideal; delay alone 1.021), whatever S on (x, y,
 #    z) (S = 0: 1.043, the thesis's (8.75, 10, 10): 1.043, S = W: 1.048).
-#    Friction is what bounds it. Nor is 1 N m implausible: at N = 100 it is
+#    Friction is what bounds it: all devices with half the friction diverge
+#    (69 mm at 30 s). Nor is 1 N m implausible: at N = 100 it is
 #    10 mN m at the motor, the order of a small DC servo motor's own brush
 #    and bearing friction (J_m 5e-5..1e-4 kg m^2, fig7_6.yaml) before the
 #    chains' losses.
-# 3) The thesis's S = (8.75, 10, 10) on (x, y, z): 6.0 mm at 60 s.
+# 3) S on (x, y, z) changes the phase of the stick-slip, not its bound: the
+#    thesis's (8.75, 10, 10): 6.0 mm at 60 s (5.6 median over 20-30 s); S = W:
+#    2.1 mm at 30 s.
 # test/test_fig7_cup.py checks 1) and 2) (the strict xfail's reason).
 # The ramp lags the reference: x by up to 84 mm, 74 mm at T (the thesis too).
 name: fig7_3
