@@ -10,6 +10,9 @@
 # in its 2 % band (3.4 mm) from 15.8 s, overshoots y by 0.233 of the move
 # (the integral after T); liquid tilt max 8.7 deg (margin 31.9 deg), yaw
 # drift 54 deg; final hand error 6.6 mm (ideal 0.08 mm).
+# Not < 0.5 mm emulated, as in fig7_3.yaml (its decomposition by device):
+# Coulomb friction against the integral (stick-slip), which also bounds
+# the loop the one-cycle delay makes unstable.
 name: fig7_4
 description: >-
   Fig. 7-4: the cup move of Fig. 7-3 with a ramp reference over T = 2.8 s

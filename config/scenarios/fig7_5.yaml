@@ -15,6 +15,9 @@
 # the feed-forward through Q2 <= 0.2 cannot lead: T decides. Liquid tilt
 # max 8.4 deg (margin 32.2 deg), yaw drift 52 deg; final hand error 6.65 mm
 # (ideal 0.08 mm).
+# Not < 0.5 mm emulated, as in fig7_3.yaml (its decomposition by device):
+# Coulomb friction against the integral (stick-slip), which also bounds
+# the loop the one-cycle delay makes unstable.
 name: fig7_5
 description: >-
   Fig. 7-5: the cup move of Fig. 7-3 with a cubic reference (Fig. 6-9) over
