@@ -100,7 +100,8 @@
 # 3) S on (x, y, z) changes the phase of the stick-slip, not its bound: the
 #    thesis's (8.75, 10, 10): 6.0 mm at 60 s (5.6 median over 20-30 s); S = W:
 #    2.1 mm at 30 s.
-# test/test_fig7_cup.py checks 1) and 2) (the strict xfail's reason).
+# test/test_fig7_cup.py checks 1) and 2) (the strict xfail's reason); the
+# table: bench/bench_cup_error_by_device.py.
 # The ramp lags the reference: x by up to 84 mm, 74 mm at T (the thesis too).
 name: fig7_3
 description: >-
