@@ -84,10 +84,12 @@
 #    the static load (arm + cup) inside each Coulomb band, and the integral
 #    turns the joint 1, 2 torques at 0.023 / 0.040 N m/s: another 78 / 37 s
 #    before they can break away. A stuck error e needs up to 2 F_c /
-#    |J^T S e| to cross the band, growing as 1 / e (stick-slip: 60 s
-#    emulated, the error is 6.1 mm median over 30-40 s, 1.8 mm over 50-60 s,
-#    2.7 mm at 60 s). Neither a longer settle nor a median over the last
-#    seconds brings it below 0.5 mm in a run of minutes.
+#    |J^T S e| to cross the band, growing as 1 / e. Emulated, run on to
+#    60 s, the hand slips through the target once (below 0.5 mm for 0.85 s
+#    at 51.4-52.2 s, 0.18 mm least) and sticks again: median 6.1 mm over
+#    30-40 s, 1.8 mm over 50-60 s, 2.7 mm at 60 s. So neither a longer
+#    settle (a final sample of a stick-slip cycle) nor a median over the
+#    last seconds gives < 0.5 mm.
 # 2) Friction cannot be lowered: the one-cycle delay makes the sampled loop
 #    unstable at the target (linearised, no friction: radius 1.045 at 1.43 Hz,
 #    elbow and wrist; 0.990 ideal; delay alone 1.021), whatever S on (x, y,
