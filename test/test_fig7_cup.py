@@ -287,9 +287,12 @@ def test_fig7_5_cubic_arrives_sooner_and_overshoots_more_than_the_fig7_3_ramp():
     """7-5's cubic (T = 2.8 s) arrives sooner than 7-3's ramp (T = 4 s) and overshoots more.
 
     Emulated, 30 s each: y first comes within 2 mm of its target at 2.35 s with the cubic
-    against 3.75 s with the ramp, and its 2 % band holds from 17.1 s against 18.7 s; the
-    cubic overshoots more in x, y and z (0.172 / 0.199 / 0.381 of the move against 0.153 /
-    0.189 / 0.332): "faster, but with overshoot" (thesis §7.4(2), Figs. 7-3, 7-5).
+    against 3.75 s with the ramp; the cubic overshoots more in x, y and z (0.172 / 0.199 /
+    0.381 of the move against 0.153 / 0.189 / 0.332): "faster, but with overshoot" (thesis
+    §7.4(2), Figs. 7-3, 7-5). Settling times are not compared: after the move the hand
+    hunts in stick-slip under Coulomb friction (see the friction tests above), so when it
+    last enters its band turns on the last bits of the run (the cubic's 17.2 s against the
+    ramp's 18.7 s became 25.4 s after a change of 1e-12 in the law's rounding).
     """
     ramp_series, ramp = _full_run('fig7_3')
     cubic_series, cubic = _full_run('fig7_5')
@@ -297,22 +300,23 @@ def test_fig7_5_cubic_arrives_sooner_and_overshoots_more_than_the_fig7_3_ramp():
     assert (_time_y_first_within_s(cubic_series, 2e-3)
             < _time_y_first_within_s(ramp_series, 2e-3))
     ramp, cubic = ramp['components'], cubic['components']
-    assert cubic['y']['settling_time_s'] < ramp['y']['settling_time_s']
     for name in ('x', 'y', 'z'):
         assert cubic[name]['overshoot'] > ramp[name]['overshoot'], name
     assert cubic_series.metadata['reference_kind'] == 'cubic'
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'not reproduced at the same T = 2.8 s: the 7-4 ramp settles y sooner (15.8 s against '
-    '17.1 s) and overshoots y more (0.233 against 0.199). The damping is mostly the '
+    'not reproduced at the same T = 2.8 s: the 7-4 ramp overshoots y more (0.233 against '
+    '0.199). The damping is mostly the '
     "joints' Q1 (absolute velocity, as the thesis's Q1 >> Q2), so the cubic's y_ref_dot "
     'feed-forward (through Q2 <= 0.2) cannot lead; T decides; see fig7_5.yaml'))
 def test_fig7_5_cubic_is_faster_but_overshoots_more_than_the_fig7_4_ramp_of_the_same_t():
-    """At the same T = 2.8 s the cubic (7-5) settles sooner and overshoots more than the ramp."""
+    """At the same T = 2.8 s the cubic (7-5) overshoots y more than the ramp (7-4).
+
+    Settling is not compared: it ends in friction's stick-slip (see the test above).
+    """
     ramp = _full_run('fig7_4')[1]['components']['y']
     cubic = _full_run('fig7_5')[1]['components']['y']
-    assert cubic['settling_time_s'] < ramp['settling_time_s']
     assert cubic['overshoot'] > ramp['overshoot']
 
 

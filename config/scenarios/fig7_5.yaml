@@ -7,7 +7,7 @@
 #
 # Ours (test/test_fig7_cup.py), emulated: against 7-3's ramp (T = 4 s) the
 # cubic is faster and overshoots more: y first within 2 mm of its target at
-# 2.35 s (ramp 3.75 s), in its 2 % band from 17.1 s (18.7 s); overshoot
+# 2.35 s (ramp 3.75 s); overshoot
 # x / y / z 0.172 / 0.199 / 0.382 of the move (0.153 / 0.189 / 0.332).
 # Against 7-4's ramp of the same T = 2.8 s it is NOT (strict xfail): the
 # ramp settles y sooner (15.8 s) and overshoots y more (0.233). Our damping

@@ -121,8 +121,13 @@ def _component(metrics, name, key):
 
 
 def _slowest(section):
-    """(component, settling time) of the last component to settle; time None if one never does."""
-    times = {name: values['settling_time_s'] for name, values in section['components'].items()}
+    """(component, settling time) of the last component to settle; time None if one never does.
+
+    Components are taken by name, so a run's metrics and their copy in
+    ``docs/gallery/metrics.json`` (written with sorted keys) give the same sentence.
+    """
+    times = {name: values['settling_time_s']
+             for name, values in sorted(section['components'].items())}
     unsettled = [name for name, value in times.items() if value is None]
     if unsettled:
         return unsettled[0], None
