@@ -41,6 +41,8 @@ import tempfile
 import threading
 import time
 
+from proc_stats import node_processes, process_cpu_s
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -54,35 +56,6 @@ SAMPLE_PERIOD_S = 0.25
 CPU_WARMUP_S = 1.0
 #: What the bridge logs when it starts stepping.
 STEPPING_LINE = ': stepping'
-
-
-def process_cpu_s(pid):
-    """User + system CPU time (s) of process ``pid`` so far (Linux ``/proc``), NaN if gone."""
-    try:
-        with open(f'/proc/{pid}/stat') as stat:
-            fields = stat.read().rsplit(')', 1)[1].split()
-    except OSError:
-        return math.nan
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
-def node_processes(marker):
-    """Map role -> pid of the running processes whose command line contains ``marker``."""
-    found = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as stream:
-                command = stream.read().replace(b'\0', b' ').decode(errors='replace')
-        except OSError:
-            continue
-        if marker not in command:
-            continue
-        for role, module in ROLES.items():
-            if module in command:
-                found[role] = int(entry)
-    return found
 
 
 class CpuSampler:
@@ -126,7 +99,7 @@ class CpuSampler:
         pids, stepping_s = {}, None
         while not self._stop.wait(SAMPLE_PERIOD_S):
             if stepping_s is None:
-                pids.update(node_processes(self.marker))
+                pids.update(node_processes(self.marker, ROLES))
                 if self._stepping_since():
                     stepping_s = time.monotonic()
                 continue

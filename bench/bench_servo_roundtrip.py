@@ -58,6 +58,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
+from proc_stats import process_cpu_s  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
@@ -83,16 +84,6 @@ STOP_TIMEOUT_S = 5.0
 LOCKSTEP_RESEND_S = 0.5
 #: Time to collect the last answers after the last state (s).
 DRAIN_S = 0.2
-
-
-def process_cpu_s(pid):
-    """User + system CPU time (s) of process ``pid`` so far (Linux ``/proc``), NaN if unknown."""
-    try:
-        with open(f'/proc/{pid}/stat') as stat:
-            fields = stat.read().rsplit(')', 1)[1].split()
-    except OSError:
-        return math.nan
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 class CpuMeter:

@@ -26,29 +26,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
+from proc_stats import node_processes  # noqa: E402
 from takegaki_control.resources import resolve_path  # noqa: E402
 import yaml  # noqa: E402
 
 ROLES = {'servo': 'servo_node', 'bridge': 'bridge_node', 'recorder': 'recorder_node'}
-
-
-def node_processes(marker):
-    """Map role -> pid of the node processes whose command line contains ``marker``."""
-    found = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as stream:
-                command = stream.read().replace(b'\0', b' ').decode(errors='replace')
-        except OSError:
-            continue
-        if marker not in command:
-            continue
-        for role, module in ROLES.items():
-            if module in command:
-                found[role] = int(entry)
-    return found
 
 
 def resident_mib(pid):
@@ -95,7 +77,7 @@ def main(args=None):
         pids = {}
         while runner.poll() is None:
             time.sleep(arguments.sample_s)
-            pids.update(node_processes(out_dir))
+            pids.update(node_processes(out_dir, ROLES))
             elapsed = time.monotonic() - started
             for role, pid in pids.items():
                 rss = resident_mib(pid)

@@ -35,6 +35,21 @@ TEST_DOMAINS = {
 }
 
 
+def shipped_scenario(name, overrides=None):
+    """The shipped scenario ``config/scenarios/<name>.yaml``, with ``overrides`` if given."""
+    from takegaki_control.runners.scenario import Scenario
+    scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', f'{name}.yaml'))
+    return scenario if overrides is None else scenario.variant(overrides)
+
+
+def inprocess_metrics(scenario):
+    """(series, metrics) of an in-process run of ``scenario``."""
+    from takegaki_control.analysis.metrics import compute_metrics
+    from takegaki_control.runners.inprocess_runner import run_inprocess
+    series = run_inprocess(scenario).series
+    return series, compute_metrics(series, scenario.analysis['tolerance'])
+
+
 def domain_range(path):
     """The ``ROS_DOMAIN_ID`` range owned by the test file at ``path`` (see TEST_DOMAINS)."""
     return TEST_DOMAINS[os.path.basename(path)]

@@ -8,20 +8,16 @@ reason gives the measured numbers (see the YAML comments for why).
 """
 
 import math
-import os
 
+from conftest import inprocess_metrics as _experiment, shipped_scenario as _scenario
 import numpy as np
 import pytest
 from sim_bridge import HARDWARE_SECTIONS
 
 from takegaki_control.analysis.experiment_metrics import POTENTIOMETER_STEP_RAD
-from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.analysis.metrics import evaluate_criteria
 from takegaki_control.errors import InputError
-from takegaki_control.runners.inprocess_runner import run_inprocess
-from takegaki_control.runners.scenario import Scenario
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
 FIG7 = ('fig7_2', 'fig7_6', 'fig7_7', 'fig7_8')
 NO_ADAPTATION = {'servo': {'adaptive': {'gamma_alpha': 0, 'gamma_beta': 0}}}
 #: Reflected rotor inertia J_m N^2 of the arm's drives, kg m^2 (our choice; see fig7_6.yaml).
@@ -29,17 +25,6 @@ ROTOR_INERTIA_KG_M2 = [1.0, 0.5, 0.05, 2.0, 0.05, 0.3]
 THESIS_7_2 = {'servo': {'gains': {'W': [116, 52, 12, 311, 8, 50.5],
                                   'Q2': [1.15, 1.66, 0.24, 75.0, 0.29, 0.21],
                                   'S': [45.2, 65.0, 7.35, 134, 5, 12.8]}}}
-
-
-def _scenario(name, overrides=None):
-    scenario = Scenario.from_file(os.path.join(SCENARIOS, f'{name}.yaml'))
-    return scenario if overrides is None else scenario.variant(overrides)
-
-
-def _experiment(scenario):
-    """(series, metrics) of an in-process run of ``scenario``."""
-    series = run_inprocess(scenario).series
-    return series, compute_metrics(series, scenario.analysis['tolerance'])
 
 
 def _with_compare(scenario):

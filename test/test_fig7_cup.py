@@ -10,36 +10,21 @@ are strict xfails whose reason gives the measured numbers.
 
 import functools
 import math
-import os
 
+from conftest import inprocess_metrics as _metrics, shipped_scenario as _scenario
 import numpy as np
 import pytest
 from sim_bridge import HARDWARE_SECTIONS
 
 from takegaki_control.analysis.cup_tilt import spill_threshold_rad
-from takegaki_control.analysis.metrics import compute_metrics, evaluate_criteria
+from takegaki_control.analysis.metrics import evaluate_criteria
 from takegaki_control.certificates.gain_conditions import task_dynamics
-from takegaki_control.runners.inprocess_runner import run_inprocess
-from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import joint_positions, TaskSpace
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
 CUPS = ('fig7_3', 'fig7_4', 'fig7_5')
 #: The move of Fig. 7-3, m: (-18, 17, 4) cm, orientation held.
 DELTA_M = [-0.18, 0.17, 0.04, 0.0, 0.0, 0.0]
 SPILL_DEG = math.degrees(spill_threshold_rad(0.035, 0.10, 0.07))  # 40.6 deg
-
-
-def _scenario(name, overrides=None):
-    scenario = Scenario.from_file(os.path.join(SCENARIOS, f'{name}.yaml'))
-    return scenario if overrides is None else scenario.variant(overrides)
-
-
-def _metrics(scenario):
-    """(series, metrics) of an in-process run of ``scenario``."""
-    series = run_inprocess(scenario).series
-    return series, compute_metrics(series, scenario.analysis['tolerance'])
 
 
 @functools.lru_cache(maxsize=None)
