@@ -31,7 +31,7 @@
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <!-- takegaki sweep --dask: rosdep has no key for dask / distributed that we could verify,
+  <!-- takegaki sweep with Dask: rosdep has no key for dask / distributed that we could verify,
        so the pip keys, as for pybullet and mcap; requirements.txt pins both (2026.8.0). -->
   <exec_depend>python3-dask-pip</exec_depend>
   <exec_depend>python3-distributed-pip</exec_depend>

@@ -103,3 +103,18 @@ def test_launch_and_params_files_are_installed():
         assert os.path.isfile(os.path.join(share, 'launch', name)), name
     for name in ('cacs_si.yaml', 'jcs_6dof.yaml'):
         assert os.path.isfile(os.path.join(share, 'config', 'params', name)), name
+
+
+def test_package_xml_is_a_valid_format_3_manifest():
+    """package.xml parses as colcon-ros and rosdep read it (catkin_pkg): name, ament_python.
+
+    An XML error (e.g. ``--`` inside a comment) makes colcon take the package for a
+    plain Python one, which then installs no ament index hooks.
+    """
+    from catkin_pkg.package import parse_package
+    package = parse_package(os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), 'package.xml'))
+    assert package.name == PACKAGE
+    assert package.package_format == 3
+    assert package.get_build_type() == 'ament_python'
+    assert 'rclpy' in {dependency.name for dependency in package.exec_depends}
