@@ -50,6 +50,22 @@ def inprocess_metrics(scenario):
     return series, compute_metrics(series, scenario.analysis['tolerance'])
 
 
+def matrix_exponential(matrix):
+    """exp(``matrix``) by scaling and squaring (Taylor series to order 24 of matrix / 2^10).
+
+    Used to sample a continuous linear system: exp([[A, B], [0, 0]] P) holds the
+    zero-order-hold transition and input matrices of period P.
+    """
+    scaled = np.asarray(matrix, dtype=float) / 2 ** 10
+    result, term = np.eye(len(scaled)), np.eye(len(scaled))
+    for order in range(1, 25):
+        term = term @ scaled / order
+        result = result + term
+    for _ in range(10):
+        result = result @ result
+    return result
+
+
 def domain_range(path):
     """The ``ROS_DOMAIN_ID`` range owned by the test file at ``path`` (see TEST_DOMAINS)."""
     return TEST_DOMAINS[os.path.basename(path)]

@@ -9,7 +9,8 @@ reason gives the measured numbers (see the YAML comments for why).
 
 import math
 
-from conftest import inprocess_metrics as _experiment, shipped_scenario as _scenario
+from conftest import (inprocess_metrics as _experiment, matrix_exponential,
+                      shipped_scenario as _scenario)
 import numpy as np
 import pytest
 from sim_bridge import HARDWARE_SECTIONS
@@ -280,13 +281,7 @@ def _sampled_loop_radius(scenario, q, differenced, k_rates, rotor_inertia=None):
     augmented[:n, n:2 * n] = np.eye(n)
     augmented[n:2 * n, :n] = -inverse @ stiffness
     augmented[n:2 * n, 2 * n:] = inverse
-    scaled = augmented * period_s / 2 ** 10  # exp by scaling and squaring
-    transition, term = np.eye(3 * n), np.eye(3 * n)
-    for order in range(1, 25):
-        term = term @ scaled / order
-        transition = transition + term
-    for _ in range(10):
-        transition = transition @ transition
+    transition = matrix_exponential(augmented * period_s)
     phi, gamma = transition[:2 * n, :2 * n], transition[:2 * n, 2 * n:]
     eye, zero = np.eye(n), np.zeros((n, n))
     # state (e_k, v_k, e_k-1, k_k)

@@ -11,7 +11,8 @@ are strict xfails whose reason gives the measured numbers.
 import functools
 import math
 
-from conftest import inprocess_metrics as _metrics, shipped_scenario as _scenario
+from conftest import (inprocess_metrics as _metrics, matrix_exponential,
+                      shipped_scenario as _scenario)
 import numpy as np
 import pytest
 from sim_bridge import HARDWARE_SECTIONS
@@ -175,13 +176,7 @@ def _sampled_loop_radius(scenario, q, delay_cycles, differenced, position_s=None
     augmented = np.zeros((3 * n, 3 * n))
     augmented[:n, n:2 * n] = np.eye(n)
     augmented[n:2 * n, 2 * n:] = np.linalg.inv(inertia)
-    scaled = augmented * period_s / 2 ** 10  # exp by scaling and squaring
-    transition, term = np.eye(3 * n), np.eye(3 * n)
-    for order in range(1, 25):
-        term = term @ scaled / order
-        transition = transition + term
-    for _ in range(10):
-        transition = transition @ transition
+    transition = matrix_exponential(augmented * period_s)
     phi, gamma = transition[:2 * n, :2 * n], transition[:2 * n, 2 * n:]
     m = space.dimension
     size = 4 * n + m   # state (e_k, v_k, e_k-1, z_k, u pending)
