@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from takegaki_control.analysis import compute_metrics, TimeSeries
-from takegaki_control.errors import ConfigError
+from takegaki_control.errors import ConfigError, ModelError
+from takegaki_control.law.servo import Servo
 from takegaki_control.ros import wire
+from takegaki_control.runners import inprocess_runner
 from takegaki_control.runners.inprocess_runner import (component_units, run_inprocess,
-                                                       run_scenario_inprocess)
+                                                       run_scenario_inprocess, servo_times)
 from takegaki_control.runners.scenario import Scenario
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -60,6 +62,133 @@ def test_servo_steps_at_the_times_the_servo_node_reads_from_the_stamps():
     assert len(t_s) == 61
     assert t_s.tolist() == stamps
     assert np.any(t_s != np.arange(len(t_s)) * 0.05)
+
+
+@pytest.mark.parametrize('period_s,count', [(0.001, 200_001), (0.0098, 20_001),
+                                             (0.0198, 10_001), (0.05, 10_001),
+                                             (0.000123457, 50_001)])
+def test_servo_times_equal_stamp_seconds_bit_for_bit(period_s, count):
+    """The vectorised servo times equal stamp_seconds(k P) of every cycle, to the last bit.
+
+    Up to 200 s (seconds > 2^31 ns) at the shipped periods and an odd one; some
+    differ from k P, so the test sees the stamp arithmetic, not k P.
+    """
+    period_ns = round(period_s * 1e9)
+    times = servo_times(period_ns, count)
+    expected = [wire.stamp_seconds(k * period_ns) for k in range(count)]
+    assert type(times[0]) is float and len(times) == count
+    assert times == expected
+    assert any(t != k * period_s for k, t in enumerate(expected))
+
+
+class _RecordingServo(Servo):
+    """A Servo that keeps a deep copy of every record it returns (and of its inputs)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.kept = []
+
+    def step(self, t_s, q, q_dot=None, measured=None):
+        """Step, and keep copies of the state in and the record out."""
+        q_in, q_dot_in = np.array(q), np.array(q_dot)
+        torque, record = super().step(t_s, q, q_dot, measured)
+        copies = {name: np.array(getattr(record, name)) for name in (
+            'y', 'y_dot', 'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'integral',
+            'torque_unclamped', 'torque', 'saturated')}
+        copies.update(potential_energy=record.potential_energy, q=q_in, q_dot=q_dot_in)
+        self.kept.append(copies)
+        return torque, record
+
+
+def _crank_scenario(duration_s=1.0):
+    return _scenario(
+        duration_s=duration_s,
+        arm={'initial_positions': [0.0, -0.7, 1.5, 1.57]},
+        crank={'radius_m': 0.175, 'initial_angle_rad': math.pi},
+        servo={'system': [{'name': 'crank', 'type': 'measured_crank', 'radius_m': 1.0}, 'z',
+                          THETA4],
+               'gains': {'W': [3, 100, 3], 'Q2': [1, 50, 3], 'Q1': 0.5},
+               'reference': {'kind': 'crank_carrot', 'delta': [1.0, 0.0, 0.0],
+                             'angle_index': 0, 'lead_rad': 0.1}})
+
+
+@pytest.mark.parametrize('case', ['plain', 'delayed', 'adaptive', 'periodic', 'target',
+                                  'amplifier', 'crank'])
+def test_series_rows_equal_what_each_cycle_computed(monkeypatch, case):
+    """Every row equals that cycle's servo record and state, bit for bit (the loop packs them).
+
+    Covers the compiled law and the numpy ones (adaptive, periodic phi), the
+    'target' bias, a delay, the emulated arm with amplifiers (their saturation
+    ORed in) and the crank. The energies are the per-cycle ones: the kinetic
+    part is RobotModel.kinetic_energy of the row, H adds the record's spring
+    part and, for 'target', V(x) - V(x_bar) - g(x_bar)^T (x - x_bar).
+    """
+    scenario = {
+        'plain': lambda: _scenario(),
+        'delayed': lambda: _scenario(computation_delay_cycles=2),
+        'adaptive': lambda: Scenario.from_file(os.path.join(SCENARIOS, 'fig6_13.yaml')).variant(
+            {'duration_s': 0.2}),
+        'periodic': lambda: Scenario.from_file(os.path.join(SCENARIOS, 'fig6_7.yaml')).variant(
+            {'duration_s': 0.2}),
+        'target': lambda: Scenario.from_file(os.path.join(SCENARIOS, 'fig6_2.yaml')).variant(
+            {'duration_s': 0.3}),
+        'amplifier': lambda: _scenario(devices={'amplifier': {
+            'torque_constant_nm_per_a': 1.0, 'current_limit_a': 5.0}}),
+        'crank': lambda: _crank_scenario(duration_s=0.2),
+    }[case]()
+    servos = []
+
+    def recording_servo(*args, **kwargs):
+        servos.append(_RecordingServo(*args, **kwargs))
+        return servos[-1]
+    monkeypatch.setattr(inprocess_runner, 'Servo', recording_servo)
+    series = run_inprocess(scenario).series
+    kept = servos[0].kept
+    assert len(kept) == len(series) == scenario.cycles + 1
+    model = scenario.model
+    for name in ('y', 'y_dot', 'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'integral',
+                 'torque_unclamped', 'torque', 'potential_energy'):
+        expected = np.array([row[name] for row in kept])
+        assert series[name].dtype == expected.dtype, name
+        np.testing.assert_array_equal(series[name], expected, err_msg=name)
+    record_saturated = np.array([row['saturated'] for row in kept])
+    assert np.all(series['saturated'] >= record_saturated)  # the devices' flags ORed in
+    if case == 'amplifier':
+        assert np.any(series['saturated'] != record_saturated)
+    else:
+        np.testing.assert_array_equal(series['saturated'], record_saturated)
+    if scenario.devices.enabled('potentiometer') or case in ('amplifier', 'crank'):
+        assert not series.metadata['direct']
+    else:  # the servo saw the true state, as recorded
+        np.testing.assert_array_equal(series['q'], [row['q'] for row in kept])
+    np.testing.assert_array_equal(series['q_dot'], [row['q_dot'] for row in kept])
+    kinetic = [model.kinetic_energy(q, q_dot) for q, q_dot in zip(series['q'], series['q_dot'])]
+    np.testing.assert_array_equal(series['kinetic_energy'], kinetic)
+    lyapunov = [energy + row['potential_energy'] for energy, row in zip(kinetic, kept)]
+    if case == 'target':
+        q_bar = np.linalg.solve(inprocess_runner.joint_space_map(servos[0].task),
+                                servos[0].reference.target)
+        bias = model.potential(q_bar), model.gravity(q_bar)
+        lyapunov = [value + (model.potential(q) - bias[0] - float(bias[1] @ (q - q_bar)))
+                    for value, q in zip(lyapunov, series['q'])]
+        assert not np.array_equal(lyapunov, series['kinetic_energy'] + series['potential_energy'])
+    np.testing.assert_array_equal(series['lyapunov'], lyapunov)
+    assert series['t_s'].tolist() == [wire.stamp_seconds(k * round(scenario.period_s * 1e9))
+                                      for k in range(len(series))]
+
+
+def test_a_record_array_of_another_size_is_an_error(monkeypatch):
+    """A servo record whose y has the wrong size cannot be packed: ModelError, not a bad series."""
+    class Misshapen(Servo):
+        def step(self, *args, **kwargs):
+            torque, record = super().step(*args, **kwargs)
+            if record.t_s > 0.1:
+                record.y = np.append(record.y, 0.0)
+            return torque, record
+    monkeypatch.setattr(inprocess_runner, 'Servo', Misshapen)
+    with pytest.raises(ModelError) as error:
+        run_inprocess(_scenario())
+    assert error.value.field == 'series.row'
 
 
 def test_direct_plant_path_equals_the_emulated_arm():

@@ -213,6 +213,33 @@ def test_kinetic_energy_equals_the_mass_matrix_form(urdf_parts, tip):
         assert model.kinetic_energy(q, q_dot) == pytest.approx(expected, rel=1e-12)
 
 
+@pytest.mark.parametrize('urdf_parts,tip', [
+    (('config', 'urdf', 'si_4dof.urdf'), None),
+    (('config', 'urdf', 'arm_6dof.urdf'), None),
+    (('franka_panda', 'panda.urdf'), 'panda_leftfinger'),
+])
+def test_kinetic_energies_equal_kinetic_energy_bit_for_bit(urdf_parts, tip):
+    """kinetic_energies (all rows of a run in one call) equals kinetic_energy per row exactly.
+
+    The in-process runner computes its kinetic column after the loop with it; the
+    values must be the per-cycle ones to the last bit (prismatic joints too).
+    """
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    urdf = (os.path.join(root, *urdf_parts) if urdf_parts[0] == 'config'
+            else _pybullet_data(*urdf_parts))
+    model = RobotModel.from_urdf(urdf, tip_link=tip)
+    rng = np.random.default_rng(9)
+    q_rows = _random_configurations(model, 500, seed=9)
+    q_dot_rows = rng.normal(0.0, 3.0, q_rows.shape)
+    energies = model.kinetic_energies(q_rows, q_dot_rows)
+    expected = [model.kinetic_energy(q, q_dot) for q, q_dot in zip(q_rows, q_dot_rows)]
+    assert energies.shape == (500,) and np.all(energies > 0.0)
+    np.testing.assert_array_equal(energies, expected)
+    np.testing.assert_array_equal(model.kinetic_energies(q_rows[:0], q_dot_rows[:0]), [])
+    with pytest.raises(ModelError):
+        model.kinetic_energies(q_rows, q_dot_rows[:, :-1])
+
+
 def test_gravity_hessian_equals_difference_of_gravity():
     """gravity_hessian equals the central difference of gravity to 1e-6 and is symmetric."""
     for urdf in ARMS:

@@ -364,3 +364,119 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
                 spin += local[r] * inertia[i, r, c] * local[c]
         energy += chain[i, MASS] * (vx * vx + vy * vy + vz * vz) + spin
     return 0.5 * energy
+
+
+
+@njit(cache=True, nogil=True)
+def kinetic_energies(q_rows: np.ndarray, q_dot_rows: np.ndarray, chain: np.ndarray,
+                     extra: np.ndarray, inertia: np.ndarray,
+                     out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``kinetic_energy`` of every row of a recorded run, in one call, into ``out``.
+
+    Each value equals ``kinetic_energy`` of its row bit for bit: the frames,
+    axes and centres of mass come from the same expressions as in
+    ``_forward_into`` (only those; no hand pose, gravity or Jacobian), the
+    sum is ``kinetic_energy``'s, and the scratch arrays are allocated once.
+
+    Args:
+        q_rows: (N, n) joint positions, rad or m.
+        q_dot_rows: (N, n) joint velocities, rad/s or m/s.
+        chain: As ``forward_pass``.
+        extra: As ``forward_pass`` (unused: the hand frame adds no energy).
+        inertia: As ``kinetic_energy``.
+        out: (N,) kinetic energies, J.
+    """
+    n = q_rows.shape[1]
+    fixed_rotation = chain[:, 0:9].copy().reshape((n, 3, 3))
+    fixed_position = chain[:, 9:12]
+    axis = chain[:, 12:15]
+    revolute = chain[:, 15]
+    body_com = chain[:, 17:20]
+    rotations = np.empty((n, 3, 3))
+    origins = np.empty((n, 3))
+    axes = np.empty((n, 3))
+    coms = np.empty((n, 3))
+    local = np.empty((3, 3))
+    turn = np.empty((3, 3))
+    rotation = np.empty((3, 3))
+    position = np.empty(3)
+    omega = np.empty(3)
+    body_omega = np.empty(3)
+    for row in range(q_rows.shape[0]):
+        q, q_dot = q_rows[row], q_dot_rows[row]
+        rotation[:, :] = 0.0
+        for i in range(3):
+            rotation[i, i] = 1.0
+        position[:] = 0.0
+        for k in range(n):  # as _forward_into
+            ax, ay, az = axis[k, 0], axis[k, 1], axis[k, 2]
+            angle = q[k] * revolute[k]
+            s, v = math.sin(angle), 1.0 - math.cos(angle)
+            turn[0, 0] = 1.0 - v * (ay * ay + az * az)
+            turn[0, 1] = -s * az + v * ax * ay
+            turn[0, 2] = s * ay + v * ax * az
+            turn[1, 0] = s * az + v * ax * ay
+            turn[1, 1] = 1.0 - v * (ax * ax + az * az)
+            turn[1, 2] = -s * ax + v * ay * az
+            turn[2, 0] = -s * ay + v * ax * az
+            turn[2, 1] = s * ax + v * ay * az
+            turn[2, 2] = 1.0 - v * (ax * ax + ay * ay)
+            for i in range(3):
+                for j in range(3):
+                    local[i, j] = (fixed_rotation[k, i, 0] * turn[0, j]
+                                   + fixed_rotation[k, i, 1] * turn[1, j]
+                                   + fixed_rotation[k, i, 2] * turn[2, j])
+            for i in range(3):
+                position_i = position[i]
+                for j in range(3):
+                    position_i += rotation[i, j] * fixed_position[k, j]
+                origins[k, i] = position_i
+            for i in range(3):
+                for j in range(3):
+                    rotations[k, i, j] = (rotation[i, 0] * local[0, j]
+                                          + rotation[i, 1] * local[1, j]
+                                          + rotation[i, 2] * local[2, j])
+            for i in range(3):
+                axes[k, i] = (rotations[k, i, 0] * ax + rotations[k, i, 1] * ay
+                              + rotations[k, i, 2] * az)
+            if revolute[k] == 0.0:
+                for i in range(3):
+                    origins[k, i] += axes[k, i] * q[k]
+            for i in range(3):
+                rotation[i, 0] = rotations[k, i, 0]
+                rotation[i, 1] = rotations[k, i, 1]
+                rotation[i, 2] = rotations[k, i, 2]
+                position[i] = origins[k, i]
+            for i in range(3):
+                coms[k, i] = position[i] + (rotation[i, 0] * body_com[k, 0]
+                                            + rotation[i, 1] * body_com[k, 1]
+                                            + rotation[i, 2] * body_com[k, 2])
+        omega[:] = 0.0
+        energy = 0.0
+        for i in range(n):  # as kinetic_energy
+            if chain[i, REVOLUTE] != 0.0:
+                for c in range(3):
+                    omega[c] += axes[i, c] * q_dot[i]
+            vx, vy, vz = 0.0, 0.0, 0.0
+            for j in range(i + 1):
+                ax, ay, az = axes[j, 0], axes[j, 1], axes[j, 2]
+                if chain[j, REVOLUTE] != 0.0:
+                    rx = coms[i, 0] - origins[j, 0]
+                    ry = coms[i, 1] - origins[j, 1]
+                    rz = coms[i, 2] - origins[j, 2]
+                    vx += (ay * rz - az * ry) * q_dot[j]
+                    vy += (az * rx - ax * rz) * q_dot[j]
+                    vz += (ax * ry - ay * rx) * q_dot[j]
+                else:
+                    vx += ax * q_dot[j]
+                    vy += ay * q_dot[j]
+                    vz += az * q_dot[j]
+            for c in range(3):
+                body_omega[c] = (rotations[i, 0, c] * omega[0] + rotations[i, 1, c] * omega[1]
+                                 + rotations[i, 2, c] * omega[2])
+            spin = 0.0
+            for r in range(3):
+                for c in range(3):
+                    spin += body_omega[r] * inertia[i, r, c] * body_omega[c]
+            energy += chain[i, MASS] * (vx * vx + vy * vy + vz * vz) + spin
+        out[row] = 0.5 * energy

@@ -12,8 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from takegaki_control.errors import ModelError
-from takegaki_control.model.chain_kernel import (forward_pass, kinetic_energy, output_layout,
-                                                 pack_chain, pack_extra)
+from takegaki_control.model.chain_kernel import (forward_pass, kinetic_energies, kinetic_energy,
+                                                 output_layout, pack_chain, pack_extra)
 from takegaki_control.model.inverse_dynamics import inverse_dynamics
 from takegaki_control.model.kinematics import Kinematics
 from takegaki_control.model.urdf import MOVABLE_TYPES, parse_urdf, UrdfRobot
@@ -255,6 +255,27 @@ class RobotModel:
             q_dot: (dof,) float64 joint velocities, rad/s or m/s (unchecked).
         """
         return kinetic_energy(q, q_dot, self._chain, self._extra, self._body_inertia)
+
+    def kinetic_energies(self, q_rows: ArrayLike, q_dot_rows: ArrayLike) -> np.ndarray:
+        """:meth:`kinetic_energy` of each row of a run, J, in one compiled call.
+
+        Each value equals :meth:`kinetic_energy` of its row bit for bit.
+
+        Args:
+            q_rows: (N, dof) joint positions, rad or m.
+            q_dot_rows: (N, dof) joint velocities, rad/s or m/s.
+
+        Returns:
+            np.ndarray: (N,) kinetic energies, J.
+        """
+        q_rows = np.ascontiguousarray(q_rows, dtype=float)
+        q_dot_rows = np.ascontiguousarray(q_dot_rows, dtype=float)
+        if q_rows.ndim != 2 or q_rows.shape[1] != self.dof or q_dot_rows.shape != q_rows.shape:
+            raise ModelError('q_rows', (q_rows.shape, q_dot_rows.shape),
+                             f'expected two arrays of shape (N, {self.dof})')
+        out = np.empty(len(q_rows))
+        kinetic_energies(q_rows, q_dot_rows, self._chain, self._extra, self._body_inertia, out)
+        return out
 
     def inverse_dynamics(self, q: ArrayLike, q_dot: ArrayLike, q_ddot: ArrayLike,
                          gravity: bool = True) -> np.ndarray:

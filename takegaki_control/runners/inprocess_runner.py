@@ -17,11 +17,17 @@ so a lock-step run over ROS gives the same samples bit for bit.
 
 The Lyapunov column is H = 1/2 x_dot^T R(x) x_dot + (spring part of the
 servo record: 1/2 e^T W e, or e^T K2 e / 2 adaptive), with R the arm's
-inertia (the model's, equal to PyBullet's; ``RobotModel.kinetic_energy``, one
-compiled call) and x_dot the true joint velocity. With the 'target' gravity bias of (3-36) it adds
-V(x) - V(x_bar) - g(x_bar)^T (x - x_bar), which makes H the Lyapunov function
-of (3-36) (§3.4); for (3-19) regulation with a step reference dH/dt =
--x_dot^T Q1 x_dot - y_dot^T Q2 y_dot <= 0 (§2.2).
+inertia (the model's, equal to PyBullet's; ``RobotModel.kinetic_energies``,
+one compiled call over the recorded rows after the loop, each value that of
+``kinetic_energy``) and x_dot the true joint velocity. With the 'target'
+gravity bias of (3-36) it adds V(x) - V(x_bar) - g(x_bar)^T (x - x_bar),
+which makes H the Lyapunov function of (3-36) (§3.4); for (3-19) regulation
+with a step reference dH/dt = -x_dot^T Q1 x_dot - y_dot^T Q2 y_dot <= 0 (§2.2).
+
+The loop does little besides the servo and the plant (``bench/bench_inprocess.py``
+measures it against a bare ``Servo.step`` + ``Plant.step_once`` loop): the
+servo times are computed before it, each cycle keeps its arrays as one bytes
+object, and the columns, energies and H are assembled after it.
 """
 
 from dataclasses import dataclass
@@ -35,16 +41,15 @@ from sim_bridge.stepping import DelayQueue
 
 from takegaki_control.analysis.cup_tilt import with_cup_columns
 from takegaki_control.analysis.run_outputs import write_run_outputs
-from takegaki_control.analysis.time_series import COLUMNS, TimeSeries, TimeSeriesBuilder
-from takegaki_control.errors import ConfigError
+from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
+from takegaki_control.errors import ConfigError, ModelError
 from takegaki_control.law.servo import Servo
 from takegaki_control.law.servo_config import joint_space_map
-from takegaki_control.ros.wire import stamp_seconds
 from takegaki_control.runners.joint_order import joint_permutation
 from takegaki_control.runners.scenario import Scenario
 from takegaki_control.task import (Cylindrical, HandOrientation, HandPosition, JointCoordinate,
                                    LinearJointMap, MeasuredCrankAngle)
-from takegaki_control.validation import whole_nanoseconds
+from takegaki_control.validation import NANOSECONDS_PER_SECOND, whole_nanoseconds
 
 
 @dataclass
@@ -231,76 +236,77 @@ class _EmulatedIo(_DirectIo):
         return saturated if self._permutation is None else saturated[self._permutation]
 
 
-#: Columns of every in-process row (``missed`` stays False: in-process runs have no
-#: deadline, the plant waits for the servo).
-_ROW_COLUMNS = ('t_s', 'q', 'q_dot', 'torque', 'torque_unclamped', 'saturated', 'y', 'y_dot',
-                'y_ref', 'y_ref_dot', 'y_ref_ddot', 'error', 'integral', 'potential_energy',
-                'kinetic_energy', 'lyapunov', 'cycle_latency_s', 'missed')
+def servo_times(period_ns, count):
+    """The servo times of cycles 0 … count - 1: ``stamp_seconds(k * period_ns)``, s.
+
+    Vectorised, and bit for bit the servo node's clock (module docstring):
+    integer nanoseconds split as a stamp is, then ``sec + nanosec * 1e-9`` in
+    float64, the same operations ``stamp_seconds`` does on Python floats.
+
+    Args:
+        period_ns: The servo period, integer ns (> 0).
+        count: Number of cycles.
+
+    Returns:
+        list: ``count`` floats, s.
+    """
+    seconds, nanoseconds = np.divmod(np.arange(count, dtype=np.int64) * period_ns,
+                                     NANOSECONDS_PER_SECOND)
+    return (seconds + nanoseconds * 1e-9).tolist()
+
+
+#: The per-cycle arrays of a series row, in the order the loop packs their bytes: name,
+#: row kind ('joint' n, 'task' m) and dtype (``analysis.time_series.COLUMNS``).
+_PACKED_COLUMNS = (('q', 'joint', np.float64), ('q_dot', 'joint', np.float64),
+                   ('torque', 'joint', np.float64), ('torque_unclamped', 'joint', np.float64),
+                   ('y', 'task', np.float64), ('y_dot', 'task', np.float64),
+                   ('y_ref', 'task', np.float64), ('y_ref_dot', 'task', np.float64),
+                   ('y_ref_ddot', 'task', np.float64), ('error', 'task', np.float64),
+                   ('integral', 'task', np.float64), ('saturated', 'joint', np.bool_))
 
 
 def _loop(scenario, servo, io):
+    # Each cycle packs the bytes of its arrays (the plant state and the ServoRecord's, all
+    # contiguous and of the dtypes of _PACKED_COLUMNS) into one bytes object, the cheapest
+    # copy while they are in cache; the columns, the kinetic energy and the Lyapunov
+    # function are assembled after the loop (_columns), in batches.
     model = scenario.model
-    period_ns = whole_nanoseconds('period_s', scenario.period_s)
     cycles = scenario.cycles
-    delay = DelayQueue(scenario.computation_delay_cycles)
+    times = servo_times(whole_nanoseconds('period_s', scenario.period_s), cycles + 1)
+    delay_cycles = scenario.computation_delay_cycles
+    push = DelayQueue(delay_cycles).push if delay_cycles else None
     crank_names = servo.task.needs_measurements
     target_bias = scenario.servo.gravity_bias == 'target'
-    joint_map = joint_space_map(servo.task) if target_bias else None
-    bias = None
+    q_bar = None
     crank = io.crank
-    m, n = servo.task.dimension, model.dof
-    shapes = {'scalar': (), 'joint': (n,), 'task': (m,)}
-    columns = {name: np.zeros((cycles + 1,) + shapes[COLUMNS[name][0]], COLUMNS[name][1])
-               for name in _ROW_COLUMNS}  # filled row by row: no per-cycle allocation
-    (t_column, q_column, q_dot_column, torque_column, unclamped_column, saturated_column,
-     y_column, y_dot_column, y_ref_column, y_ref_dot_column, y_ref_ddot_column, error_column,
-     integral_column, potential_column, kinetic_column, lyapunov_column,
-     latency_column) = (columns[name] for name in _ROW_COLUMNS[:-1])  # missed: all False
     extras = TimeSeriesBuilder(servo.names, model.joint_names)
+    with_extras = servo.adaptive is not None or crank is not None
+    rows, potentials, latencies, device_saturated = [], [], [], {}
+    read, step, apply, pack = io.read, servo.step, io.apply, b''.join
+    keep_row, keep_potential, keep_latency = rows.append, potentials.append, latencies.append
     clock = time.perf_counter
-    kinetic_energy = model.kinetic_energy
     loop_start = clock()
-    for k in range(cycles + 1):
-        t_s = stamp_seconds(k * period_ns)  # the servo node's clock (module docstring)
-        q, crank_angle, q_true, q_dot = io.read()
+    for k, t_s in enumerate(times):  # t_s: the servo node's clock (module docstring)
+        q, crank_angle, q_true, q_dot = read()
         if crank is not None:  # true crank rate and grip force at t_k (issue 10 metrics)
             crank_state = (crank.velocity, handle_force_n(crank, io.client_id))
         measured = None
         if crank_names:
             measured = dict.fromkeys(crank_names, crank_angle)
         started = clock()
-        torque, record = servo.step(t_s, q, q_dot, measured)
-        latency = clock() - started
-        if target_bias and bias is None:
-            q_bar = np.linalg.solve(joint_map, servo.reference.target)
-            bias = (q_bar, model.potential(q_bar), model.gravity(q_bar))
-        kinetic = kinetic_energy(q_true, q_dot)  # 1/2 x_dot^T R(x) x_dot, compiled
-        lyapunov = kinetic + record.potential_energy
-        if bias is not None:
-            lyapunov += model.potential(q_true) - bias[1] - float(bias[2] @ (q_true - bias[0]))
-        saturated = record.saturated
+        torque, record = step(t_s, q, q_dot, measured)
+        keep_latency(clock() - started)
+        keep_row(pack((q_true, q_dot, torque, record.torque_unclamped, record.y, record.y_dot,
+                       record.y_ref, record.y_ref_dot, record.y_ref_ddot, record.error,
+                       record.integral, record.saturated)))  # as _PACKED_COLUMNS
+        keep_potential(record.potential_energy)
+        if target_bias and q_bar is None:
+            q_bar = np.linalg.solve(joint_space_map(servo.task), servo.reference.target)
         if k < cycles:
-            device_saturated = io.apply(delay.push(torque))
-            if device_saturated is not None:
-                saturated = saturated | device_saturated
-        t_column[k] = t_s
-        q_column[k] = q_true
-        q_dot_column[k] = q_dot
-        torque_column[k] = torque
-        unclamped_column[k] = record.torque_unclamped
-        saturated_column[k] = saturated
-        y_column[k] = record.y
-        y_dot_column[k] = record.y_dot
-        y_ref_column[k] = record.y_ref
-        y_ref_dot_column[k] = record.y_ref_dot
-        y_ref_ddot_column[k] = record.y_ref_ddot
-        error_column[k] = record.error
-        integral_column[k] = record.integral
-        potential_column[k] = record.potential_energy
-        kinetic_column[k] = kinetic
-        lyapunov_column[k] = lyapunov
-        latency_column[k] = latency
-        if record.adaptive is not None or crank is not None:
+            saturated = apply(torque if push is None else push(torque))
+            if saturated is not None:
+                device_saturated[k] = saturated
+        if with_extras:
             extra = {'t_s': t_s}
             if record.adaptive is not None:
                 extra.update(record.adaptive)
@@ -309,6 +315,8 @@ def _loop(scenario, servo, io):
                 extra['crank_rate_rad_s'], extra['handle_force_n'] = crank_state
             extras.append(extra)
     loop_wall_time_s = clock() - loop_start
+    columns = _columns(model, servo.task.dimension, times, rows, potentials, latencies,
+                       device_saturated, q_bar)
     if len(extras):
         extra_series = extras.build()
         columns.update((name, extra_series[name]) for name in extra_series.columns
@@ -321,6 +329,39 @@ def _loop(scenario, servo, io):
         series = with_cup_columns(series, model, scenario.analysis['cup'], scenario.gravity_mps2)
     series.metadata['_loop_wall_time_s'] = loop_wall_time_s
     return series
+
+
+def _columns(model, m, times, rows, potentials, latencies, device_saturated, q_bar):
+    """The series columns from the loop's packed rows and per-cycle lists.
+
+    Raises:
+        ModelError: A packed row has not the size of _PACKED_COLUMNS (field
+            ``series.row``): an array of another shape or dtype than documented.
+    """
+    n = model.dof
+    layout = np.dtype([(name, dtype, (n if kind == 'joint' else m,))
+                       for name, kind, dtype in _PACKED_COLUMNS])
+    sizes = set(map(len, rows))
+    if sizes != {layout.itemsize}:
+        raise ModelError('series.row', sorted(sizes), f'expected {layout.itemsize} bytes: the '
+                         f'arrays of {[name for name, _, _ in _PACKED_COLUMNS]}')
+    packed = np.frombuffer(b''.join(rows), layout)
+    columns = {name: packed[name].copy() for name, _, _ in _PACKED_COLUMNS}
+    for k, flags in device_saturated.items():  # the amplifiers' saturation too
+        columns['saturated'][k] |= flags
+    count = len(rows)
+    columns.update(t_s=np.array(times), cycle_latency_s=np.array(latencies),
+                   missed=np.zeros(count, bool))  # no deadline in-process: the plant waits
+    q_true = columns['q']
+    kinetic = model.kinetic_energies(q_true, columns['q_dot'])  # 1/2 x_dot^T R(x) x_dot
+    potential = np.array(potentials)
+    lyapunov = kinetic + potential
+    if q_bar is not None:  # (3-36): V(x) - V(x_bar) - g(x_bar)^T (x - x_bar)
+        potential_bar, gravity_bar = model.potential(q_bar), model.gravity(q_bar)
+        for k, q in enumerate(q_true):
+            lyapunov[k] += model.potential(q) - potential_bar - float(gravity_bar @ (q - q_bar))
+    columns.update(potential_energy=potential, kinetic_energy=kinetic, lyapunov=lyapunov)
+    return columns
 
 
 def _with_hand_positions(series, model):
