@@ -64,9 +64,9 @@ def test_servo_steps_at_the_times_the_servo_node_reads_from_the_stamps():
     assert np.any(t_s != np.arange(len(t_s)) * 0.05)
 
 
-@pytest.mark.parametrize('period_s,count', [(0.001, 200_001), (0.0098, 20_001),
-                                             (0.0198, 10_001), (0.05, 10_001),
-                                             (0.000123457, 50_001)])
+@pytest.mark.parametrize('period_s,count', [
+    (0.001, 200_001), (0.0098, 20_001), (0.0198, 10_001), (0.05, 10_001),
+    (0.000123457, 50_001)])
 def test_servo_times_equal_stamp_seconds_bit_for_bit(period_s, count):
     """The vectorised servo times equal stamp_seconds(k P) of every cycle, to the last bit.
 

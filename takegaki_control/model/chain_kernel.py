@@ -366,7 +366,6 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
     return 0.5 * energy
 
 
-
 @njit(cache=True, nogil=True)
 def kinetic_energies(q_rows: np.ndarray, q_dot_rows: np.ndarray, chain: np.ndarray,
                      extra: np.ndarray, inertia: np.ndarray,
