@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from takegaki_control.analysis import compute_metrics, TimeSeries
-from takegaki_control.errors import ConfigError, ModelError
+from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.servo import Servo
 from takegaki_control.ros import wire
 from takegaki_control.runners import inprocess_runner
@@ -177,8 +177,23 @@ def test_series_rows_equal_what_each_cycle_computed(monkeypatch, case):
                                       for k in range(len(series))]
 
 
+def test_strided_record_arrays_are_recorded_as_they_are(monkeypatch):
+    """A record array that is a strided view (no contiguous bytes) is recorded by value."""
+    class Strided(Servo):
+        def step(self, *args, **kwargs):
+            torque, record = super().step(*args, **kwargs)
+            record.y = np.repeat(record.y, 2)[::2]
+            assert not record.y.flags.c_contiguous
+            return torque, record
+    plain = run_inprocess(_scenario()).series
+    monkeypatch.setattr(inprocess_runner, 'Servo', Strided)
+    strided = run_inprocess(_scenario()).series
+    for name in _without_timing(plain):
+        np.testing.assert_array_equal(strided[name], plain[name], err_msg=name)
+
+
 def test_a_record_array_of_another_size_is_an_error(monkeypatch):
-    """A servo record whose y has the wrong size cannot be packed: ModelError, not a bad series."""
+    """A servo record whose y has the wrong size cannot be packed: InputError, not a bad series."""
     class Misshapen(Servo):
         def step(self, *args, **kwargs):
             torque, record = super().step(*args, **kwargs)
@@ -186,7 +201,7 @@ def test_a_record_array_of_another_size_is_an_error(monkeypatch):
                 record.y = np.append(record.y, 0.0)
             return torque, record
     monkeypatch.setattr(inprocess_runner, 'Servo', Misshapen)
-    with pytest.raises(ModelError) as error:
+    with pytest.raises(InputError) as error:
         run_inprocess(_scenario())
     assert error.value.field == 'series.row'
 

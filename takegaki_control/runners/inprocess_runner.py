@@ -42,7 +42,7 @@ from sim_bridge.stepping import DelayQueue
 from takegaki_control.analysis.cup_tilt import with_cup_columns
 from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeries, TimeSeriesBuilder
-from takegaki_control.errors import ConfigError, ModelError
+from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.servo import Servo
 from takegaki_control.law.servo_config import joint_space_map
 from takegaki_control.runners.joint_order import joint_permutation
@@ -266,10 +266,10 @@ _PACKED_COLUMNS = (('q', 'joint', np.float64), ('q_dot', 'joint', np.float64),
 
 
 def _loop(scenario, servo, io):
-    # Each cycle packs the bytes of its arrays (the plant state and the ServoRecord's, all
-    # contiguous and of the dtypes of _PACKED_COLUMNS) into one bytes object, the cheapest
-    # copy while they are in cache; the columns, the kinetic energy and the Lyapunov
-    # function are assembled after the loop (_columns), in batches.
+    # Each cycle packs the bytes of its arrays (the plant state and the ServoRecord's, of
+    # the dtypes of _PACKED_COLUMNS) into one bytes object, the cheapest copy while they
+    # are in cache (a row write per column costs several times more); the columns, the
+    # kinetic energy and the Lyapunov function are assembled after the loop (_columns).
     model = scenario.model
     cycles = scenario.cycles
     times = servo_times(whole_nanoseconds('period_s', scenario.period_s), cycles + 1)
@@ -296,9 +296,13 @@ def _loop(scenario, servo, io):
         started = clock()
         torque, record = step(t_s, q, q_dot, measured)
         keep_latency(clock() - started)
-        keep_row(pack((q_true, q_dot, torque, record.torque_unclamped, record.y, record.y_dot,
-                       record.y_ref, record.y_ref_dot, record.y_ref_ddot, record.error,
-                       record.integral, record.saturated)))  # as _PACKED_COLUMNS
+        arrays = (q_true, q_dot, torque, record.torque_unclamped, record.y, record.y_dot,
+                  record.y_ref, record.y_ref_dot, record.y_ref_ddot, record.error,
+                  record.integral, record.saturated)  # as _PACKED_COLUMNS
+        try:
+            keep_row(pack(arrays))
+        except TypeError:  # a strided array has no contiguous bytes: copy it first
+            keep_row(pack(map(np.ascontiguousarray, arrays)))
         keep_potential(record.potential_energy)
         if target_bias and q_bar is None:
             q_bar = np.linalg.solve(joint_space_map(servo.task), servo.reference.target)
@@ -335,7 +339,7 @@ def _columns(model, m, times, rows, potentials, latencies, device_saturated, q_b
     """The series columns from the loop's packed rows and per-cycle lists.
 
     Raises:
-        ModelError: A packed row has not the size of _PACKED_COLUMNS (field
+        InputError: A packed row has not the size of _PACKED_COLUMNS (field
             ``series.row``): an array of another shape or dtype than documented.
     """
     n = model.dof
@@ -343,7 +347,7 @@ def _columns(model, m, times, rows, potentials, latencies, device_saturated, q_b
                        for name, kind, dtype in _PACKED_COLUMNS])
     sizes = set(map(len, rows))
     if sizes != {layout.itemsize}:
-        raise ModelError('series.row', sorted(sizes), f'expected {layout.itemsize} bytes: the '
+        raise InputError('series.row', sorted(sizes), f'expected {layout.itemsize} bytes: the '
                          f'arrays of {[name for name, _, _ in _PACKED_COLUMNS]}')
     packed = np.frombuffer(b''.join(rows), layout)
     columns = {name: packed[name].copy() for name, _, _ in _PACKED_COLUMNS}
