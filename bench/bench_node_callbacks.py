@@ -11,7 +11,10 @@ measurement.
     ``/servo/task_state``, ``/servo/reference`` and
     ``/effort_controller/commands`` (a second, unspun context);
 (b) the bridge node with fig6_5's parameters: ``_publish_state`` (read the
-    sensors, publish ``/clock`` and ``/joint_states``), no reader.
+    sensors, publish ``/clock`` and ``/joint_states``), no reader;
+(c) the same bridge stepping in lock-step: ``_on_command`` with the awaited
+    answer (parse it, integrate one period, publish the next state, restart
+    the timeout), no reader.
 
 Prints min and median over --repeat windows of --count calls, us per call.
 Domains 96 (servo) and 97 (bridge).
@@ -127,6 +130,36 @@ def bridge_publish(count, repeat):
         context.try_shutdown()
 
 
+def bridge_command(count, repeat):
+    """(c): CPU us per lock-step ``_on_command``: take the answer, integrate, publish the next state."""
+    from sim_bridge.bridge_node import BridgeNode
+    from takegaki_control.runners.ros_parameters import bridge_parameters
+    from takegaki_control.runners.scenario import Scenario
+    from takegaki_control.ros import wire
+    scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
+    values = dict(bridge_parameters(scenario), duration_s=0.0, start_delay_s=0.0)
+    context = _context(BRIDGE_DOMAIN_ID)
+    node = BridgeNode(context=context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in values.items()])
+    try:
+        node._start_conditions = lambda: None  # no servo here: start at once
+        node._try_start()
+        message = JointState(name=list(node._plant.joint_names))
+        hold = node._plant.gravity_torque().tolist()
+
+        def cycle():
+            sec, nanosec = wire.stamp_parts(node._stepper.awaiting_ns)
+            message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
+            message.effort = hold
+            node._on_command(message)
+
+        return _windows(cycle, count, repeat)
+    finally:
+        node.close()
+        node.destroy_node()
+        context.try_shutdown()
+
+
 def main(args=None):
     """Run (a) and (b) and print the CPU time per call; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -141,6 +174,8 @@ def main(args=None):
         print(f'  {label:<44} {low:7.1f} {median:7.1f}')
     low, median = bridge_publish(arguments.count, arguments.repeat)
     print(f'  {"bridge _publish_state (/clock, /joint_states)":<44} {low:7.1f} {median:7.1f}')
+    low, median = bridge_command(arguments.count, arguments.repeat)
+    print(f'  {"bridge lock-step command callback":<44} {low:7.1f} {median:7.1f}')
     return 0
 
 

@@ -20,9 +20,9 @@ which the node feeds with commands and timer events and which calls back to
 publish.
 
 Lock-step (``lockstep:=true``, the default): for each step k the node
-publishes ``/clock`` t_k, then the state of step k stamped t_k = k·P (the
-crank reading of step k, stamped t_k too, before it), and
-waits for the command stamped exactly t_k; that command is held over one
+publishes the state of step k stamped t_k = k·P (the crank reading of step
+k, stamped t_k too, before it), then ``/clock`` t_k, and waits for the
+command stamped exactly t_k; that command is held over one
 servo period P of plant time, then step k + 1 is published. A command with
 another stamp is stale (counted, ignored); if none answers within
 ``lockstep_timeout_s`` of wall time, or the answer is rejected (e.g. a NaN
@@ -271,17 +271,17 @@ class BridgeNode(Node):
     # -- publishing -----------------------------------------------------------------------
 
     def _publish_state(self):
-        """Publish /clock, then the readings of the current step, stamped t_k.
+        """Publish the readings of the current step, stamped t_k, then /clock t_k.
 
         The crank reading goes out before the joint state of the same step, so
         a real-time servo's latest reading is usually of the state's instant; a
         lock-step servo pairs the two by stamp whatever their arrival order.
+        ``/clock`` comes last: the state is what the servo waits for, and it
+        starts its cycle while the clock is still being sent (its clock then
+        reads t_(k-1) for a moment, well inside ``max_stamp_lead_s``).
         """
         sec, nanosec = wire.stamp_parts(self._stepper.time_ns)
         reading = self._arm.read_sensors()
-        clock = self._clock_message
-        clock.set_stamp(sec, nanosec)
-        self._clock_publisher.publish(clock.data())
         state = self._state
         state.set_stamp(sec, nanosec)
         views = state.views
@@ -298,6 +298,9 @@ class BridgeNode(Node):
             self._crank_publisher.publish(crank_state.data())
             self._grip_wrench.publish(sec, nanosec)
         self._state_publisher.publish(state.data())
+        clock = self._clock_message
+        clock.set_stamp(sec, nanosec)
+        self._clock_publisher.publish(clock.data())
         if self._true_state_publisher is not None:
             true_state = self._true_state
             true_state.set_stamp(sec, nanosec)

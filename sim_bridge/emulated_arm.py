@@ -146,6 +146,9 @@ class EmulatedArm:
         self._inertia_age = INERTIA_REFRESH_SUBSTEPS
         self._crank_angle_buffer = np.zeros(1)
         self._last_applied = None
+        self._substep_plans = {}
+        self._ideal = (self._amplifier is None and self._friction is None
+                       and self._backlash is None and self._rotor is None and not len(events))
 
     @property
     def plant(self):
@@ -234,12 +237,23 @@ class EmulatedArm:
             command = np.array(torque_command, dtype=np.float64)
         except (TypeError, ValueError):
             raise InputError('torque_command', torque_command, f'expected {n} floats') from None
-        if command.shape != (n,) or not np.all(np.isfinite(command)):
+        forces = command.tolist() if command.shape == (n,) else None
+        if forces is None or not all(map(math.isfinite, forces)):
             raise InputError('torque_command', torque_command,
                              f'expected {n} finite torques in N·m, one per joint')
-        count, dt = substep_plan(duration_s, self._max_substep_s)
+        plan = self._substep_plans.get(duration_s)
+        if plan is None:
+            plan = self._substep_plans[duration_s] = substep_plan(duration_s,
+                                                                  self._max_substep_s)
+        count, dt = plan
         plant.set_time_step(dt)
         start_time_s = plant.time_s
+        if self._ideal and count == 1:  # nothing between the command and the joints
+            plant.step_unchecked(forces)
+            self._last_applied = AppliedEffort(
+                start_time_s, float(duration_s), 1, dt, command, command.copy(),
+                command.copy(), np.zeros(n), np.zeros(n, dtype=bool))
+            return self._last_applied
         amplifier, backlash, friction = self._amplifier, self._backlash, self._friction
         rotor = self._rotor
         fast = backlash is None and friction is None and rotor is None
@@ -251,7 +265,7 @@ class EmulatedArm:
         else:
             saturated = np.zeros(n, dtype=bool)
             motor[:] = command
-        constant = command.tolist() if fast and amplifier is None else None
+        constant = forces if fast and amplifier is None else None
         events = self._events.events
         for k in range(count):
             time_s = start_time_s + k * dt

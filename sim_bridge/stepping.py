@@ -324,8 +324,11 @@ class Stepper:
         self._arm_timeout(True)
 
     def _advance(self, torque):
-        """Hold the answer to the current state for one period, then publish the next state."""
-        self._arm_timeout(False)
+        """Hold the answer to the current state for one period, then publish the next state.
+
+        The lock-step timeout timer keeps running meanwhile (one restart per
+        cycle, in :meth:`_await_command`): a callback cannot come in between.
+        """
         self.awaiting_ns = None
         limits = self._effort_limits
         limited = np.abs(torque) > limits
@@ -358,6 +361,7 @@ class Stepper:
         return True
 
     def _finish(self):
+        self._arm_timeout(False)
         self.awaiting_ns = None
         self.finished = True
         self._on_finish()

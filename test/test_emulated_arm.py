@@ -76,6 +76,28 @@ def test_ideal_devices_equal_stepping_the_plant_directly():
         assert arm.time_s == direct.time_s
 
 
+def test_the_ideal_one_substep_shortcut_equals_the_general_substep_loop():
+    """An ideal arm's one-substep apply (the bridge's 1 kHz case) matches the general loop bit for bit.
+
+    Same plant trajectory and the same AppliedEffort (commanded, motor,
+    joint and friction torques, saturation) as the loop every device takes.
+    """
+    torques = [np.array([0.5, -1.0, 2.0, 0.3]) * k for k in (1.0, -0.5, 2.0, 0.25)]
+    with Plant(SI_URDF, SI_POSE) as fast_plant, Plant(SI_URDF, SI_POSE) as loop_plant:
+        fast, loop = EmulatedArm(fast_plant), EmulatedArm(loop_plant)
+        loop._ideal = False  # the general path, as with any device on
+        for torque in torques:
+            records = fast.apply(torque, 0.001), loop.apply(torque, 0.001)
+            for name in ('commanded_torque_nm', 'motor_torque_nm', 'joint_torque_nm',
+                         'friction_torque_nm', 'saturated'):
+                first, second = (getattr(record, name) for record in records)
+                assert first.dtype == second.dtype and np.array_equal(first, second), name
+            assert (records[0].substeps, records[0].substep_s) == (1, 0.001)
+            assert np.array_equal(fast_plant.positions, loop_plant.positions)
+            assert np.array_equal(fast_plant.velocities, loop_plant.velocities)
+        assert fast.time_s == loop.time_s
+
+
 def test_saturation_and_applied_torque_are_reported():
     """A command beyond K_t·i_max is flagged per joint and the mean applied torque is limited."""
     with Plant(SI_URDF, SI_POSE) as plant:
