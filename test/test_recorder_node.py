@@ -385,3 +385,61 @@ def test_best_effort_topics_are_read_best_effort_from_reliable_publishers(tmp_pa
     qos = {topic.name: topic.offered_qos_profiles for topic in bag_info(bag_dir).topics}
     assert [p.reliability for p in qos[STATE_TOPIC]] == ['reliable']
     assert len(recorded(bag_dir)[COMMAND_TOPIC]) == COUNT
+
+
+def test_stamp_log_times_need_no_clock_and_are_the_messages_own_stamps(tmp_path):
+    """log_time:=stamp logs each stamped message at its header.stamp, holding no /clock reader.
+
+    A type without a stamp (Float64MultiArray) is logged at the latest stamp
+    seen; the recorder (use_sim_time false) subscribes nothing on /clock.
+    """
+    bag_dir = tmp_path / 'bag'
+    domain_id = DOMAINS[2]  # its other test ends with the recorder killed and reaped
+    process = start_recorder(tmp_path, domain_id, f'output_dir:={bag_dir}', 'log_time:=stamp',
+                             f'topics:=[{STATE_TOPIC}, {COMMAND_TOPIC}]')
+    try:
+        with ros_node(domain_id) as (node, executor):
+            states, commands = make_publishers(node)
+            wait_matched(node, [states, commands], process)
+            publish_batch(states, commands, range(1, COUNT + 1))
+            assert all_acked(states, commands)
+            time.sleep(1.0)  # let the graph show every subscription the recorder holds
+            clock_readers = [info for info in node.get_subscriptions_info_by_topic('/clock')
+                             if info.node_name == 'recorder']
+            process.send_signal(signal.SIGINT)
+            code, stderr = finish(process)
+    finally:
+        stop(process)
+    assert code == 0, stderr
+    assert clock_readers == []
+    logged = {STATE_TOPIC: [], COMMAND_TOPIC: []}
+    for topic, log_time, _ in read_bag(bag_dir, topics=list(logged)):
+        logged[topic].append(log_time)
+    stamps = [i * 10**9 + 1000 * i for i in range(1, COUNT + 1)]
+    assert logged[STATE_TOPIC] == stamps
+    assert len(logged[COMMAND_TOPIC]) == COUNT
+    assert set(logged[COMMAND_TOPIC]) <= set(stamps) | {0}
+
+
+def test_an_unknown_log_time_source_is_refused(tmp_path):
+    """log_time other than clock or stamp: exit 2 naming log_time, no bag written."""
+    bag_dir = tmp_path / 'bag'
+    process = start_recorder(tmp_path, DOMAINS[4], f'output_dir:={bag_dir}', 'log_time:=wall')
+    code, stderr = finish(process)
+    assert code == 2, stderr
+    assert 'log_time' in stderr and 'Traceback' not in stderr
+    assert not bag_dir.exists()
+
+
+def test_leading_stamps_are_found_in_message_definitions():
+    """Header- and Time-first types lead with a stamp (after constants); others do not."""
+    from takegaki_control.bag import message_definition
+    from takegaki_control.ros.recorder_node import leads_with_stamp
+
+    expected = {'sensor_msgs/msg/JointState': True, 'rcl_interfaces/msg/ParameterEvent': True,
+                'diagnostic_msgs/msg/DiagnosticArray': True, 'rosgraph_msgs/msg/Clock': True,
+                'geometry_msgs/msg/WrenchStamped': True, 'std_msgs/msg/Float64MultiArray': False}
+    assert {name: leads_with_stamp(message_definition(name)) for name in expected} == expected
+    assert leads_with_stamp('# a comment\nint8 FIRST=1\n\nbuiltin_interfaces/Time stamp\n')
+    assert not leads_with_stamp('int8 FIRST = 1\nfloat64 x\nstd_msgs/Header header\n')
+    assert not leads_with_stamp('')

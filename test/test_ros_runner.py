@@ -141,7 +141,8 @@ def test_run_leaves_params_logs_scenario_and_metrics(lockstep_run):
         params = yaml.safe_load(stream)
     assert set(params) == {'bridge', 'servo', 'recorder'}
     assert params['servo']['ros__parameters']['use_sim_time'] is True
-    assert params['recorder']['ros__parameters']['use_sim_time'] is True
+    recorder = params['recorder']['ros__parameters']
+    assert (recorder['use_sim_time'], recorder['log_time']) == (False, 'stamp')  # no /clock
     assert params['bridge']['ros__parameters']['publish_velocity'] is True
     for name in ('bridge', 'servo', 'recorder'):
         assert os.path.isfile(os.path.join(out, 'logs', f'{name}.log'))

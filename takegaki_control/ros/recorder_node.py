@@ -11,14 +11,18 @@ flush period. SIGINT, SIGTERM and SIGHUP finalise the bag (``metadata.yaml``)
 and exit 0. Callbacks run on rclpy's EventsExecutor when available (several
 times less CPU per message than the single-threaded executor).
 
-Log times: system time, or with ``use_sim_time`` the simulation time taken from
-the ``/clock`` messages it records (the stamp of the latest one, decoded from
+Log times (``log_time:=clock``, the default): system time, or with
+``use_sim_time`` the simulation time taken from the ``/clock`` messages it records (the stamp of the latest one, decoded from
 their CDR): the recorder holds no ``/clock`` subscription of its own (rclpy's
 time source would add one, a second message per cycle that only the recorder
 needs). Only a recorder told to use sim time without recording ``/clock``
 subscribes it for its clock. Topics listed in ``best_effort_topics`` are read
 best effort whatever is offered, so their writers never resend to the
 recorder nor wait for it (``takegaki run --realtime`` lists the per-cycle ones).
+With ``log_time:=stamp`` each message is logged at its own leading stamp
+(``header.stamp``; a type without one at the latest stamp seen), so the
+recorder needs no ``/clock`` at all: ``takegaki run`` records that way, one
+message per cycle fewer for the recorder to take.
 
 Run: ``recorder --ros-args -p output_dir:=RUN/bag`` (see ``docs/recorder.md``).
 """
@@ -73,6 +77,12 @@ PARAMETERS = ParameterTable((
                   'topics read best effort whatever the publishers offer: their writers '
                   'then never resend to the recorder nor wait for its acknowledgements',
                   apply='startup'),
+    ParameterSpec('log_time', 'string', 'clock', '',
+                  "log time of each message: 'clock', the node's clock when it arrives (sim "
+                  "time from /clock with use_sim_time); 'stamp', the message's own leading "
+                  'stamp (header.stamp), for a type without one the latest stamp seen: no '
+                  '/clock message is needed per cycle (run it with use_sim_time false)',
+                  apply='startup'),
     ParameterSpec('custom_data', 'string_array', [''], '',
                   'KEY=VALUE entries for custom_data of metadata.yaml '
                   '(as ros2 bag record --custom-data)', apply='startup'),
@@ -104,6 +114,25 @@ def clock_stamp_ns(cdr_bytes):
     sec, nanosec = layout.unpack_from(cdr_bytes, _CDR_HEADER_BYTES)
     t_ns = sec * 1_000_000_000 + nanosec
     return t_ns if t_ns >= 0 else None
+
+
+#: Field types whose value is (or begins with) a ``builtin_interfaces/Time``.
+_STAMP_TYPES = ('std_msgs/Header', 'Header', 'builtin_interfaces/Time', 'time')
+LOG_TIME_SOURCES = ('clock', 'stamp')
+
+
+def leads_with_stamp(definition):
+    """True if the first field of a ``ros2msg`` definition is a Header or a Time.
+
+    Such a message's CDR holds that time right after the encapsulation header,
+    where :func:`clock_stamp_ns` reads it.
+    """
+    for line in definition.splitlines():
+        line = line.partition('#')[0].strip()
+        if not line or '=' in line:
+            continue  # blank, comment or constant
+        return line.split()[0] in _STAMP_TYPES
+    return False
 
 
 def _message_class(type_name):
@@ -214,6 +243,9 @@ class RecorderNode(Node):
         self.discovery_period_s = values['discovery_period_s']
         self.subscription_depth = values['subscription_depth']
         custom_data = parse_custom_data(values['custom_data'])
+        self.log_time = values['log_time']
+        if self.log_time not in LOG_TIME_SOURCES:
+            raise ConfigError('log_time', self.log_time, f'expected one of {LOG_TIME_SOURCES}')
 
         self.topics = self._resolved('topics', values['topics'])
         self.best_effort_topics = set(self._resolved('best_effort_topics',
@@ -231,7 +263,8 @@ class RecorderNode(Node):
         # Sim time from the recorded /clock: rclpy's time source subscribed /clock a second
         # time (one more message per cycle, for the recorder alone); it is switched off.
         self.sim_time_from_recorded_clock = (
-            self.get_parameter('use_sim_time').value and CLOCK in self.topics)
+            self.log_time == 'clock' and self.get_parameter('use_sim_time').value
+            and CLOCK in self.topics)
         self._sim_now_ns = 0
         if self.sim_time_from_recorded_clock:
             self._time_source.ros_time_is_active = False  # destroys its /clock subscription
@@ -300,7 +333,8 @@ class RecorderNode(Node):
         qos = subscription_qos(offered, self.subscription_depth,
                                best_effort=topic in self.best_effort_topics)
         self._subscriptions_by_topic[topic] = self.create_subscription(
-            message_class, topic, self._make_callback(topic), qos, raw=True,
+            message_class, topic, self._make_callback(topic, leads_with_stamp(definition)),
+            qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self._make_incompatible_callback(topic),
                 use_default_callbacks=False))
@@ -310,12 +344,26 @@ class RecorderNode(Node):
             f'Recording {topic} [{type_name}] {qos.reliability.name.lower()}/'
             f'{qos.durability.name.lower()} ({len(publishers)} publisher(s))')
 
-    def _make_callback(self, topic):
+    def _make_callback(self, topic, stamped=False):
         write = self.writer.write
 
         # One argument: rclpy's EventsExecutor (Jazzy 7.1) fails on message-info callbacks,
         # so publish time = log time, as in rosbag2 before Jazzy.
-        if not self.sim_time_from_recorded_clock:
+        if self.log_time == 'stamp':
+            if stamped:
+                def callback(cdr_bytes):
+                    t_ns = clock_stamp_ns(cdr_bytes)
+                    if t_ns is None:
+                        t_ns = self._sim_now_ns
+                    elif t_ns > self._sim_now_ns:
+                        self._sim_now_ns = t_ns
+                    write(topic, cdr_bytes, t_ns)
+                    self._unflushed = True
+            else:
+                def callback(cdr_bytes):
+                    write(topic, cdr_bytes, self._sim_now_ns)
+                    self._unflushed = True
+        elif not self.sim_time_from_recorded_clock:
             if self.get_parameter('use_sim_time').value:
                 clock = self.get_clock()
 

@@ -147,7 +147,8 @@ def recorder_parameters(bag_dir, custom_data=None, realtime=False):
     parameter events (the servo then publishes none of them: nobody listens);
     neither mode records ``/clock`` or ``/effort_controller/commands``.
     """
-    parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': True,
+    parameters = {'output_dir': os.path.abspath(bag_dir), 'use_sim_time': False,
+                  'log_time': 'stamp',
                   'topics': list(recorded_topics(realtime))}
     if not realtime:
         parameters['subscription_depth'] = 0
