@@ -68,8 +68,9 @@ from sensor_msgs.msg import JointState
 from sim_bridge.bridge_config import BridgeConfig, PARAMETERS
 from sim_bridge.grip_wrench import GripWrenchPublisher
 from sim_bridge.stepping import CommandParser, Stepper
-from takegaki_control.errors import ConfigError, EXIT_OK, EXIT_RUNTIME_ERROR
+from takegaki_control.errors import ConfigError, EXIT_OK, EXIT_RUNTIME_ERROR, InputError
 from takegaki_control.ros import wire
+from takegaki_control.ros.joint_state_cdr import JointStateDecoder
 from takegaki_control.ros.node_runtime import (flush_publishers, GuardedParameterService,
                                                LOCKSTEP_QOS, make_executor, read_only_after_start,
                                                RELIABLE_QOS, run_node, shut_down,
@@ -153,9 +154,12 @@ class BridgeNode(Node):
                                                     output_qos)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, wire.DIAGNOSTICS,
                                                             output_qos)
+        # Raw: the commands come as CDR bytes, read without rclpy's conversion to a message.
+        self._command_decoder = JointStateDecoder(relative(wire.JOINT_COMMANDS))
         self._command_subscription = self.create_subscription(
             JointState, relative(wire.JOINT_COMMANDS), self._on_command, RELIABLE_QOS,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible))
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_incompatible),
+            raw=True)
 
         # The per-step messages, serialized once; a step writes stamp and values in place.
         n = len(self._joint_names)
@@ -322,9 +326,15 @@ class BridgeNode(Node):
             f'{self._command_subscription.topic_name}: a publisher offers incompatible QoS '
             f'(policy {event.last_policy_kind.name}); publish commands RELIABLE')
 
-    def _on_command(self, message):
-        torque, reason = self._parser.parse(message.name, message.effort)
-        self._stepper.on_command(torque, reason, wire.stamp_ns(message.header.stamp))
+    def _on_command(self, data):
+        """Take one serialized ``/joint_commands`` message (CDR bytes)."""
+        try:
+            command = self._command_decoder.decode(data)
+        except InputError as error:  # malformed: rejected (counted), answers no stamp
+            self._stepper.on_command(None, str(error), None)
+            return
+        torque, reason = self._parser.parse(command.name, command.effort)
+        self._stepper.on_command(torque, reason, wire.stamp_ns(command.stamp))
 
     # -- the stepper's outlets ------------------------------------------------------------
 

@@ -29,6 +29,7 @@ from rcl_interfaces.msg import Parameter as ParameterMessage  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from sim_bridge.bridge_config import BridgeConfig  # noqa: E402
@@ -245,11 +246,18 @@ def lockstep_params(duration_s, *extra):
 
 
 STALE_STEP = 50
+TRUNCATED_STEP = 55
 REJECTED_STEP = 60
 
 
 def tamper_stale_and_rejected(k, message, command):
-    """At STALE_STEP a huge command stamped for step k - 1 first; at REJECTED_STEP only junk."""
+    """At STALE_STEP a huge command stamped for step k - 1 first; at REJECTED_STEP only junk.
+
+    At TRUNCATED_STEP, first the command's serialization cut inside its efforts (raw bytes).
+    """
+    if k == TRUNCATED_STEP:
+        data = serialize_message(command)
+        return [data[:len(data) - 16], command]
     if k == STALE_STEP:
         stale = JointState(name=list(command.name), effort=[100.0] * len(command.name))
         stale.header.stamp.sec, stale.header.stamp.nanosec = stamp_parts((k - 1) * PERIOD_NS)
@@ -321,10 +329,26 @@ def test_rejected_command_is_counted_and_the_policy_applied(held_runs):
     """A command naming an unknown joint is rejected, counted; the policy (gravity) holds."""
     servo = held_runs[0][0]
     values = servo.last_values()
-    assert values['rejected_commands'] == '1' and values['policy_steps'] == '1'
+    assert values['rejected_commands'] == '2'  # and the truncated one of TRUNCATED_STEP
+    assert values['policy_steps'] == '1'
     assert 'no_such_joint' in values['last_rejection']
     positions = np.array(servo.positions())
     assert np.max(np.abs(positions[REJECTED_STEP:] - np.array(Q0))) < 1e-6
+
+
+def test_a_truncated_serialized_command_is_rejected_and_the_next_applied(held_runs):
+    """Bytes that are no JointState are a rejected command (counted, the reason), no crash.
+
+    They answer no state: the valid command that follows them is applied (no policy step).
+    """
+    servo = held_runs[0][0]
+    reports = [{kv.key: kv.value for kv in message.status[0].values}
+               for message in servo.diagnostics]
+    [values] = [r for r in reports if r['step'] == str(REJECTED_STEP)]  # before the junk came
+    assert values['rejected_commands'] == '1' and values['policy_steps'] == '0'
+    assert values['stale_commands'] == '1'
+    assert 'joint_commands: not a serialized sensor_msgs/JointState' in values['last_rejection']
+    assert int(values['commands_applied']) == REJECTED_STEP
 
 
 def test_potentiometer_quantisation_and_crank_topic(tmp_path):

@@ -26,6 +26,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -250,9 +251,17 @@ def test_shuffled_joint_order_and_extra_joints_map_by_name(harness, model):
 
 
 def test_bad_inputs_are_rejected_counted_and_unanswered(harness):
-    """NaN, missing or doubled joint, bad lengths, stale/reordered stamps: unanswered, counted."""
+    """NaN, missing or doubled joint, bad lengths, stale/reordered stamps: unanswered, counted.
+
+    So are bytes that are no JointState, published raw: a message cut inside its
+    velocities and one with a big-endian header (rejected, not a crash of the node).
+    """
     h = harness()
     h.step(5.0)
+    data = serialize_message(JointState(name=JOINTS, position=list(Q_A),
+                                        velocity=list(Q_DOT_A)))
+    h.state_publisher.publish(data[:len(data) - 24])  # the effort count and velocity cut
+    h.state_publisher.publish(b'\x00\x00' + data[2:])
     bad = [(5.1, np.array([0.1, math.nan, 0.2, 0.3]), Q_DOT_A, JOINTS),
            (5.2, Q_A[:3], Q_DOT_A[:3], JOINTS[:3]),
            (5.25, np.append(Q_A, 0.0), np.append(Q_DOT_A, 0.0), list(JOINTS) + [JOINTS[0]]),
@@ -268,8 +277,9 @@ def test_bad_inputs_are_rejected_counted_and_unanswered(harness):
     _, command = h.step(6.0)  # reliable and in order: the bad ones were handled before it
     assert [c.header.stamp.sec for c in h.commands] == [5, 6]
     assert command.header.stamp.nanosec == 0
-    values = h.latest_diagnostics(lambda v: v.get('rejected_inputs_total') == '6')
+    values = h.latest_diagnostics(lambda v: v.get('rejected_inputs_total') == '8')
     assert values['status_name'] == 'servo: control loop'   # '<node name>: <task>'
+    assert values['rejected.joint_states'] == '2'  # not a JointState's bytes
     assert values['rejected.position'] == '1'
     assert values['rejected.joint_states.name'] == '2'  # a missing joint, a joint twice
     assert values['rejected.joint_states.velocity'] == '1'
@@ -501,6 +511,7 @@ def test_crank_component_steps_each_state_with_the_crank_reading_of_its_stamp(ha
         message.header.stamp.sec, message.header.stamp.nanosec = int(t_s), 0
         crank.publish(message)
 
+    crank.publish(b'\x00\x01\x00\x00\x01\x00')  # truncated, raw: rejected, counted
     reading(0.0, 0.3)
     h.publish_state(1.0)
     reading(2.0, 0.5)  # another stamp: the state stays held
@@ -516,6 +527,8 @@ def test_crank_component_steps_each_state_with_the_crank_reading_of_its_stamp(ha
     stamp_s, command = h.step(2.0)  # its reading came first: answered at once
     torque, _ = expected.step(2.0, Q_A, Q_DOT_A, {'crank': 0.5})
     np.testing.assert_allclose(command.effort, torque, rtol=0.0, atol=1e-12)
+    values = h.latest_diagnostics(lambda v: 'rejected.crank/joint_states' in v)
+    assert values['rejected.crank/joint_states'] == '1' and values['rejected_inputs_total'] == '1'
 
 
 def _run_until_ready(params_file, domain_id):

@@ -18,7 +18,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -77,7 +77,7 @@ class Direct:
         message.header.stamp.sec, nanosec = divmod(int(round(t_s * 1e9)), 1_000_000_000)
         message.header.stamp.nanosec = nanosec
         count = len(self.commands)
-        self.node._on_joint_state(message)
+        self.node._on_joint_state(serialize_message(message))  # as its raw subscription takes it
         return self.commands[count:]
 
     def values(self):

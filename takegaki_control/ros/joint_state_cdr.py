@@ -1,4 +1,4 @@
-"""A serialized ``sensor_msgs/JointState`` read straight from its CDR bytes: :class:`JointStateDecoder`.
+"""A serialized ``sensor_msgs/JointState`` read from its CDR bytes: :class:`JointStateDecoder`.
 
 The servo's state and crank subscriptions and the bridge's command
 subscription take their messages raw (``create_subscription(..., raw=True)``:
@@ -136,17 +136,16 @@ class JointStateDecoder:
                 self._name_bytes = data[offset:end]
                 self._names = names
                 offset = end
-            offset += -offset & 3
+            offset += -offset & 3  # each array ends 4-aligned: no padding between them
             position, offset = _float64s(data, offset, size, 'position')
-            offset += -offset & 3
             velocity, offset = _float64s(data, offset, size, 'velocity')
-            offset += -offset & 3
             effort, _ = _float64s(data, offset, size, 'effort')
         except _Truncated as truncated:
             raise self._rejection(data, f'truncated in {truncated.part}: needs '
                                         f'{truncated.end} bytes') from None
         except struct.error:
-            raise self._rejection(data, 'truncated: the stamp, a count or a length lies past its end') from None
+            raise self._rejection(data, 'truncated: the stamp, a count or a length lies past '
+                                        'its end') from None
         except UnicodeDecodeError as error:
             raise self._rejection(data, f'a name is not UTF-8 ({error.reason})') from None
         except TypeError as error:

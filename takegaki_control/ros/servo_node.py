@@ -56,6 +56,7 @@ from takegaki_control.law.servo import FAULT_TORQUE_NOT_FINITE, Servo
 from takegaki_control.law.servo_loop import ServoLoop
 from takegaki_control.ros import wire
 from takegaki_control.ros.answer_gate import AnswerGate
+from takegaki_control.ros.joint_state_cdr import JointStateDecoder
 from takegaki_control.ros.node_runtime import (converting_callback, declare_table,
                                                GuardedParameterService, LATEST_QOS,
                                                LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
@@ -112,6 +113,9 @@ class ServoNode(Node):
         self._tuning = ServoTuning(values, self.model)
         self.joint_names = tuple(self.model.joint_names)
         self._crank_subscription = None
+        # The states come raw (CDR bytes), read without rclpy's conversion to a message.
+        self._state_decoder = JointStateDecoder(wire.relative(wire.JOINT_STATES))
+        self._crank_decoder = JointStateDecoder(wire.relative(wire.CRANK_JOINT_STATES))
 
         lockstep = values['lockstep']
         self._gate = AnswerGate(hold_until_matched=lockstep)
@@ -148,7 +152,7 @@ class ServoNode(Node):
         self._diagnostics_publisher = self.create_publisher(
             DiagnosticArray, relative(wire.DIAGNOSTICS), RELIABLE_QOS)
         self.create_subscription(JointState, relative(wire.JOINT_STATES), self._on_joint_state,
-                                 self._state_qos)
+                                 self._state_qos, raw=True)
         self.create_subscription(Float64MultiArray, relative(wire.TARGET), self._on_target,
                                  RELIABLE_QOS)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
@@ -214,7 +218,7 @@ class ServoNode(Node):
         if self._loop.needs and self._crank_subscription is None:
             self._crank_subscription = self.create_subscription(
                 JointState, wire.relative(wire.CRANK_JOINT_STATES), self._on_crank_state,
-                self._state_qos)
+                self._state_qos, raw=True)
 
     def _start_timers(self):
         if self._watchdog_timer is not None:
@@ -233,23 +237,36 @@ class ServoNode(Node):
 
     # -- the cycle -------------------------------------------------------------------------
 
-    def _on_joint_state(self, msg):
+    def _on_joint_state(self, data):
+        """Take one serialized ``/joint_states`` message (CDR bytes)."""
         started_ns = time.perf_counter_ns()
         loop = self._loop
+        state = self._decode(self._state_decoder, data)
+        if state is None:
+            return
         rejected = loop.statistics.rejected_total
-        held = loop.hold(wire.stamp_ns(msg.header.stamp), (msg, started_ns))
+        held = loop.hold(wire.stamp_ns(state.stamp), (state, started_ns))
         if loop.statistics.rejected_total != rejected:  # a held state dropped
             self._warn_rejection()
         if not held:  # else lock-step: stepped when the crank reading of its stamp comes
-            self._cycle(msg, started_ns)
+            self._cycle(state, started_ns)
 
-    def _cycle(self, msg, started_ns):
-        """Step one state, answer it and count the cycle."""
-        stamp = msg.header.stamp
+    def _decode(self, decoder, data):
+        """The fields of a serialized JointState, or None if it is malformed (counted)."""
+        try:
+            return decoder.decode(data)
+        except InputError as error:
+            self._loop.reject(error.field, str(error))
+            self._warn_rejection()
+            return None
+
+    def _cycle(self, state, started_ns):
+        """Step one state (:class:`~takegaki_control.ros.joint_state_cdr.JointStateFields`)."""
+        stamp = state.stamp
         stamp_ns = wire.stamp_ns(stamp)
         loop = self._loop
-        result = loop.step(wire.stamp_s(stamp), stamp_ns, msg.name, msg.position, msg.velocity,
-                           self.get_clock().now().nanoseconds)
+        result = loop.step(wire.stamp_s(stamp), stamp_ns, list(state.name), state.position,
+                           state.velocity, self.get_clock().now().nanoseconds)
         if result is None:
             self._warn_rejection()
             return
@@ -308,7 +325,8 @@ class ServoNode(Node):
         publisher = self._adaptive_publisher
         if (record.adaptive is not None and publisher is not None
                 and publisher.get_subscription_count()):
-            self._adaptive.header.stamp = stamp
+            header_stamp = self._adaptive.header.stamp
+            header_stamp.sec, header_stamp.nanosec = stamp.sec, stamp.nanosec
             wire.adaptive_gain_values(record.adaptive, out=self._adaptive_values)
             publisher.publish(self._adaptive)
 
@@ -330,9 +348,12 @@ class ServoNode(Node):
         self.get_logger().warning(f'rejected input: {self._loop.last_rejection}',
                                   throttle_duration_sec=1.0)
 
-    def _on_crank_state(self, msg):
+    def _on_crank_state(self, data):
         loop = self._loop
-        if not loop.crank_reading(msg.name, msg.position, wire.stamp_ns(msg.header.stamp)):
+        reading = self._decode(self._crank_decoder, data)
+        if reading is None:
+            return
+        if not loop.crank_reading(reading.name, reading.position, wire.stamp_ns(reading.stamp)):
             self._warn_rejection()
         elif loop.released is not None:  # the held state of this stamp: step it now
             self._cycle(*loop.released)
