@@ -6,10 +6,16 @@ measurement.
 
 (a) the servo node (``config/params/cacs_si.yaml``, real time) built in a
     private context; ``_on_joint_state`` is called directly with S.I states
-    (positions swaying), so a cycle is: the stamp checks, ``Servo.step``, the
-    answer and the message budget. Once with no reader, once with readers of
-    ``/servo/task_state``, ``/servo/reference`` and
-    ``/effort_controller/commands`` (a second, unspun context);
+    (positions swaying) as its raw subscription delivers them, CDR bytes
+    (written into one serialized template per call, as the bridge publishes),
+    so a cycle is: reading the bytes
+    (:class:`~takegaki_control.ros.joint_state_cdr.JointStateDecoder`), the
+    stamp checks, ``Servo.step``, the answer and the message budget. Once with
+    no reader, once with readers of ``/servo/task_state``, ``/servo/reference``
+    and ``/effort_controller/commands`` (a second, unspun context). For
+    comparison with a typed subscription (whose callback got a message rclpy
+    had already converted): rclpy's ``deserialize_message`` of the same state,
+    what that conversion costs, and the decoder alone;
 (b) the bridge node with fig6_5's parameters: ``_publish_state`` (read the
     sensors, publish ``/clock`` and ``/joint_states``), no reader.
 
@@ -89,18 +95,18 @@ def servo_callback(count, repeat, readers):
                 if time.monotonic() > deadline:
                     raise RuntimeError('the readers never matched')
                 time.sleep(0.05)
-        message = JointState(name=['joint1', 'joint2', 'joint3', 'joint4'])
+        message = _state_template()
+        position, velocity = message.views['position'], message.views['velocity']
         index = [0]
 
         def cycle():
             k = index[0]
             index[0] += 1
-            message.header.stamp.sec, message.header.stamp.nanosec = divmod(
-                1_000_000_000 + k * 1_000_000, 1_000_000_000)
+            message.set_stamp(*divmod(1_000_000_000 + k * 1_000_000, 1_000_000_000))
             sway = 0.01 * math.sin(k * 1e-3)
-            message.position = [q + sway for q in START_POSITIONS]
-            message.velocity = [0.01] * 4
-            node._on_joint_state(message)
+            position[:] = [q + sway for q in START_POSITIONS]
+            velocity[:] = 0.01
+            node._on_joint_state(message.data())
 
         return _windows(cycle, count, repeat)
     finally:
@@ -108,6 +114,24 @@ def servo_callback(count, repeat, readers):
         reader.destroy_node()
         context.try_shutdown()
         reader_context.try_shutdown()
+
+
+def _state_template():
+    """The 4-joint S.I state (position, velocity) serialized once, writable in place."""
+    from takegaki_control.ros.serialized_message import SerializedMessage
+    return SerializedMessage(JointState(name=['joint1', 'joint2', 'joint3', 'joint4'],
+                                        position=list(START_POSITIONS), velocity=[0.01] * 4),
+                             ('position', 'velocity'))
+
+
+def state_reading(count, repeat):
+    """CPU us per read of the serialized state: rclpy's deserialize_message, the decoder."""
+    from rclpy.serialization import deserialize_message
+    from takegaki_control.ros.joint_state_cdr import JointStateDecoder
+    data = _state_template().data()
+    decoder = JointStateDecoder()
+    return (_windows(lambda: deserialize_message(data, JointState), count, repeat),
+            _windows(lambda: decoder.decode(data), count, repeat))
 
 
 def bridge_publish(count, repeat):
@@ -128,7 +152,7 @@ def bridge_publish(count, repeat):
 
 
 def main(args=None):
-    """Run (a) and (b) and print the CPU time per call; return 0."""
+    """Run (a), the state reads, and (b); print the CPU time per call; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--count', type=int, default=4000, help='calls per window')
     parser.add_argument('--repeat', type=int, default=5, help='windows')
@@ -138,6 +162,10 @@ def main(args=None):
     for label, readers in (('servo state callback, no reader', False),
                            ('servo state callback, monitoring readers', True)):
         low, median = servo_callback(arguments.count, arguments.repeat, readers)
+        print(f'  {label:<44} {low:7.1f} {median:7.1f}')
+    typed, raw = state_reading(arguments.count, arguments.repeat)
+    for label, (low, median) in (('state read: rclpy deserialize_message', typed),
+                                 ('state read: JointStateDecoder.decode', raw)):
         print(f'  {label:<44} {low:7.1f} {median:7.1f}')
     low, median = bridge_publish(arguments.count, arguments.repeat)
     print(f'  {"bridge _publish_state (/clock, /joint_states)":<44} {low:7.1f} {median:7.1f}')
