@@ -10,6 +10,7 @@ import math
 import os
 import time
 
+from builtin_interfaces.msg import Time
 from conftest import domain_range, SI_URDF
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -298,3 +299,23 @@ def test_a_w_set_through_the_node_is_validated_once(direct, monkeypatch):
     assert result.successful, result.reason
     assert counts == {'check(W)': 1, 'ServoConfig.from_dict': 1}
     np.testing.assert_array_equal(h.node.servo.gains.W, np.diag([40.0] * 4))
+
+
+def test_adaptive_gains_are_published_with_the_stamp_of_the_state(direct):
+    """With adaptation and a reader, /servo/adaptive_gains carries the (raw) state's stamp.
+
+    The stamp stays a builtin_interfaces/Time (rclpy checks no field types by default).
+    """
+    h = direct(dict(BASE, servo_system='cartesian', W=[30.0] * 3, Q2=[1.0] * 3,
+                    target=[0.3, 0.2, -0.6], adaptive_enabled=True, K1=[15.0, 15.0, 15.0],
+                    K2=[20.0, 20.0, 20.0], K3=[-1.0, -1.0, -1.0], gamma=[30.0, 30.0, 20.0, 1.0],
+                    alpha=10.0, beta=10.0))
+    published = []
+    publisher = h.node._adaptive_publisher
+    publisher.get_subscription_count = lambda: 1
+    publisher.publish = published.append
+    h.state(2.5)
+    [message] = published
+    assert isinstance(message.header.stamp, Time)
+    assert (message.header.stamp.sec, message.header.stamp.nanosec) == (2, 500_000_000)
+    assert len(message.name) == len(message.position) == 3 * 9 + 3
