@@ -10,6 +10,7 @@ import math
 import os
 import time
 
+from builtin_interfaces.msg import Time
 from conftest import domain_range, SI_URDF
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
@@ -18,7 +19,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -77,7 +78,7 @@ class Direct:
         message.header.stamp.sec, nanosec = divmod(int(round(t_s * 1e9)), 1_000_000_000)
         message.header.stamp.nanosec = nanosec
         count = len(self.commands)
-        self.node._on_joint_state(message)
+        self.node._on_joint_state(serialize_message(message))  # as its raw subscription takes it
         return self.commands[count:]
 
     def values(self):
@@ -298,3 +299,23 @@ def test_a_w_set_through_the_node_is_validated_once(direct, monkeypatch):
     assert result.successful, result.reason
     assert counts == {'check(W)': 1, 'ServoConfig.from_dict': 1}
     np.testing.assert_array_equal(h.node.servo.gains.W, np.diag([40.0] * 4))
+
+
+def test_adaptive_gains_are_published_with_the_stamp_of_the_state(direct):
+    """With adaptation and a reader, /servo/adaptive_gains carries the (raw) state's stamp.
+
+    The stamp stays a builtin_interfaces/Time (rclpy checks no field types by default).
+    """
+    h = direct(dict(BASE, servo_system='cartesian', W=[30.0] * 3, Q2=[1.0] * 3,
+                    target=[0.3, 0.2, -0.6], adaptive_enabled=True, K1=[15.0, 15.0, 15.0],
+                    K2=[20.0, 20.0, 20.0], K3=[-1.0, -1.0, -1.0], gamma=[30.0, 30.0, 20.0, 1.0],
+                    alpha=10.0, beta=10.0))
+    published = []
+    publisher = h.node._adaptive_publisher
+    publisher.get_subscription_count = lambda: 1
+    publisher.publish = published.append
+    h.state(2.5)
+    [message] = published
+    assert isinstance(message.header.stamp, Time)
+    assert (message.header.stamp.sec, message.header.stamp.nanosec) == (2, 500_000_000)
+    assert len(message.name) == len(message.position) == 3 * 9 + 3
