@@ -155,11 +155,12 @@ def bridge_publish(count, repeat):
 
 
 def bridge_command(count, repeat):
-    """(c): CPU us per lock-step ``_on_command``: take the answer, integrate, publish the next state."""
+    """(c): CPU us per lock-step ``_on_command``: take the answer, step, publish the next state."""
     from sim_bridge.bridge_node import BridgeNode
     from takegaki_control.runners.ros_parameters import bridge_parameters
-    from takegaki_control.runners.scenario import Scenario
     from takegaki_control.ros import wire
+    from takegaki_control.ros.serialized_message import SerializedMessage
+    from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
     values = dict(bridge_parameters(scenario), duration_s=0.0, start_delay_s=0.0)
     context = _context(BRIDGE_DOMAIN_ID)
@@ -168,14 +169,13 @@ def bridge_command(count, repeat):
     try:
         node._start_conditions = lambda: None  # no servo here: start at once
         node._try_start()
-        message = JointState(name=list(node._plant.joint_names))
-        hold = node._plant.gravity_torque().tolist()
+        hold = node._plant.gravity_torque()
+        command = SerializedMessage(JointState(name=list(node._plant.joint_names),
+                                               effort=hold.tolist()), ('effort',))
 
-        def cycle():
-            sec, nanosec = wire.stamp_parts(node._stepper.awaiting_ns)
-            message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
-            message.effort = hold
-            node._on_command(message)
+        def cycle():  # the command as its raw subscription delivers it: CDR bytes
+            command.set_stamp(*wire.stamp_parts(node._stepper.awaiting_ns))
+            node._on_command(command.data())
 
         return _windows(cycle, count, repeat)
     finally:
