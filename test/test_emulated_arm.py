@@ -77,7 +77,7 @@ def test_ideal_devices_equal_stepping_the_plant_directly():
 
 
 def test_the_ideal_one_substep_shortcut_equals_the_general_substep_loop():
-    """An ideal arm's one-substep apply (the bridge's 1 kHz case) matches the general loop bit for bit.
+    """An ideal arm's one-substep apply (the bridge at 1 kHz) equals the general loop bit for bit.
 
     Same plant trajectory and the same AppliedEffort (commanded, motor,
     joint and friction torques, saturation) as the loop every device takes.

@@ -262,3 +262,19 @@ def test_declare_table_takes_values_typed_otherwise_in_the_declared_type():
         assert error.value.field == 'period_s'
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_start_up_objects_are_frozen_out_of_the_collectors_reach():
+    """freeze_start_up_objects collects, then freezes all that is alive: collections skip it."""
+    import gc
+
+    from takegaki_control.ros.node_runtime import freeze_start_up_objects
+
+    kept = [[index] for index in range(1000)]  # objects start-up left alive
+    try:
+        frozen = freeze_start_up_objects()
+        assert frozen == gc.get_freeze_count() >= len(kept)
+        collected_ids = {id(item) for item in gc.get_objects()}  # what a collection scans
+        assert gc.is_tracked(kept[0]) and not any(id(item) in collected_ids for item in kept)
+    finally:
+        gc.unfreeze()

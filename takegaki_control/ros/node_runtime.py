@@ -5,6 +5,7 @@
 process with exit status 2 and a one-line reason, a stop signal with 0.
 """
 
+import gc
 import os
 import re
 import signal
@@ -444,6 +445,26 @@ def one_line(error):
     return ' '.join(text.split())
 
 
+def freeze_start_up_objects():
+    """Put what start-up built out of the cyclic garbage collector's reach (``gc.freeze``).
+
+    A node process holds a few hundred thousand objects once it runs (rclpy,
+    numpy, numba's compiler, the model, PyBullet's bindings); every full
+    collection of the cyclic collector traversed all of them: tens of
+    milliseconds in the middle of a cycle, a few times a minute at 1 kHz
+    (the samples a cycle keeps, e.g. latency windows and bag chunks, push
+    objects through the generations). Frozen, they are never traversed again;
+    reference counting still frees everything, and the collector still runs
+    on what the running node allocates.
+
+    Returns:
+        int: How many objects were frozen.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
+
+
 def run_node(name, make_node, spin, args=None, signal_names=('SIGINT', 'SIGTERM'),
              config_errors=()):
     """Start a node process and run it: the whole of a node's ``main()``.
@@ -452,7 +473,8 @@ def run_node(name, make_node, spin, args=None, signal_names=('SIGINT', 'SIGTERM'
     ``ROS_DOMAIN_ID``, the ``--params-file`` arguments, rclpy's own argument
     parsing and the node's construction are checked in that order; the first
     failure is logged as ``not starting: <reason>`` on one line and gives
-    :data:`EXIT_CONFIG_ERROR`, with no traceback.
+    :data:`EXIT_CONFIG_ERROR`, with no traceback. The objects of a started node
+    are then frozen (:func:`freeze_start_up_objects`) before it spins.
 
     Args:
         name: Logger name for start-up errors (the node's name).
@@ -492,6 +514,7 @@ def run_node(name, make_node, spin, args=None, signal_names=('SIGINT', 'SIGTERM'
     except BaseException:
         rclpy.try_shutdown()
         raise
+    freeze_start_up_objects()
     try:
         return spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
