@@ -15,10 +15,11 @@ Log times (``log_time:=clock``, the default): system time, or with
 ``use_sim_time`` the simulation time taken from the ``/clock`` messages it
 records (the stamp of the latest one, decoded from their CDR): the recorder
 holds no ``/clock`` subscription of its own (rclpy's time source would add
-one, a second message per cycle that only the recorder needs). Only a recorder told to use sim time without recording ``/clock``
-subscribes it for its clock. Topics listed in ``best_effort_topics`` are read
-best effort whatever is offered, so their writers never resend to the
-recorder nor wait for it (``takegaki run --realtime`` lists the per-cycle ones).
+one, a second message per cycle that only the recorder needs). Only a
+recorder told to use sim time without recording ``/clock`` subscribes it for
+its clock. Topics listed in ``best_effort_topics`` are read best effort
+whatever is offered, so their writers never resend to the recorder nor wait
+for it (``takegaki run --realtime`` lists the per-cycle ones).
 With ``log_time:=stamp`` each message is logged at its own leading stamp
 (``header.stamp``; a type without one at the latest stamp seen), so the
 recorder needs no ``/clock`` at all: ``takegaki run`` records that way, one
