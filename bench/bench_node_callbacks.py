@@ -29,6 +29,7 @@ Run: ``.venv/bin/python bench/bench_node_callbacks.py [--count 4000] [--repeat 5
 """
 
 import argparse
+import contextlib
 import gc
 import math
 import os
@@ -137,36 +138,36 @@ def state_reading(count, repeat):
             _windows(lambda: decoder.decode(data), count, repeat))
 
 
-def bridge_publish(count, repeat):
-    """(b): CPU us per ``_publish_state`` of the bridge with fig6_5's parameters."""
+@contextlib.contextmanager
+def _bridge_node(**overrides):
+    """The bridge node with fig6_5's parameters (and ``overrides``), in a private context."""
     from sim_bridge.bridge_node import BridgeNode
     from takegaki_control.runners.ros_parameters import bridge_parameters
     from takegaki_control.runners.scenario import Scenario
     scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
+    values = dict(bridge_parameters(scenario), **overrides)
     context = _context(BRIDGE_DOMAIN_ID)
     node = BridgeNode(context=context, parameter_overrides=[
-        Parameter(name, value=value) for name, value in bridge_parameters(scenario).items()])
+        Parameter(name, value=value) for name, value in values.items()])
     try:
-        return _windows(node._publish_state, count, repeat)
+        yield node
     finally:
         node.close()
         node.destroy_node()
         context.try_shutdown()
 
 
+def bridge_publish(count, repeat):
+    """(b): CPU us per ``_publish_state`` of the bridge with fig6_5's parameters."""
+    with _bridge_node() as node:
+        return _windows(node._publish_state, count, repeat)
+
+
 def bridge_command(count, repeat):
     """(c): CPU us per lock-step ``_on_command``: take the answer, step, publish the next state."""
-    from sim_bridge.bridge_node import BridgeNode
-    from takegaki_control.runners.ros_parameters import bridge_parameters
     from takegaki_control.ros import wire
     from takegaki_control.ros.serialized_message import SerializedMessage
-    from takegaki_control.runners.scenario import Scenario
-    scenario = Scenario.from_file(os.path.join(ROOT, 'config', 'scenarios', 'fig6_5.yaml'))
-    values = dict(bridge_parameters(scenario), duration_s=0.0, start_delay_s=0.0)
-    context = _context(BRIDGE_DOMAIN_ID)
-    node = BridgeNode(context=context, parameter_overrides=[
-        Parameter(name, value=value) for name, value in values.items()])
-    try:
+    with _bridge_node(duration_s=0.0, start_delay_s=0.0) as node:
         node._start_conditions = lambda: None  # no servo here: start at once
         node._try_start()
         hold = node._plant.gravity_torque()
@@ -178,10 +179,6 @@ def bridge_command(count, repeat):
             node._on_command(command.data())
 
         return _windows(cycle, count, repeat)
-    finally:
-        node.close()
-        node.destroy_node()
-        context.try_shutdown()
 
 
 def main(args=None):

@@ -307,16 +307,7 @@ def test_amplifier_saturation_is_flagged():
 
 def test_crank_scenario_records_the_crank_angle():
     """A crank at the hand, measured-crank servo and carrot reference: the crank turns."""
-    scenario = _scenario(
-        duration_s=1.0,
-        arm={'initial_positions': [0.0, -0.7, 1.5, 1.57]},
-        crank={'radius_m': 0.175, 'initial_angle_rad': math.pi},
-        servo={'system': [{'name': 'crank', 'type': 'measured_crank', 'radius_m': 1.0}, 'z',
-                          THETA4],
-               'gains': {'W': [3, 100, 3], 'Q2': [1, 50, 3], 'Q1': 0.5},
-               'reference': {'kind': 'crank_carrot', 'delta': [1.0, 0.0, 0.0],
-                             'angle_index': 0, 'lead_rad': 0.1}})
-    series = run_inprocess(scenario).series
+    series = run_inprocess(_crank_scenario()).series
     np.testing.assert_array_equal(series['crank_angle'], series['y'][:, 0])
     assert series['crank_angle'][-1] - series['crank_angle'][0] > 0.1
     hand = series['hand_position']
