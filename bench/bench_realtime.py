@@ -1,6 +1,7 @@
-"""Benchmark: the whole runtime in real time (bridge + servo + recorder) against an echo, same run.
+"""Benchmark: the whole runtime (bridge + servo + recorder) against an echo, same run.
 
-Each peer is a real-time run at ``--rate-hz`` for ``--seconds`` of wall time,
+Each peer is a real-time run at ``--rate-hz`` for ``--seconds`` of wall time
+(with ``--lockstep``: a lock-step run of ``--seconds`` of simulated time),
 one after the other, each in a worker process of its own:
 
 (a) ``echo``: the bridge with ``bench/echo_node.py`` answering its states
@@ -24,11 +25,17 @@ busy-looping processes for the whole round (the issue's "one more busy
 process"). Goal (issue 12): at 1 kHz over 60 s with bridge + servo +
 recorder, p99 < 1 ms and < 0.1 % missed steps.
 
+With ``--lockstep`` the figure is the speed: simulated over wall time of
+the bridge's stepping (its last ``/diagnostics``: ``sim_time_s`` /
+``wall_time_s``, as ``metrics.json``'s ``ros.real_time_factor``), the CPU
+per step of each node, and each run's speed over the echo's. Goal (issue
+12): fig6_5 in lock-step at 1 kHz at least 1.5 x real time.
+
 Every DDS process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, on
 domains 96-98; run it inside ``/work/tools/isolated`` on a shared machine.
 
 Run: ``.venv/bin/python bench/bench_realtime.py [--seconds 60] [--rate-hz 1000]
-[--scenario fig6_5.yaml] [--against DIR] [--repeat 1] [--busy 0]``
+[--scenario fig6_5.yaml] [--against DIR] [--repeat 1] [--busy 0] [--lockstep]``
 """
 
 import argparse
@@ -137,13 +144,15 @@ def bridge_figures(bag_dir, rate_hz):
                 latency_us[int(step)] = float(value)
             last = values
     steps = int(last.get('step', 0))
+    wall_s, sim_s = float(last.get('wall_time_s', 'nan')), float(last.get('sim_time_s', 'nan'))
     samples = np.array(sorted(latency_us.values())) / 1e3
     figures = {'steps': steps, 'answered_samples': len(latency_us),
                'answered_fraction': len(latency_us) / (steps + 1) if steps else math.nan,
                'missed_steps': int(last.get('missed_cycles', 0)),
                'late_commands': int(last.get('late_commands', 0)),
                'lag_s': float(last.get('sim_lag_s', 'nan')),
-               'rate_hz': rate_hz}
+               'rate_hz': rate_hz,
+               'real_time_factor': sim_s / wall_s if wall_s > 0 else math.nan}
     figures['missed_fraction'] = figures['missed_steps'] / steps if steps else math.nan
     figures['late_fraction'] = figures['late_commands'] / steps if steps else math.nan
     if samples.size:
@@ -157,7 +166,7 @@ def bridge_figures(bag_dir, rate_hz):
 
 # -- workers (one process per peer, importing the tree it measures) -------------------------
 
-def _scenario(tree, name, seconds, rate_hz):
+def _scenario(name, seconds, rate_hz):
     from takegaki_control.resources import resolve_path
     from takegaki_control.runners.scenario import Scenario
     path = resolve_path(name, 'scenarios', field='scenario')
@@ -166,38 +175,39 @@ def _scenario(tree, name, seconds, rate_hz):
 
 
 def worker_runtime(arguments):
-    """Peer (b)/(c): ``run_ros(realtime=True)`` of the tree on ``sys.path[0]``."""
+    """Peer (b)/(c): ``run_ros`` of the tree on ``sys.path[0]``."""
     from takegaki_control.runners.ros_runner import run_ros
-    scenario = _scenario(arguments.tree, arguments.scenario, arguments.seconds,
-                         arguments.rate_hz)
-    run_ros(scenario, arguments.out, realtime=True, domain_id=arguments.domain)
+    scenario = _scenario(arguments.scenario, arguments.seconds, arguments.rate_hz)
+    run_ros(scenario, arguments.out, realtime=not arguments.lockstep,
+            domain_id=arguments.domain)
 
 
 def worker_echo(arguments):
     """Peer (a): bridge + echo + a recorder of ``/diagnostics`` (this tree's nodes)."""
     from takegaki_control.runners import processes
     from takegaki_control.runners.ros_parameters import node_parameters, write_params_file
-    scenario = _scenario(arguments.tree, arguments.scenario, arguments.seconds,
-                         arguments.rate_hz)
+    scenario = _scenario(arguments.scenario, arguments.seconds, arguments.rate_hz)
     out = arguments.out
     os.makedirs(os.path.join(out, 'logs'), exist_ok=True)
-    parameters = node_parameters(scenario, os.path.join(out, 'bag'), realtime=True)
+    realtime = not arguments.lockstep
+    parameters = node_parameters(scenario, os.path.join(out, 'bag'), realtime=realtime)
     parameters['bridge']['wait_for_subscribers'] = 1
     parameters['recorder']['topics'] = ['/diagnostics']
     params_path = write_params_file(os.path.join(out, 'params.yaml'), parameters)
     profile = processes.write_fastdds_profile(os.path.join(out, 'fastdds.xml'))
     environment = processes.node_environment(arguments.domain, fastdds_profile=profile)
     commands = {'recorder': processes.node_command('recorder'),
-                'echo': [sys.executable, os.path.join(ROOT, 'bench', 'echo_node.py')],
+                'echo': [sys.executable, os.path.join(ROOT, 'bench', 'echo_node.py')]
+                + ([] if realtime else ['--lockstep']),
                 'bridge': processes.node_command('bridge')}
     nodes = {}
     try:
         for name in ('recorder', 'echo', 'bridge'):
-            niceness = processes_niceness(name)
+            niceness = processes_niceness(name) if realtime else 0
             nodes[name] = processes.NodeProcess(
                 name, commands[name], params_path, environment,
                 os.path.join(out, 'logs', f'{name}.log'), niceness=niceness)
-        code = nodes['bridge'].wait(60.0 + 2 * arguments.seconds)
+        code = nodes['bridge'].wait(60.0 + (2 if realtime else 20) * arguments.seconds)
         if code != 0:
             raise nodes['bridge'].error(f'exited with status {code}')
         time.sleep(0.5)
@@ -220,6 +230,8 @@ def run_worker(kind, tree, out, domain, arguments):
     command = [sys.executable, os.path.abspath(__file__), '--worker', kind, '--tree', tree,
                '--out', out, '--domain', str(domain), '--seconds', str(arguments.seconds),
                '--rate-hz', str(arguments.rate_hz), '--scenario', arguments.scenario]
+    if arguments.lockstep:
+        command.append('--lockstep')
     sampler = CpuSampler(out, os.path.join(out, 'logs', 'bridge.log'))
     sampler.start()
     environment = dict(os.environ, PYTHONPATH=os.pathsep.join(
@@ -259,6 +271,29 @@ def report_peer(label, figures):
           f'CPU (cores) {cpu}')
 
 
+def report_lockstep_peer(label, figures):
+    """Print one lock-step peer's line: speed and CPU per step."""
+    if 'error' in figures:
+        print(f'  {label:>10}: {figures["error"]}')
+        return
+    factor = figures['real_time_factor']
+    rate = factor * figures['rate_hz']
+    cpu = ', '.join(f'{role} {cores:.2f} ({1e6 * cores / rate:.0f} us/step)'
+                    for role, cores in sorted(figures['cpu'].items()))
+    print(f'  {label:>10}: {factor:.3f} x real time ({rate:.0f} steps/s, '
+          f'{figures["steps"] + 1} states, answered {100 * figures["answered_fraction"]:.2f} %); '
+          f'CPU (cores) {cpu}')
+
+
+def report_lockstep_ratio(label, figures, echo):
+    """Print a lock-step peer's speed over the echo's, and the issue 12 goal verdict."""
+    if 'error' in figures or 'error' in echo:
+        return
+    factor = figures['real_time_factor']
+    print(f'  {label:>10} / echo: speed x{_ratio(factor, echo["real_time_factor"]):.2f}; '
+          f'goal (>= 1.5 x real time): {"met" if factor >= 1.5 else "NOT met"}')
+
+
 def report_ratios(label, figures, echo):
     """Print a peer's ratios to the echo of the same round."""
     if 'error' in figures or 'error' in echo:
@@ -291,6 +326,8 @@ def main(args=None):
     parser.add_argument('--repeat', type=int, default=1, help='rounds')
     parser.add_argument('--busy', type=int, default=0,
                         help='busy-looping processes running through each round')
+    parser.add_argument('--lockstep', action='store_true',
+                        help='lock-step runs of --seconds simulated time: the speed')
     parser.add_argument('--json', default=None, help='also write the figures to this file')
     parser.add_argument('--worker', choices=('echo', 'runtime'), help=argparse.SUPPRESS)
     parser.add_argument('--tree', default=ROOT, help=argparse.SUPPRESS)
@@ -305,7 +342,8 @@ def main(args=None):
     if arguments.against:
         peers.append(('against', os.path.abspath(arguments.against)))
     work = tempfile.mkdtemp(prefix='bench_realtime_')
-    print(f'bench_realtime: {arguments.scenario} in real time at {arguments.rate_hz:g} Hz for '
+    mode = 'lock-step' if arguments.lockstep else 'real time'
+    print(f'bench_realtime: {arguments.scenario} in {mode} at {arguments.rate_hz:g} Hz for '
           f'{arguments.seconds:g} s per run, {os.cpu_count()} CPUs, {arguments.busy} busy '
           f'process(es), load {os.getloadavg()[0]:.1f}; runtime = {ROOT}'
           + (f', against = {peers[-1][1]}' if arguments.against else '') + f'; output {work}',
@@ -326,11 +364,13 @@ def main(args=None):
                 process.wait()
         print(f'round {index + 1}:')
         for label, _ in peers:
-            report_peer(label, results[label])
+            (report_lockstep_peer if arguments.lockstep else report_peer)(label, results[label])
         for label, _ in peers[1:]:
-            report_ratios(label, results[label], results['echo'])
-        for label, _ in peers[1:]:
-            report_goal(label, results[label])
+            if arguments.lockstep:
+                report_lockstep_ratio(label, results[label], results['echo'])
+            else:
+                report_ratios(label, results[label], results['echo'])
+                report_goal(label, results[label])
         rounds.append(results)
     if arguments.json:
         with open(arguments.json, 'w') as stream:

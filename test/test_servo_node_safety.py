@@ -23,7 +23,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from takegaki_control import RobotModel
+from takegaki_control import ConfigError, RobotModel
 from takegaki_control.ros.node_runtime import RELIABLE_QOS
 from takegaki_control.ros.servo_node import ServoNode
 
@@ -153,6 +153,61 @@ def test_use_sim_time_is_refused_mid_run_like_the_read_only_parameters(direct):
     assert not lockstep.successful and 'read-only' in lockstep.reason
     assert h.node.get_parameter('use_sim_time').value is False
     assert not h.node.get_clock().ros_time_is_active
+
+
+LOCKSTEP_SIM_TIME = dict(BASE, lockstep=True, use_sim_time=True)
+
+
+def _lockstep(direct, parameters):
+    """A lock-step Direct node that answers at once (its command writer counts as matched)."""
+    h = direct(parameters)
+    h.node._command_matched = lambda: True
+    return h
+
+
+@pytest.mark.parametrize('from_states', [True, False])
+def test_clock_from_states_sets_the_node_clock_to_each_state_stamp(direct, from_states):
+    """clock_from_states: no /clock reader, and each state's stamp becomes the node clock.
+
+    Without it the same node reads /clock, and a state leaves its clock alone.
+    """
+    h = _lockstep(direct, dict(LOCKSTEP_SIM_TIME, clock_from_states=from_states))
+    topics = [subscription.topic_name for subscription in h.node.subscriptions]
+    assert ('/clock' in topics) is not from_states
+    clock = h.node.get_clock()
+    assert clock.ros_time_is_active
+    for t_ns in (500_000_000, 501_000_000):  # within max_stamp_lead_s of a clock at 0
+        [(stamp_ns, _)] = h.state(t_ns * 1e-9)
+        assert stamp_ns == t_ns
+        assert clock.now().nanoseconds == (t_ns if from_states else 0)
+
+
+def test_clock_from_states_advances_on_rejected_states_so_the_watchdog_trips(direct, model):
+    """Rejected states still set the clock: their age trips the watchdog to u = g(x_last)."""
+    h = _lockstep(direct, dict(LOCKSTEP_SIM_TIME, clock_from_states=True,
+                               watchdog_timeout_s=0.5))
+    h.state(1.0)
+    h.node._check_watchdog()
+    assert h.node.watchdog_state() == 'ok'
+    assert h.state(1.6, [0.1, 1e308, 0.2, 0.3]) == []  # implausible: rejected, unanswered
+    assert h.node.get_clock().now().nanoseconds == 1_600_000_000
+    h.node._check_watchdog()
+    assert h.node.watchdog_state() == 'tripped'
+    stamp_ns, effort = h.commands[-1]
+    assert stamp_ns == 1_600_000_000  # the last valid stamp plus the clock's 0.6 s since
+    np.testing.assert_allclose(effort, model.gravity(np.array(Q_A)), rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('overrides', [{'lockstep': False}, {'use_sim_time': False}])
+def test_clock_from_states_is_refused_without_lockstep_and_sim_time(context, overrides):
+    """clock_from_states needs both: anything else is a start-up error naming it."""
+    parameters = dict(LOCKSTEP_SIM_TIME, clock_from_states=True, **overrides)
+    with pytest.raises(ConfigError) as error:
+        ServoNode(node_name='servo_refused', context=context, start_parameter_services=False,
+                  parameter_overrides=[Parameter(name, value=value)
+                                       for name, value in parameters.items()])
+    assert error.value.field == 'clock_from_states'
+    assert 'lockstep:=true and use_sim_time:=true' in str(error.value)
 
 
 def test_one_future_stamp_does_not_blind_the_servo(direct):

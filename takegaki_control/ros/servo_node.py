@@ -49,9 +49,10 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from takegaki_control.errors import InputError, TakegakiError
+from takegaki_control.errors import ConfigError, InputError, TakegakiError
 from takegaki_control.law.servo import FAULT_TORQUE_NOT_FINITE, Servo
 from takegaki_control.law.servo_loop import ServoLoop
 from takegaki_control.ros import wire
@@ -113,6 +114,9 @@ class ServoNode(Node):
         self._tuning = ServoTuning(values, self.model)
         self.joint_names = tuple(self.model.joint_names)
         self._crank_subscription = None
+        self._clock_from_states = values['clock_from_states']
+        if self._clock_from_states:
+            self._take_clock_from_states(values['lockstep'])
         # The states come raw (CDR bytes), read without rclpy's conversion to a message.
         self._state_decoder = JointStateDecoder(wire.relative(wire.JOINT_STATES))
         self._crank_decoder = JointStateDecoder(wire.relative(wire.CRANK_JOINT_STATES))
@@ -220,6 +224,14 @@ class ServoNode(Node):
                 JointState, wire.relative(wire.CRANK_JOINT_STATES), self._on_crank_state,
                 self._state_qos, raw=True)
 
+    def _take_clock_from_states(self, lockstep):
+        """Drop the time source's ``/clock`` reader: :meth:`_on_joint_state` sets the clock."""
+        if not (lockstep and self.get_parameter('use_sim_time').value):
+            raise ConfigError('clock_from_states', True,
+                              'needs lockstep:=true and use_sim_time:=true (a lock-step '
+                              'bridge stamps each state with the sim time of its /clock)')
+        self._time_source.detach_node()  # destroys its /clock subscription
+
     def _start_timers(self):
         if self._watchdog_timer is not None:
             self.destroy_timer(self._watchdog_timer)
@@ -244,8 +256,12 @@ class ServoNode(Node):
         state = self._decode(self._state_decoder, data)
         if state is None:
             return
+        stamp_ns = wire.stamp_ns(state.stamp)
+        if self._clock_from_states and stamp_ns >= 0:  # rclpy refuses a negative time
+            self.get_clock().set_ros_time_override(
+                Time(nanoseconds=stamp_ns, clock_type=ClockType.ROS_TIME))
         rejected = loop.statistics.rejected_total
-        held = loop.hold(wire.stamp_ns(state.stamp), (state, started_ns))
+        held = loop.hold(stamp_ns, (state, started_ns))
         if loop.statistics.rejected_total != rejected:  # a held state dropped
             self._warn_rejection()
         if not held:  # else lock-step: stepped when the crank reading of its stamp comes

@@ -191,6 +191,11 @@ PARAMETERS = (
        'true: RELIABLE depth-10 QoS on the state and command topics (no state dropped, '
        'for a lock-stepped bridge); false: SensorData QoS (best effort, latest wins)',
        apply='startup'),
+    _p('clock_from_states', 'bool', False, '',
+       'with lockstep and use_sim_time: the node clock is set from each /joint_states '
+       'stamp instead of read from /clock (a lock-step bridge publishes /clock at the stamp '
+       'of the state it just sent): one message per cycle fewer; the stamp-lead check '
+       'then always passes', apply='startup'),
     _p('max_stamp_lead_s', 'double', 1.0, 's',
        'a state stamped more than this ahead of the node clock is rejected (one state from '
        'the future would otherwise block every later one); 0 = off',

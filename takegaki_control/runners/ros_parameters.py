@@ -120,6 +120,8 @@ def servo_node_parameters(scenario, realtime=False):
         parameters['tip_link'] = arm['tip_link']
     parameters['lockstep'] = not realtime
     parameters['use_sim_time'] = True
+    if not realtime:  # the state stamps are the bridge's /clock: one message per cycle less
+        parameters['clock_from_states'] = True
     return parameters
 
 
