@@ -197,10 +197,9 @@ def test_replay_reproduces_the_inprocess_columns(run, tmp_path):
     # t_s = stamp ns / 1e9, the in-process k P: equal to within an ulp.
     np.testing.assert_allclose(replay.t_s, series.t_s, rtol=1e-15, atol=0.0)
     for column in ('q', 'q_dot', 'torque', 'y', 'y_dot', 'y_ref', 'y_ref_dot',
-                   'y_ref_ddot', 'error', 'potential_energy', 'saturated'):
+                   'y_ref_ddot', 'error', 'potential_energy', 'kinetic_energy', 'lyapunov',
+                   'saturated'):
         np.testing.assert_array_equal(replay[column], series[column], err_msg=column)
-    for column in ('kinetic_energy', 'lyapunov'):
-        np.testing.assert_allclose(replay[column], series[column], rtol=1e-12, atol=1e-14)
     expected = [latency_us(k) * 1e-6 for k in range(len(series))]
     np.testing.assert_allclose(replay['cycle_latency_s'], expected, rtol=1e-12)
     assert not replay['missed'].any()

@@ -6,6 +6,7 @@ from conftest import SI_URDF
 import numpy as np
 import pytest
 from takegaki_control import ConfigError, InputError, RobotModel
+from takegaki_control.law.law_kernel import spring_energy
 from takegaki_control.law.servo import Servo
 from takegaki_control.law.servo_config import ServoConfig
 
@@ -449,6 +450,24 @@ def test_compiled_law_equals_the_numpy_law(model, servo_spec):
         np.testing.assert_array_equal(mine.saturated, theirs.saturated)
         saturated_any |= bool(mine.saturated.any())
     assert saturated_any == (servo_spec.get('effort_limits') is not None)
+
+
+def test_spring_energy_sums_as_the_compiled_law_does(model):
+    """spring_energy(e, W) is the compiled law's 1/2 e^T W e bit for bit, and e @ W @ e / 2.
+
+    Bag replay and the numpy laws use it, so their H equals the kernel's on
+    every CPU (numpy's own e @ W @ e rounds differently where BLAS fuses).
+    """
+    W = np.diag([30.0, 20.0, 10.0, 5.0])
+    servo = _servo(model, system=CARTESIAN, gains={'W': np.diag(W).tolist(), 'Q2': 10.0},
+                   reference={'kind': 'step', 'delta': [0.4, 0.3, 0.2, 0.1]})
+    assert servo._law_constants is not None
+    rng = np.random.default_rng(7)
+    for k in range(20):
+        record = servo.step(k * 1e-3, Q + rng.normal(0.0, 0.2, 4), rng.normal(0.0, 1.0, 4))[1]
+        assert record.potential_energy == spring_energy(record.error, W)
+        assert spring_energy(record.error, W) == pytest.approx(
+            0.5 * record.error @ W @ record.error, rel=1e-14)
 
 
 def test_strided_state_arrays_give_the_same_torque(model):

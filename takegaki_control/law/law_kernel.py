@@ -56,6 +56,43 @@ def law_layout(m: int, n: int) -> dict:
 
 
 @njit(cache=True, nogil=True)
+def half_quadratic_form(vector: np.ndarray, vector_offset: int, matrix: np.ndarray,
+                        matrix_offset: int, m: int) -> float:
+    """1/2 v^T M v in one fixed order of sums: (v^T M) column by column, then times v.
+
+    Args:
+        vector: Holds v (m,) from ``vector_offset``.
+        vector_offset: Where v starts.
+        matrix: Holds M (m x m, row-major) from ``matrix_offset``.
+        matrix_offset: Where M starts.
+        m: Size of v.
+    """
+    energy = 0.0
+    for c in range(m):
+        row = 0.0
+        for r in range(m):
+            row += vector[vector_offset + r] * matrix[matrix_offset + r * m + c]
+        energy += row * vector[vector_offset + c]
+    return 0.5 * energy
+
+
+def spring_energy(error: np.ndarray, stiffness: np.ndarray) -> float:
+    """The spring term 1/2 e^T W e of the Lyapunov function H (SPEC 2.2), J.
+
+    Summed as :func:`law_pass` sums it, so the plain law's kernel, the numpy
+    laws and bag replay give the same bits on every CPU (numpy's ``e @ W @ e``
+    rounds differently where its BLAS fuses multiply-adds).
+
+    Args:
+        error: (m,) task error e.
+        stiffness: (m x m) stiffness W (or K2 with adaptation, Kp of computed torque).
+    """
+    vector = np.ascontiguousarray(error, dtype=np.float64)
+    matrix = np.ascontiguousarray(stiffness, dtype=np.float64).ravel()
+    return float(half_quadratic_form(vector, 0, matrix, 0, vector.shape[0]))
+
+
+@njit(cache=True, nogil=True)
 def law_pass(buffer: np.ndarray, joint_velocity: np.ndarray, reference_position: np.ndarray,
              reference_velocity: np.ndarray, gravity: np.ndarray, integral: np.ndarray,
              integral_started: bool, constants: np.ndarray,
@@ -108,13 +145,7 @@ def law_pass(buffer: np.ndarray, joint_velocity: np.ndarray, reference_position:
                 integral_force += constants[s0 + r * m + c] * integral[c]
             value += integral_force  # (4-15)
         out[force + r] = value
-    energy = 0.0
-    for c in range(m):
-        row = 0.0
-        for r in range(m):
-            row += out[error + r] * constants[w0 + r * m + c]
-        energy += row * out[error + c]
-    out[potential] = 0.5 * energy  # 1/2 e^T W e
+    out[potential] = half_quadratic_form(out, error, constants, w0, m)  # 1/2 e^T W e
     finite = True
     for k in range(n):
         transposed = 0.0

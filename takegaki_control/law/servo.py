@@ -35,7 +35,7 @@ from takegaki_control.errors import ConfigError, InputError
 from takegaki_control.law.adaptation import AdaptiveCompensator
 from takegaki_control.law.computed_torque import ComputedTorqueLaw
 from takegaki_control.law.integral_action import IntegralAction
-from takegaki_control.law.law_kernel import law_layout, law_pass, pack_law
+from takegaki_control.law.law_kernel import law_layout, law_pass, pack_law, spring_energy
 from takegaki_control.law.plausibility import StateBounds, TargetBounds
 from takegaki_control.law.servo_config import (AdaptiveConfig, computed_torque_problem, Gains,
                                                ServoConfig)
@@ -334,8 +334,7 @@ class Servo:
                 sample.velocity, sample.acceleration)
             torque_unclamped = self.computed_torque.torque(
                 kinematics, joint_velocity, joint_error, joint_error_rate, joint_acceleration)
-            potential_energy = 0.5 * float(
-                joint_error @ self.computed_torque.config.Kp @ joint_error)
+            potential_energy = spring_energy(joint_error, self.computed_torque.config.Kp)
             return torque_unclamped, potential_energy, acceleration_on
         if self.adaptive is None:
             task_force = gains.W @ error + gains.Q2 @ error_rate  # (3-19), (4-3)
@@ -346,7 +345,7 @@ class Servo:
             task_force = self.adaptive.task_force(error, error_rate, sample.acceleration,
                                                   acceleration_on)  # (5-4)
             stiffness = self.adaptive.K2
-        potential_energy = 0.5 * float(error @ stiffness @ error)  # before (5-11) moves K2
+        potential_energy = spring_energy(error, stiffness)  # before (5-11) moves K2
         if self.integral.started:
             task_force = task_force + gains.S @ self.integral.value  # (4-15)
         torque_unclamped = (self._gravity(kinematics, sample) - jacobian.T @ task_force

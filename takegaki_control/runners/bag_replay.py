@@ -72,6 +72,7 @@ from takegaki_control.analysis.run_outputs import write_run_outputs
 from takegaki_control.analysis.time_series import TimeSeriesBuilder
 from takegaki_control.bag import bag_info, read_bag
 from takegaki_control.errors import ConfigError, TakegakiError
+from takegaki_control.law.law_kernel import spring_energy
 from takegaki_control.law.servo_config import joint_space_map
 from takegaki_control.ros import wire
 from takegaki_control.ros.servo_parameters import (check_parameter, checked_parameters,
@@ -507,9 +508,9 @@ def series_from_bag(bag_dir, scenario=None, servo_node='/servo'):
             else:
                 W = schedule.stiffness(t_ns)
             if W is not None and W.shape == (len(names), len(names)):
-                row['potential_energy'] = 0.5 * float(error @ W @ error)
+                row['potential_energy'] = spring_energy(error, W)
         if finite_state and np.all(np.isfinite(q_dot_i)):
-            kinetic = 0.5 * float(q_dot_i @ model.mass_matrix(q_i) @ q_dot_i)
+            kinetic = model.kinetic_energy(q_i, q_dot_i)  # as the in-process runner's
             row['kinetic_energy'] = kinetic
             if 'potential_energy' in row:
                 lyapunov = kinetic + row['potential_energy']
