@@ -13,7 +13,7 @@ import pytest
 from takegaki_control.analysis.metrics import metric_value
 from takegaki_control.cli import main
 from takegaki_control.errors import ConfigError
-from takegaki_control.sweeps import run_sweep, SweepSpec
+from takegaki_control.sweeps import progress, run_sweep, SweepInterrupted, SweepSpec
 from takegaki_control.sweeps.dask_executor import DaskExecutor
 from takegaki_control.sweeps.executor import SerialExecutor
 from takegaki_control.sweeps.process_pool import ProcessPoolExecutor
@@ -78,6 +78,30 @@ def test_an_out_directory_of_another_sweep_is_refused(tmp_path):
         run_sweep(SweepSpec.from_file(_sweep_file(tmp_path / 'b.yaml', 2, 0.1)), out,
                   SerialExecutor(), progress=False)
     assert str(error.value.field) == '--out'
+
+
+def test_ctrl_c_between_a_rows_write_and_its_count_keeps_the_count_on_disk(
+        tmp_path, monkeypatch):
+    """The interrupted sweep counts the table's rows, not the progress bar's (one behind).
+
+    Ctrl-C landing after the third row reached the table but before the bar
+    counted it (a race the Ctrl-C test above lost once on a fresh clone).
+    """
+    spec = SweepSpec.from_file(_sweep_file(tmp_path / 'sweep.yaml', 5, 0.1))
+    update = progress.Progress.update
+
+    def interrupted_third(self, count=1):
+        if self.done == 2:
+            raise KeyboardInterrupt
+        update(self, count)
+
+    monkeypatch.setattr(progress.Progress, 'update', interrupted_third)
+    with pytest.raises(SweepInterrupted) as error:
+        run_sweep(spec, str(tmp_path / 'out'), SerialExecutor(), progress=False)
+    rows = read_rows(str(tmp_path / 'out' / 'results.csv'))
+    assert [row['point'] for row in rows] == [0, 1, 2]
+    assert (error.value.kept, error.value.total) == (3, 5)
+    assert '3 of 5 rows kept' in str(error.value)
 
 
 def _rows_on_disk(path):

@@ -121,15 +121,17 @@ def run_sweep(spec, out_dir, executor=None, progress=True, analyse=True, stream=
         bar.update()
 
     table.open_for_append()
+    interrupted = False
     try:
         executor.run(todo, function, on_row)
     except KeyboardInterrupt:
-        bar.close()
-        raise SweepInterrupted(bar.done, len(tasks), table_path) from None
+        interrupted = True
     finally:
         table.close()
         table.cut_torn_line()
     bar.close()
+    if interrupted:  # rows counted on disk: Ctrl-C can land between a row's write and bar.update
+        raise SweepInterrupted(len(table.finished_points()), len(tasks), table_path)
     wall_time_s = bar.elapsed_s
     table.sort()
     summary = dict(executor.describe(), sweep=spec.name, points=len(tasks), ran=len(todo),
