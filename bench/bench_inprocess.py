@@ -126,8 +126,11 @@ def _worker(root, scenario_name, repeat, cpu, overhead):
     command = ([sys.executable, os.path.abspath(__file__), '--worker', root,
                 '--scenario', scenario_name, '--repeat', str(repeat)]
                + (['--cpu'] if cpu else []) + (['--overhead'] if overhead else []))
-    return json.loads(subprocess.run(command, check=True, capture_output=True,
-                                     text=True).stdout.splitlines()[-1])
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:  # e.g. --overhead against a checkout that predates it
+        sys.exit(f'bench_inprocess: the worker for {root} exited with status '
+                 f'{result.returncode}:\n{result.stderr.strip()[-2000:]}')
+    return json.loads(result.stdout.splitlines()[-1])
 
 
 def main(args=None):
