@@ -11,7 +11,15 @@ one after the other, each in a worker process of its own:
     (bridge, servo and recorder as ``takegaki run --realtime`` starts them);
 (c) ``--against DIR`` (optional): the same run from another checkout (e.g.
     ``git worktree add --detach /tmp/base main``): its runner, nodes and
-    recorder, on the same machine minutes apart.
+    recorder, on the same machine minutes apart;
+(d) ``--default-scheduler`` (optional): (b) with ``realtime_priority`` 0:
+    every node on the default scheduler, no CPU wake-up latency request.
+
+In real time the bridge, the servo and the echo run under SCHED_FIFO at
+``--realtime-priority`` (default: the runner's, 50; 0 = the default
+scheduler) and the bridge and the servo hold ``cpu_dma_latency_us`` 0
+(idle CPUs poll) as ``takegaki run --realtime`` does; where the process
+may not, the nodes say so in their logs.
 
 Figures per peer, all from the bridge's own ``/diagnostics`` in the bag (its
 ``latency_samples_us``, wall clock from publishing a state to taking the
@@ -57,7 +65,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Node process role -> what its command line contains.
 ROLES = {'bridge': 'bridge_node', 'servo': 'servo_node', 'recorder': 'recorder_node',
          'echo': 'echo_node.py'}
-DOMAINS = {'echo': 96, 'runtime': 97, 'against': 98}
+DOMAINS = {'echo': 96, 'runtime': 97, 'against': 98, 'default': 95}
 SAMPLE_PERIOD_S = 0.25
 #: Wall time left out of the CPU window after stepping starts, s (the first cycles).
 CPU_WARMUP_S = 1.0
@@ -178,8 +186,11 @@ def worker_runtime(arguments):
     """Peer (b)/(c): ``run_ros`` of the tree on ``sys.path[0]``."""
     from takegaki_control.runners.ros_runner import run_ros
     scenario = _scenario(arguments.scenario, arguments.seconds, arguments.rate_hz)
+    options = {}  # an --against checkout may predate realtime_priority
+    if arguments.realtime_priority is not None:
+        options['realtime_priority'] = arguments.realtime_priority
     run_ros(scenario, arguments.out, realtime=not arguments.lockstep,
-            domain_id=arguments.domain)
+            domain_id=arguments.domain, **options)
 
 
 def worker_echo(arguments):
@@ -190,14 +201,20 @@ def worker_echo(arguments):
     out = arguments.out
     os.makedirs(os.path.join(out, 'logs'), exist_ok=True)
     realtime = not arguments.lockstep
-    parameters = node_parameters(scenario, os.path.join(out, 'bag'), realtime=realtime)
+    options = {}
+    if arguments.realtime_priority is not None:
+        options['realtime_priority'] = arguments.realtime_priority
+    parameters = node_parameters(scenario, os.path.join(out, 'bag'), realtime=realtime,
+                                 **options)
     parameters['bridge']['wait_for_subscribers'] = 1
     parameters['recorder']['topics'] = ['/diagnostics']
     params_path = write_params_file(os.path.join(out, 'params.yaml'), parameters)
     profile = processes.write_fastdds_profile(os.path.join(out, 'fastdds.xml'))
     environment = processes.node_environment(arguments.domain, fastdds_profile=profile)
     commands = {'recorder': processes.node_command('recorder'),
-                'echo': [sys.executable, os.path.join(ROOT, 'bench', 'echo_node.py')]
+                'echo': [sys.executable, os.path.join(ROOT, 'bench', 'echo_node.py'),
+                         '--realtime-priority',
+                         str(parameters['servo'].get('realtime_priority', 0))]
                 + ([] if realtime else ['--lockstep']),
                 'bridge': processes.node_command('bridge')}
     nodes = {}
@@ -225,11 +242,13 @@ def processes_niceness(name):
     return REALTIME_NICENESS.get('servo' if name == 'echo' else name, 0)
 
 
-def run_worker(kind, tree, out, domain, arguments):
+def run_worker(kind, tree, out, domain, arguments, realtime_priority=None):
     """Run one peer in a worker process; return its figures and CPU per node."""
     command = [sys.executable, os.path.abspath(__file__), '--worker', kind, '--tree', tree,
                '--out', out, '--domain', str(domain), '--seconds', str(arguments.seconds),
                '--rate-hz', str(arguments.rate_hz), '--scenario', arguments.scenario]
+    if realtime_priority is not None:
+        command += ['--realtime-priority', str(realtime_priority)]
     if arguments.lockstep:
         command.append('--lockstep')
     sampler = CpuSampler(out, os.path.join(out, 'logs', 'bridge.log'))
@@ -328,6 +347,11 @@ def main(args=None):
                         help='busy-looping processes running through each round')
     parser.add_argument('--lockstep', action='store_true',
                         help='lock-step runs of --seconds simulated time: the speed')
+    parser.add_argument('--realtime-priority', type=int, default=None,
+                        help='real time: SCHED_FIFO priority of bridge, servo and echo '
+                        "(default: the runner's; 0 = the default scheduler)")
+    parser.add_argument('--default-scheduler', action='store_true',
+                        help="a further peer: this tree's runtime with realtime_priority 0")
     parser.add_argument('--json', default=None, help='also write the figures to this file')
     parser.add_argument('--worker', choices=('echo', 'runtime'), help=argparse.SUPPRESS)
     parser.add_argument('--tree', default=ROOT, help=argparse.SUPPRESS)
@@ -339,6 +363,8 @@ def main(args=None):
         (worker_echo if arguments.worker == 'echo' else worker_runtime)(arguments)
         return 0
     peers = [('echo', ROOT), ('runtime', ROOT)]
+    if arguments.default_scheduler:
+        peers.append(('default', ROOT))
     if arguments.against:
         peers.append(('against', os.path.abspath(arguments.against)))
     work = tempfile.mkdtemp(prefix='bench_realtime_')
@@ -346,7 +372,9 @@ def main(args=None):
     print(f'bench_realtime: {arguments.scenario} in {mode} at {arguments.rate_hz:g} Hz for '
           f'{arguments.seconds:g} s per run, {os.cpu_count()} CPUs, {arguments.busy} busy '
           f'process(es), load {os.getloadavg()[0]:.1f}; runtime = {ROOT}'
-          + (f', against = {peers[-1][1]}' if arguments.against else '') + f'; output {work}',
+          + (f', against = {peers[-1][1]}' if arguments.against else '')
+          + (f', realtime_priority {arguments.realtime_priority}'
+             if arguments.realtime_priority is not None else '') + f'; output {work}',
           flush=True)
     rounds = []
     for index in range(arguments.repeat):
@@ -357,7 +385,9 @@ def main(args=None):
             for label, tree in peers:
                 kind = 'echo' if label == 'echo' else 'runtime'
                 out = os.path.join(work, f'{index}_{label}')
-                results[label] = run_worker(kind, tree, out, DOMAINS[label], arguments)
+                priority = 0 if label == 'default' else arguments.realtime_priority
+                results[label] = run_worker(kind, tree, out, DOMAINS[label], arguments,
+                                            priority)
         finally:
             for process in busy:
                 process.kill()

@@ -10,7 +10,7 @@ node's extra round trip is its own work.
 Run (started by ``bench/bench_servo_roundtrip.py``)::
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=99 \
-        .venv/bin/python bench/echo_node.py [--lockstep]
+        .venv/bin/python bench/echo_node.py [--lockstep] [--realtime-priority N]
 """
 
 import argparse
@@ -26,7 +26,8 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from takegaki_control.ros.node_runtime import (LATEST_QOS, LATEST_RELIABLE_QOS,  # noqa: E402
-                                               RELIABLE_QOS, spin_node, StopRequest)
+                                               RELIABLE_QOS, spin_node, StopRequest,
+                                               take_realtime_settings)
 
 #: As the servo node's spin loop.
 
@@ -63,10 +64,13 @@ def main(args=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--lockstep', action='store_true',
                         help="the servo node's lock-step QoS (reliable, depth 10)")
+    parser.add_argument('--realtime-priority', type=int, default=0,
+                        help="the servo node's realtime_priority (SCHED_FIFO, 0 = off)")
     arguments, ros_args = parser.parse_known_args(args)
     stop = StopRequest()
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = EchoNode(lockstep=arguments.lockstep)
+    take_realtime_settings(node, arguments.realtime_priority, -1)  # the bridge's holds for all
     spin_node(node, stop)
     return 0
 

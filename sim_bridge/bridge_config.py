@@ -19,6 +19,9 @@ from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ModelError
 from takegaki_control.resources import resolve_path
+from takegaki_control.ros.realtime_process import (cpu_dma_latency,
+                                                   PARAMETERS as REALTIME_PARAMETERS,
+                                                   realtime_priority)
 from takegaki_control.ros.servo_parameters import ParameterSpec
 from takegaki_control.validation import (boolean, choice, integer, mapping, NANOSECONDS_PER_SECOND,
                                          real, real_list, string, whole_nanoseconds, yaml_text)
@@ -105,6 +108,8 @@ PARAMETERS = (
     _p('executor', 'string', 'events', '',
        "'events': rclpy's EventsExecutor (faster; falls back to 'single' where missing), "
        "'single': SingleThreadedExecutor"),
+    *(_p(name, 'integer', spec['default'], spec['units'], spec['description'])
+      for name, spec in REALTIME_PARAMETERS.items()),
 )
 #: The parameter names, in declaration order.
 PARAMETER_NAMES = tuple(spec.name for spec in PARAMETERS)
@@ -172,6 +177,8 @@ class BridgeConfig:
     gravity_mps2: float
     diagnostics_period_s: float
     executor: str
+    realtime_priority: int
+    cpu_dma_latency_us: int
 
     @classmethod
     def from_parameters(cls, values):
@@ -233,6 +240,8 @@ class BridgeConfig:
             gravity_mps2=real('gravity_mps2', v['gravity_mps2'], 0.0),
             diagnostics_period_s=_diagnostics_period(v['diagnostics_period_s']),
             executor=_choice('executor', v['executor'], EXECUTORS),
+            realtime_priority=realtime_priority(v['realtime_priority']),
+            cpu_dma_latency_us=cpu_dma_latency(v['cpu_dma_latency_us']),
         )
 
     def build_arm(self):

@@ -45,7 +45,9 @@ steady-clock timers supply the lock-step timeout and the real-time tick. No
 callback ever blocks waiting for another, so nothing can deadlock; PyBullet
 is only ever called from one thread; and a command reaches the physics with
 no thread hand-off (a wake-up per cycle at 1 kHz). Signals set a flag that
-the spin loop checks between callbacks.
+the spin loop checks between callbacks. ``realtime_priority`` and
+``cpu_dma_latency_us`` put the process's threads under SCHED_FIFO and keep
+idle CPUs awake (:mod:`takegaki_control.ros.realtime_process`).
 
 Run: ``bridge --ros-args -p lockstep:=true -p duration_s:=5.0`` (see
 ``docs/bridge_node.md``).
@@ -74,7 +76,7 @@ from takegaki_control.ros.joint_state_cdr import JointStateDecoder
 from takegaki_control.ros.node_runtime import (flush_publishers, GuardedParameterService,
                                                LOCKSTEP_QOS, make_executor, read_only_after_start,
                                                RELIABLE_QOS, run_node, shut_down,
-                                               spin_until_stopped)
+                                               spin_until_stopped, take_realtime_settings)
 from takegaki_control.ros.serialized_message import SerializedMessage
 from takegaki_control.ros.wire import relative
 
@@ -193,6 +195,8 @@ class BridgeNode(Node):
             f"devices {sorted(self._arm.devices.to_dict()) or 'ideal'}, "
             f"crank {'on' if self._crank is not None else 'off'}, duration "
             f"{config.duration_s if config.duration_s > 0 else 'unlimited'}")
+        self._cpu_latency_request = take_realtime_settings(self, config.realtime_priority,
+                                                           config.cpu_dma_latency_us)
 
     # -- properties -----------------------------------------------------------------------
 

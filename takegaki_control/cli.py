@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from takegaki_control.certificates.gain_certificates import add_check_gains_subcommand
-from takegaki_control.errors import EXIT_CONFIG_ERROR, TakegakiError
+from takegaki_control.errors import ConfigError, EXIT_CONFIG_ERROR, TakegakiError
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
 from takegaki_control.sweeps.sweep_command import add_sweep_subcommand
@@ -66,8 +66,21 @@ def _print_run_summary(metrics, out_dir):
     return 0 if metrics['pass']['passed'] else 1
 
 
+def _realtime_priority(arguments):
+    """``--realtime-priority``, checked; the runner's default when not given."""
+    from takegaki_control.ros.realtime_process import realtime_priority, REALTIME_PRIORITY
+    if arguments.realtime_priority is None:
+        return REALTIME_PRIORITY
+    if not (arguments.realtime and arguments.transport == 'ros'):
+        raise ConfigError('--realtime-priority', arguments.realtime_priority,
+                          'applies to --realtime runs over ROS only (lock-step runs keep the '
+                          'default scheduler)')
+    return realtime_priority(arguments.realtime_priority, field='--realtime-priority')
+
+
 def _run_command(arguments):
     path = resolve_path(arguments.scenario, 'scenarios', field='scenario')
+    priority = _realtime_priority(arguments)
     if arguments.transport == 'inprocess':
         from takegaki_control.runners.inprocess_runner import run_scenario_inprocess
         metrics = run_scenario_inprocess(path, arguments.out)
@@ -78,7 +91,8 @@ def _run_command(arguments):
             check_domain_id(arguments.domain_id, field='--domain-id')
         try:
             metrics = run_scenario_ros(path, arguments.out, realtime=arguments.realtime,
-                                       domain_id=arguments.domain_id)
+                                       domain_id=arguments.domain_id,
+                                       realtime_priority=priority)
         except KeyboardInterrupt:
             print(f'takegaki run: interrupted; nodes stopped, bag finalised in '
                   f"{os.path.abspath(os.path.join(arguments.out, 'bag'))}", file=sys.stderr)
@@ -116,6 +130,11 @@ def build_parser():
                      'inprocess: the same core objects stepped directly, no ROS')
     run.add_argument('--realtime', action='store_true',
                      help='ros transport: wall-clock physics instead of lock-step')
+    run.add_argument('--realtime-priority', type=int, default=None, metavar='N',
+                     help='with --realtime: SCHED_FIFO priority of the bridge and the servo, '
+                     '1-99 (default 50; needs CAP_SYS_NICE or ulimit -r >= N, else the nodes '
+                     'warn and keep the default scheduler); they also keep idle CPUs polling '
+                     '(cpu_dma_latency_us 0, where writable); 0: neither')
     run.add_argument('--domain-id', type=int, default=None,
                      help='ros transport: ROS_DOMAIN_ID, 0-101 (default: the first of 79-101 '
                      'that no other run on this machine holds)')

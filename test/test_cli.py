@@ -187,3 +187,18 @@ def test_readme_command_works(readme_dir, words, domain):
     if arguments[0] == 'run':
         out = arguments[arguments.index('--out') + 1]
         assert os.path.isfile(readme_dir / out / 'metrics.json'), report
+
+
+@pytest.mark.parametrize('arguments, reason', [
+    (['--realtime-priority', '50'], 'applies to --realtime runs over ROS only'),
+    (['--realtime', '--transport', 'inprocess', '--realtime-priority', '10'],
+     'applies to --realtime runs over ROS only'),
+    (['--realtime', '--realtime-priority', '100'], 'expected 0-99'),
+])
+def test_a_bad_realtime_priority_is_refused_before_any_run(tmp_path, capsys, arguments, reason):
+    """`--realtime-priority` outside a real-time ROS run, or outside 0-99: exit 2, naming it."""
+    code = main(['run', 'fig6_5.yaml', '--out', str(tmp_path / 'out')] + arguments)
+    assert code == 2
+    err = capsys.readouterr().err
+    assert '--realtime-priority' in err and reason in err
+    assert not (tmp_path / 'out').exists()

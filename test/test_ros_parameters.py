@@ -50,3 +50,27 @@ def test_the_bridge_simulates_arm_plant_urdf_and_the_servo_models_arm_urdf(tmp_p
     assert bridge_parameters(loaded)['urdf_path'] == str(heavy)
     assert servo_node_parameters(loaded)['urdf_path'] == nominal.urdf_path
     assert bridge_parameters(nominal)['urdf_path'] == nominal.urdf_path
+
+
+def test_real_time_runs_ask_for_sched_fifo_and_polling_idle_cpus(tmp_path):
+    """Real-time runs give bridge and servo SCHED_FIFO 50 and polling idle CPUs.
+
+    Priority 0 gives neither, lock-step never, the recorder never; 100 is refused.
+    """
+    from takegaki_control.errors import ConfigError
+    scenario = Scenario.from_file(FIG6_2)
+    bag = str(tmp_path / 'bag')
+    realtime = node_parameters(scenario, bag, realtime=True)
+    for node in ('bridge', 'servo'):
+        assert realtime[node]['realtime_priority'] == 50
+        assert realtime[node]['cpu_dma_latency_us'] == 0
+    assert 'realtime_priority' not in realtime['recorder']
+    assert node_parameters(scenario, bag, realtime=True, realtime_priority=70)['servo'][
+        'realtime_priority'] == 70
+    for parameters in (node_parameters(scenario, bag, realtime=True, realtime_priority=0),
+                       node_parameters(scenario, bag)):
+        for values in parameters.values():
+            assert not {'realtime_priority', 'cpu_dma_latency_us'} & set(values)
+    with pytest.raises(ConfigError) as caught:
+        node_parameters(scenario, bag, realtime=True, realtime_priority=100)
+    assert caught.value.field == 'realtime_priority'

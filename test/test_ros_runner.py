@@ -530,6 +530,27 @@ def test_ament_executables_start_and_answer_on_their_topics(realtime_run):
     assert len(unrecorded) < len(set(commands) & states)
 
 
+def test_realtime_nodes_take_or_decline_the_realtime_settings(realtime_run):
+    """A real-time run asks bridge and servo for SCHED_FIFO 50 and polling idle CPUs.
+
+    Each node logs that it took each setting, or why it may not; the recorder
+    is asked for neither.
+    """
+    _, result, _ = realtime_run
+    logs = {}
+    for name in ('bridge', 'servo', 'recorder'):
+        with open(os.path.join(os.path.dirname(result.params_path), 'logs', f'{name}.log'),
+                  encoding='utf-8') as stream:
+            logs[name] = stream.read()
+    for name in ('bridge', 'servo'):
+        assert ('realtime_priority: every thread under SCHED_FIFO at 50' in logs[name]
+                or 'realtime_priority: SCHED_FIFO priority 50 not permitted' in logs[name])
+        assert ('cpu_dma_latency_us: idle CPUs wake within 0 us' in logs[name]
+                or 'cpu_dma_latency_us: cannot ' in logs[name])
+    assert 'realtime_priority' not in logs['recorder']
+    assert 'cpu_dma_latency_us' not in logs['recorder']
+
+
 def test_realtime_500hz_records_latency_statistics(realtime_run):
     """Real time at 500 Hz for 10 s completes; latency p50/p99/max are in /diagnostics and metrics.
 

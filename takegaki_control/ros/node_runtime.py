@@ -28,6 +28,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_parameters, 
 from rclpy.signals import SignalHandlerOptions
 from takegaki_control.errors import EXIT_CONFIG_ERROR, EXIT_OK, TakegakiError
 from takegaki_control.ros.parameter_table import descriptor_fields
+from takegaki_control.ros.realtime_process import request_cpu_latency, use_realtime_priority
 
 #: Largest ``ROS_DOMAIN_ID`` a node starts on: above 101 the DDS ports (7400 + 250 d + ...)
 #: fall into Linux's ephemeral port range, where a port another socket holds makes
@@ -437,6 +438,30 @@ def params_file_problem(args):
             if not os.access(path, os.R_OK):
                 return f'--params-file {path}: not readable'
     return None
+
+
+def take_realtime_settings(node, priority, cpu_latency_us):
+    """Apply a node's ``realtime_priority`` and ``cpu_dma_latency_us``; log the outcome.
+
+    Where the process may not, the node logs why (a warning) and runs without
+    (:mod:`~takegaki_control.ros.realtime_process`).
+
+    Returns:
+        int or None: The open PM QoS request (held until the process ends), or None.
+    """
+    logger = node.get_logger()
+    problem = use_realtime_priority(priority)
+    if problem is not None:
+        logger.warning(f'realtime_priority: {problem}')
+    elif priority:
+        logger.info(f'realtime_priority: every thread under SCHED_FIFO at {priority}')
+    request, problem = request_cpu_latency(cpu_latency_us)
+    if problem is not None:
+        logger.warning(f'cpu_dma_latency_us: {problem}')
+    elif request is not None:
+        logger.info(f'cpu_dma_latency_us: idle CPUs wake within {cpu_latency_us} us while '
+                    'the node runs')
+    return request
 
 
 def one_line(error):

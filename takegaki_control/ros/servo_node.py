@@ -62,7 +62,7 @@ from takegaki_control.ros.node_runtime import (converting_callback, declare_tabl
                                                GuardedParameterService, LATEST_QOS,
                                                LATEST_RELIABLE_QOS, LOCKSTEP_QOS,
                                                read_only_after_start, RELIABLE_QOS, run_node,
-                                               spin_node)
+                                               spin_node, take_realtime_settings)
 from takegaki_control.ros.serialized_message import SerializedMessage
 from takegaki_control.ros.servo_diagnostics import (control_loop_status, parameters_status,
                                                     target_status)
@@ -172,6 +172,8 @@ class ServoNode(Node):
         self.get_logger().info(
             f'servo ready: {n} joints {list(self.joint_names)}, task {list(self.servo.names)}, '
             f"{'lock-step (reliable)' if lockstep else 'real-time (best effort)'} states")
+        self._cpu_latency_request = take_realtime_settings(self, values['realtime_priority'],
+                                                           values['cpu_dma_latency_us'])
 
     # -- set-up ----------------------------------------------------------------------------
 

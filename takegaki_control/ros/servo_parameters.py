@@ -22,6 +22,7 @@ from takegaki_control.references.factory import reference_parameters
 from takegaki_control.resources import resolve_path
 from takegaki_control.ros.parameter_table import (descriptor_fields, ParameterSpec,  # noqa: F401
                                                   ParameterTable, TYPES)
+from takegaki_control.ros.realtime_process import PARAMETERS as REALTIME_PARAMETERS
 from takegaki_control.task import PRESETS, TaskSpace
 import yaml
 
@@ -196,6 +197,9 @@ PARAMETERS = (
        'stamp instead of read from /clock (a lock-step bridge publishes /clock at the stamp '
        'of the state it just sent): one message per cycle fewer; the stamp-lead check '
        'then always passes', apply='startup'),
+    *(_p(name, 'integer', spec['default'], spec['units'], spec['description'],
+         minimum=spec['minimum'], maximum=spec['maximum'], apply='startup')
+      for name, spec in REALTIME_PARAMETERS.items()),
     _p('max_stamp_lead_s', 'double', 1.0, 's',
        'a state stamped more than this ahead of the node clock is rejected (one state from '
        'the future would otherwise block every later one); 0 = off',

@@ -13,6 +13,8 @@ from takegaki_control.errors import ConfigError
 from takegaki_control.model.robot_model import DEFAULT_GRAVITY_WORLD
 from takegaki_control.model.urdf import urdf_joint_names
 from takegaki_control.ros import wire
+from takegaki_control.ros.realtime_process import (REALTIME_CPU_LATENCY_US, REALTIME_PRIORITY,
+                                                   realtime_priority as checked_priority)
 from takegaki_control.ros.servo_parameters import parameters_from_config
 from takegaki_control.runners.bag_replay import (CUSTOM_DATA_MODE, CUSTOM_DATA_SCENARIO,
                                                  CUSTOM_DATA_SCENARIO_PATH)
@@ -172,7 +174,8 @@ def scenario_text(scenario):
     return yaml.safe_dump(scenario.raw, sort_keys=False, allow_unicode=True)
 
 
-def node_parameters(scenario, bag_dir, realtime=False, text=None):
+def node_parameters(scenario, bag_dir, realtime=False, text=None,
+                    realtime_priority=REALTIME_PRIORITY):
     """The parameters of the three nodes: ``{'bridge': {...}, 'servo': {...}, 'recorder': {...}}``.
 
     Args:
@@ -181,15 +184,29 @@ def node_parameters(scenario, bag_dir, realtime=False, text=None):
         realtime: Wall-clock stepping instead of lock-step.
         text: The scenario's YAML for the bag's ``custom_data`` (default
             :func:`scenario_text`).
+        realtime_priority: Real time: the bridge's and the servo's
+            ``realtime_priority`` (SCHED_FIFO, 1-99; 0 = the default scheduler);
+            with a priority they also hold ``cpu_dma_latency_us``
+            :data:`~takegaki_control.ros.realtime_process.REALTIME_CPU_LATENCY_US`.
+            Lock-step runs take neither.
+
+    Raises:
+        ConfigError: ``realtime_priority`` is not 0-99.
     """
+    realtime_priority = checked_priority(realtime_priority)
     custom_data = {
         CUSTOM_DATA_SCENARIO: scenario_text(scenario) if text is None else text,
         CUSTOM_DATA_SCENARIO_PATH: scenario.source_path or '',
         CUSTOM_DATA_MODE: 'realtime' if realtime else 'lockstep',
     }
-    return {'bridge': bridge_parameters(scenario, realtime),
-            'servo': servo_node_parameters(scenario, realtime),
-            'recorder': recorder_parameters(bag_dir, custom_data, realtime)}
+    parameters = {'bridge': bridge_parameters(scenario, realtime),
+                  'servo': servo_node_parameters(scenario, realtime),
+                  'recorder': recorder_parameters(bag_dir, custom_data, realtime)}
+    if realtime and realtime_priority:
+        for node in ('bridge', 'servo'):
+            parameters[node]['realtime_priority'] = realtime_priority
+            parameters[node]['cpu_dma_latency_us'] = REALTIME_CPU_LATENCY_US
+    return parameters
 
 
 def write_params_file(path, parameters):

@@ -81,6 +81,7 @@ import signal
 import time
 
 from takegaki_control.errors import ConfigError
+from takegaki_control.ros.realtime_process import REALTIME_PRIORITY
 from takegaki_control.runners.bag_replay import write_bag_outputs
 from takegaki_control.runners.domains import reserved_domain
 from takegaki_control.runners.kernel_warmup import warm_kernels
@@ -150,7 +151,7 @@ def _prepare_bag_dir(bag_dir):
 
 
 def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
-            launcher='python', timeout_s=None, text=None):
+            launcher='python', timeout_s=None, text=None, realtime_priority=REALTIME_PRIORITY):
     """Run a scenario with bridge, servo and recorder as separate processes.
 
     Args:
@@ -164,6 +165,8 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
         timeout_s: Wall time allowed for the whole run; default
             ``STARTUP_TIMEOUT_S`` + duration (× ``LOCKSTEP_SLOWEST_FACTOR`` in lock-step).
         text: Scenario YAML for the bag (default :func:`scenario_text`).
+        realtime_priority: Real time: SCHED_FIFO priority of the bridge and the servo
+            (1-99; 0 = the default scheduler; a node not permitted warns and keeps it).
 
     Returns:
         RosRunResult.
@@ -178,17 +181,19 @@ def run_ros(scenario, out_dir, realtime=False, domain_id=None, bag_name='bag',
             nodes are stopped and the bag finalised.
     """
     with reserved_domain(domain_id) as held:
-        return _run_ros(scenario, out_dir, realtime, held, bag_name, launcher, timeout_s, text)
+        return _run_ros(scenario, out_dir, realtime, held, bag_name, launcher, timeout_s, text,
+                        realtime_priority)
 
 
-def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout_s, text):
+def _run_ros(scenario, out_dir, realtime, domain_id, bag_name, launcher, timeout_s, text,
+             realtime_priority):
     warm_kernels(scenario)  # the servo's first cycle must not compile: lock-step timeout
     started = time.monotonic()
     os.makedirs(out_dir, exist_ok=True)
     bag_dir = os.path.abspath(os.path.join(out_dir, bag_name))
     suffix = '' if bag_name == 'bag' else '_' + bag_name
     _prepare_bag_dir(bag_dir)
-    parameters = node_parameters(scenario, bag_dir, realtime, text)
+    parameters = node_parameters(scenario, bag_dir, realtime, text, realtime_priority)
     params_path = write_params_file(os.path.join(out_dir, f'params{suffix}.yaml'), parameters)
     log_dir = os.path.join(out_dir, 'logs')
     os.makedirs(log_dir, exist_ok=True)
@@ -312,7 +317,8 @@ def runner_section(result):
     }
 
 
-def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
+def run_scenario_ros(path, out_dir, realtime=False, domain_id=None,
+                     realtime_priority=REALTIME_PRIORITY):
     """Run a scenario file over ROS and write ``metrics.json``, figures and the series.
 
     With a ``compare`` section the comparison run is made over ROS too, into
@@ -324,6 +330,7 @@ def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
         realtime: Wall-clock stepping instead of lock-step.
         domain_id: ``ROS_DOMAIN_ID`` (0-101); default the first free one of
             :data:`DOMAIN_ID_POOL`, held for both runs of a comparison.
+        realtime_priority: Real time: the nodes' SCHED_FIFO priority (:func:`run_ros`).
 
     Returns:
         dict: The metrics written to ``out_dir/metrics.json``.
@@ -335,13 +342,15 @@ def run_scenario_ros(path, out_dir, realtime=False, domain_id=None):
     with open(os.path.join(out_dir, 'scenario.yaml'), 'w', encoding='utf-8') as stream:
         stream.write(text)
     with reserved_domain(domain_id) as held:
-        result = run_ros(scenario, out_dir, realtime=realtime, domain_id=held, text=text)
+        result = run_ros(scenario, out_dir, realtime=realtime, domain_id=held, text=text,
+                         realtime_priority=realtime_priority)
         compared = scenario.compared()
         compare_bag = None
         if compared is not None:
             label = scenario.compare_label
             compare_result = run_ros(compared, out_dir, realtime=realtime, domain_id=held,
-                                     bag_name=f'bag_{label}')
+                                     bag_name=f'bag_{label}',
+                                     realtime_priority=realtime_priority)
             compare_bag = compare_result.bag_dir
     return write_bag_outputs(result.bag_dir, out_dir, scenario=scenario,
                              compare_bag_dir=compare_bag,

@@ -1,0 +1,152 @@
+"""Real-time settings of a node process: SCHED_FIFO threads and a CPU wake-up latency bound.
+
+A 1 kHz loop shares two cores with the other nodes, the recorder and the
+DDS threads of each. Two things delay its ticks and answers:
+
+- the scheduler: a thread that wakes waits behind the other runnable
+  threads now and then. Under ``SCHED_FIFO`` it preempts every normal
+  thread at once. ``realtime_priority`` (1-99, 0 = the default scheduler)
+  asks for it, as ros2_control's ``thread_priority`` does: every thread the
+  process has (rclpy's executor, the DDS threads) takes it, and threads
+  started later (e.g. the EventsExecutor's timer thread) inherit it.
+- idle CPUs: a CPU that went idle between two cycles first has to leave its
+  idle state (on a virtual machine: the host has to run the halted vCPU
+  again). ``cpu_dma_latency_us`` (>= 0; -1 = none) holds a PM QoS request
+  on ``/dev/cpu_dma_latency`` while the node runs, as ``cyclictest`` and
+  tuned's latency-performance profile do: idle CPUs only enter states that
+  wake within that many microseconds (0: they poll, which costs power). The
+  request is the whole machine's and ends when the process does.
+
+Where the process may not (no ``CAP_SYS_NICE`` and ``ulimit -r`` below the
+priority; no write access to ``/dev/cpu_dma_latency``) the node says why
+and runs without. ROS-free: only :mod:`os`.
+"""
+
+import os
+import struct
+
+from takegaki_control.errors import ConfigError
+from takegaki_control.validation import integer
+
+#: The highest SCHED_FIFO priority on Linux.
+MAX_REALTIME_PRIORITY = 99
+#: The largest CPU wake-up latency a request may name, us (1 s).
+MAX_CPU_LATENCY_US = 1000000
+#: What real-time runs (``takegaki run --realtime``) give the bridge and the servo: the
+#: priority is ros2_control's default ``thread_priority``; idle CPUs poll. The recorder
+#: keeps the default scheduler.
+REALTIME_PRIORITY = 50
+REALTIME_CPU_LATENCY_US = 0
+PM_QOS_DEVICE = '/dev/cpu_dma_latency'
+
+#: The two node parameters (integers, read at start-up): name -> their declaration.
+PARAMETERS = {
+    'realtime_priority': {
+        'default': 0, 'units': '', 'minimum': 0, 'maximum': MAX_REALTIME_PRIORITY,
+        'description': 'SCHED_FIFO priority of every thread of the node process, 1-99 (Linux; '
+        'needs CAP_SYS_NICE or ulimit -r >= it, else a warning and the default scheduler); '
+        '0 = the default scheduler'},
+    'cpu_dma_latency_us': {
+        'default': -1, 'units': 'us', 'minimum': -1, 'maximum': MAX_CPU_LATENCY_US,
+        'description': 'while the node runs, hold a PM QoS request on /dev/cpu_dma_latency: '
+        'idle CPUs wake within this many us (0: they poll; needs write access, else a '
+        'warning); -1 = no request'},
+}
+
+
+def realtime_priority(value, field='realtime_priority'):
+    """Validate a ``realtime_priority`` value.
+
+    Returns:
+        int: The priority, 0-99.
+
+    Raises:
+        ConfigError, ConfigTypeError: Naming ``field``.
+    """
+    priority = integer(field, value, 0)
+    if priority > MAX_REALTIME_PRIORITY:
+        raise ConfigError(field, value, f'expected 0-{MAX_REALTIME_PRIORITY} (SCHED_FIFO '
+                                        'priorities; 0 = the default scheduler)')
+    return priority
+
+
+def cpu_dma_latency(value, field='cpu_dma_latency_us'):
+    """Validate a ``cpu_dma_latency_us`` value.
+
+    Returns:
+        int: The bound, us (-1: no request).
+
+    Raises:
+        ConfigError, ConfigTypeError: Naming ``field``.
+    """
+    latency_us = integer(field, value, -1)
+    if latency_us > MAX_CPU_LATENCY_US:
+        raise ConfigError(field, value, f'expected -1 (no request) to {MAX_CPU_LATENCY_US} us')
+    return latency_us
+
+
+def use_realtime_priority(priority):
+    """Put every thread of this process under SCHED_FIFO at ``priority``.
+
+    Args:
+        priority: 1-99 (0 does nothing).
+
+    Returns:
+        str or None: None if done (or ``priority`` is 0), else why not, in one
+        line; the process then keeps the default scheduler.
+    """
+    if priority == 0:
+        return None
+    if not hasattr(os, 'sched_setscheduler') or not os.path.isdir('/proc/self/task'):
+        return 'SCHED_FIFO needs Linux'
+    param = os.sched_param(priority)
+    done = []
+    try:
+        for thread_id in (int(name) for name in os.listdir('/proc/self/task')):
+            try:
+                os.sched_setscheduler(thread_id, os.SCHED_FIFO, param)
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
+            done.append(thread_id)
+    except PermissionError:
+        for thread_id in done:  # all or nothing
+            try:
+                os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+        return (f'SCHED_FIFO priority {priority} not permitted (needs CAP_SYS_NICE, or '
+                f'ulimit -r >= {priority}; it is {_rtprio_limit()}): running on the default '
+                'scheduler')
+    return None
+
+
+def _rtprio_limit():
+    import resource
+    soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
+    return 'unlimited' if soft == resource.RLIM_INFINITY else soft
+
+
+def request_cpu_latency(latency_us, device=PM_QOS_DEVICE):
+    """Hold a PM QoS CPU wake-up latency request of ``latency_us``.
+
+    Args:
+        latency_us: The bound, us (-1 does nothing).
+        device: The PM QoS device (a test's file).
+
+    Returns:
+        tuple: (fd, None) with the open request (it holds until the fd is closed
+        or the process ends), (None, None) for -1, or (None, why not).
+    """
+    if latency_us < 0:
+        return None, None
+    try:
+        fd = os.open(device, os.O_WRONLY)
+    except OSError as error:
+        return None, (f'cannot open {device} ({error.strerror}): idle CPUs keep their '
+                      'usual wake-up latency')
+    try:
+        os.write(fd, struct.pack('=i', latency_us))
+    except OSError as error:
+        os.close(fd)
+        return None, f'cannot write {device} ({error.strerror})'
+    return fd, None
