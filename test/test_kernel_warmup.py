@@ -64,5 +64,5 @@ def test_the_ros_runner_warms_the_kernels_before_it_starts_a_node(tmp_path, monk
     monkeypatch.setattr(ros_runner, 'NodeProcess', fake_node)
     with pytest.raises(_Started):
         ros_runner._run_ros(Scenario.from_file(FIG7_6), str(tmp_path / 'run'), False, 0,
-                            'bag', 'python', None, None)
+                            'bag', 'python', None, None, ros_runner.REALTIME_PRIORITY)
     assert calls == [('warm', 'fig7_6'), ('node', 'recorder')]

@@ -56,6 +56,21 @@ def wait_matched(node, publishers, process):
         time.sleep(0.02)
 
 
+def recorder_readers(node, topic):
+    """The recorder's readers of ``topic`` in the graph, once the graph names their node.
+
+    A reader can be in the graph (counted) before its node's entity list has
+    arrived, and until then it carries no node name; wait for the name.
+    """
+    deadline = time.monotonic() + MATCH_TIMEOUT_S
+    while True:
+        infos = node.get_subscriptions_info_by_topic(topic)
+        named = [info for info in infos if info.node_name == 'recorder']
+        if named or time.monotonic() > deadline:
+            return named
+        time.sleep(0.02)
+
+
 def joint_state(i):
     """A JointState whose content encodes ``i``."""
     message = JointState(name=['j1', 'j2'], position=[0.1 * i, -0.2 * i],
@@ -367,8 +382,7 @@ def test_best_effort_topics_are_read_best_effort_from_reliable_publishers(tmp_pa
             wait_matched(node, [states, commands], process)
             readers = {}
             for topic in (STATE_TOPIC, COMMAND_TOPIC):
-                infos = [info for info in node.get_subscriptions_info_by_topic(topic)
-                         if info.node_name == 'recorder']
+                infos = recorder_readers(node, topic)
                 assert len(infos) == 1, (topic, infos)
                 readers[topic] = infos[0].qos_profile
             publish_batch(states, commands, range(COUNT))
