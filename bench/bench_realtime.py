@@ -182,15 +182,19 @@ def _scenario(name, seconds, rate_hz):
         {'duration_s': float(seconds), 'period_s': 1.0 / rate_hz}, name='bench_realtime')
 
 
+def _priority_option(arguments):
+    """``realtime_priority`` as a keyword, only when given (an --against tree may predate it)."""
+    if arguments.realtime_priority is None:
+        return {}
+    return {'realtime_priority': arguments.realtime_priority}
+
+
 def worker_runtime(arguments):
     """Peer (b)/(c): ``run_ros`` of the tree on ``sys.path[0]``."""
     from takegaki_control.runners.ros_runner import run_ros
     scenario = _scenario(arguments.scenario, arguments.seconds, arguments.rate_hz)
-    options = {}  # an --against checkout may predate realtime_priority
-    if arguments.realtime_priority is not None:
-        options['realtime_priority'] = arguments.realtime_priority
     run_ros(scenario, arguments.out, realtime=not arguments.lockstep,
-            domain_id=arguments.domain, **options)
+            domain_id=arguments.domain, **_priority_option(arguments))
 
 
 def worker_echo(arguments):
@@ -201,11 +205,8 @@ def worker_echo(arguments):
     out = arguments.out
     os.makedirs(os.path.join(out, 'logs'), exist_ok=True)
     realtime = not arguments.lockstep
-    options = {}
-    if arguments.realtime_priority is not None:
-        options['realtime_priority'] = arguments.realtime_priority
     parameters = node_parameters(scenario, os.path.join(out, 'bag'), realtime=realtime,
-                                 **options)
+                                 **_priority_option(arguments))
     parameters['bridge']['wait_for_subscribers'] = 1
     parameters['recorder']['topics'] = ['/diagnostics']
     params_path = write_params_file(os.path.join(out, 'params.yaml'), parameters)

@@ -11,6 +11,7 @@ from takegaki_control.certificates.gain_certificates import add_check_gains_subc
 from takegaki_control.errors import ConfigError, EXIT_CONFIG_ERROR, TakegakiError
 from takegaki_control.model.robot_model import RobotModel
 from takegaki_control.resources import resolve_path
+from takegaki_control.ros.realtime_process import REALTIME_PRIORITY, realtime_priority
 from takegaki_control.sweeps.sweep_command import add_sweep_subcommand
 
 
@@ -68,7 +69,6 @@ def _print_run_summary(metrics, out_dir):
 
 def _realtime_priority(arguments):
     """``--realtime-priority``, checked; the runner's default when not given."""
-    from takegaki_control.ros.realtime_process import realtime_priority, REALTIME_PRIORITY
     if arguments.realtime_priority is None:
         return REALTIME_PRIORITY
     if not (arguments.realtime and arguments.transport == 'ros'):
@@ -132,7 +132,8 @@ def build_parser():
                      help='ros transport: wall-clock physics instead of lock-step')
     run.add_argument('--realtime-priority', type=int, default=None, metavar='N',
                      help='with --realtime: SCHED_FIFO priority of the bridge and the servo, '
-                     '1-99 (default 50; needs CAP_SYS_NICE or ulimit -r >= N, else the nodes '
+                     f'1-99 (default {REALTIME_PRIORITY}; needs CAP_SYS_NICE or ulimit -r >= N, '
+                     'else the nodes '
                      'warn and keep the default scheduler); they also keep idle CPUs polling '
                      '(cpu_dma_latency_us 0, where writable); 0: neither')
     run.add_argument('--domain-id', type=int, default=None,
