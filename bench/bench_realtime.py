@@ -17,9 +17,10 @@ one after the other, each in a worker process of its own:
 
 In real time the bridge, the servo and the echo run under SCHED_FIFO at
 ``--realtime-priority`` (default: the runner's, 50; 0 = the default
-scheduler) and the bridge and the servo hold ``cpu_dma_latency_us`` 0
-(idle CPUs poll) as ``takegaki run --realtime`` does; where the process
-may not, the nodes say so in their logs.
+scheduler), the bridge and the servo hold ``cpu_dma_latency_us`` 0 (idle
+CPUs poll) and run pinned to a CPU each (the echo on the servo's) as
+``takegaki run --realtime`` does; where the process may not, the nodes say
+so in their logs.
 
 Figures per peer, all from the bridge's own ``/diagnostics`` in the bag (its
 ``latency_samples_us``, wall clock from publishing a state to taking the
@@ -212,11 +213,14 @@ def worker_echo(arguments):
     params_path = write_params_file(os.path.join(out, 'params.yaml'), parameters)
     profile = processes.write_fastdds_profile(os.path.join(out, 'fastdds.xml'))
     environment = processes.node_environment(arguments.domain, fastdds_profile=profile)
-    commands = {'recorder': processes.node_command('recorder'),
-                'echo': [sys.executable, os.path.join(ROOT, 'bench', 'echo_node.py'),
-                         '--realtime-priority',
-                         str(parameters['servo'].get('realtime_priority', 0))]
-                + ([] if realtime else ['--lockstep']),
+    servo = parameters['servo']  # the echo takes the servo's real-time settings
+    echo = [sys.executable, os.path.join(ROOT, 'bench', 'echo_node.py'),
+            '--realtime-priority', str(servo.get('realtime_priority', 0))]
+    if servo.get('cpu_affinity'):
+        echo += ['--cpu-affinity', *map(str, servo['cpu_affinity'])]
+    if not realtime:
+        echo.append('--lockstep')
+    commands = {'recorder': processes.node_command('recorder'), 'echo': echo,
                 'bridge': processes.node_command('bridge')}
     nodes = {}
     try:

@@ -24,7 +24,12 @@ other, each in its own process:
     each with no reader and with one reader (a second context, ROS domain 98).
     Wall and CPU time per call, medians of --repeat.
 
-In (a) and (b) states go out at --rate-hz for --seconds after a warm-up.
+In (a) and (b) states go out at --rate-hz for --seconds after a warm-up,
+with the real-time settings of ``takegaki run --realtime`` unless
+``--realtime-priority 0``: the driver (in the bridge's place) and the peer
+run every thread under SCHED_FIFO at that priority (default 50), pinned to
+the bridge's and the servo's CPU, and idle CPUs poll (``cpu_dma_latency``
+0) while they run; lock-step runs get none of it.
 Prints the p50/p99/max round trip, the servo/echo ratios of p50 and p99, the
 fraction of states answered and the servo's own compute time (its
 ``/diagnostics``), against SPEC 4: servo <= 1.3x the echo's round trip, p99
@@ -42,6 +47,7 @@ Run: ``.venv/bin/python bench/bench_servo_roundtrip.py [--seconds 10] [--rate-hz
 """
 
 import argparse
+import contextlib
 import gc
 import math
 import os
@@ -68,6 +74,11 @@ from rclpy.task import Future  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 # The servo's own profiles: the driver offers and reads what the servo node does.
 from takegaki_control.ros.node_runtime import LATEST_QOS, RELIABLE_QOS  # noqa: E402
+from takegaki_control.ros.realtime_process import (MAX_REALTIME_PRIORITY,  # noqa: E402
+                                                   REALTIME_CPU_LATENCY_US,
+                                                   REALTIME_PRIORITY, request_cpu_latency,
+                                                   use_cpu_affinity, use_realtime_priority)
+from takegaki_control.runners.ros_parameters import realtime_cpu_affinity  # noqa: E402
 
 JOINT_NAMES = ['joint1', 'joint2', 'joint3', 'joint4']
 #: The bridge's initial S.I positions (rad) of config/params/cacs_si.yaml.
@@ -77,6 +88,8 @@ SWAY_RAD, SWAY_HZ = 0.01, 0.5
 #: First stamp (s); stamps are FIRST_STAMP_S + k / rate.
 FIRST_STAMP_S = 1.0
 ECHO_DOMAIN_ID, SERVO_DOMAIN_ID = 99, 100
+#: Real time: the CPUs of the driver (in the bridge's place) and the peer, as a run pins them.
+CPUS = realtime_cpu_affinity()
 PUBLISH_DOMAIN_ID = 98
 
 PROBE_PERIOD_S = 0.05
@@ -479,21 +492,59 @@ def make_executor(kind, context):
     return SingleThreadedExecutor(context=context)
 
 
-def echo_peer(lockstep):
-    """The bare echo peer."""
+def echo_peer(lockstep, realtime_priority=0):
+    """The bare echo peer (``realtime_priority`` and CPU as the servo's)."""
     command = [sys.executable, os.path.join('bench', 'echo_node.py')]
     if lockstep:
         command.append('--lockstep')
+    if realtime_priority:
+        command += ['--realtime-priority', str(realtime_priority)]
+        if 'servo' in CPUS:
+            command += ['--cpu-affinity', *map(str, CPUS['servo'])]
     return Peer('echo', command, ECHO_DOMAIN_ID)
 
 
-def servo_peer(lockstep, params_file, extra):
-    """The servo node peer."""
+def servo_peer(lockstep, params_file, extra, realtime_priority=0):
+    """The servo node peer; with a priority also idle CPUs polling and its CPU, as in a run."""
     command = [sys.executable, '-m', 'takegaki_control.ros.servo_node', '--ros-args',
                '--params-file', params_file, '-p', f'lockstep:={str(lockstep).lower()}']
+    if realtime_priority:
+        command += ['-p', f'realtime_priority:={realtime_priority}',
+                    '-p', f'cpu_dma_latency_us:={REALTIME_CPU_LATENCY_US}']
+        if 'servo' in CPUS:
+            command += ['-p', f'cpu_affinity:={CPUS["servo"]}']
     for item in extra:
         command += ['-p', item]
     return Peer('servo', command, SERVO_DOMAIN_ID)
+
+
+@contextlib.contextmanager
+def driver_realtime_settings(priority):
+    """While in the block, this process runs as a real-time run's bridge.
+
+    Every thread under SCHED_FIFO at ``priority``, on the bridge's CPU, and
+    idle CPUs polling (``cpu_dma_latency`` 0); on leaving, every thread goes
+    back to the default scheduler and any CPU, and the request ends.
+    ``priority`` 0 changes nothing.
+    """
+    if not priority:
+        yield
+        return
+    allowed = os.sched_getaffinity(0)
+    reasons = [use_cpu_affinity(CPUS.get('bridge', [])), use_realtime_priority(priority)]
+    fd, latency_reason = request_cpu_latency(REALTIME_CPU_LATENCY_US)
+    for reason in reasons + [latency_reason]:
+        if reason:
+            print(f'  warning: driver: {reason}')
+    try:
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)
+        for thread_id in os.listdir('/proc/self/task'):
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(int(thread_id), os.SCHED_OTHER, os.sched_param(0))
+                os.sched_setaffinity(int(thread_id), allowed)
 
 
 def run_peer(peer, arguments, lockstep):
@@ -503,12 +554,13 @@ def run_peer(peer, arguments, lockstep):
     driver = Driver(peer.domain_id, arguments.rate_hz, executor=arguments.driver_executor,
                     lockstep=lockstep, diagnostics=peer.label == 'servo')
     try:
-        peer.start()
-        driver.wait_first_answer(peer, arguments.startup_timeout_s)
-        if lockstep:
-            result = driver.lockstep(peer, arguments.warmup_s, arguments.seconds)
-        else:
-            result = driver.stream(peer, arguments.warmup_s, arguments.seconds)
+        peer.start()  # before the driver's settings: the peer takes its own
+        with driver_realtime_settings(0 if lockstep else arguments.realtime_priority):
+            driver.wait_first_answer(peer, arguments.startup_timeout_s)
+            if lockstep:
+                result = driver.lockstep(peer, arguments.warmup_s, arguments.seconds)
+            else:
+                result = driver.stream(peer, arguments.warmup_s, arguments.seconds)
         result['compute'] = list(driver.compute_windows)
         result['exit'] = peer.stop()
         if not peer.process.returncode == 0:
@@ -578,6 +630,10 @@ def main(args=None):
                         help="the driver's executor (the bridge's default is events)")
     parser.add_argument('--repeat', type=int, default=1,
                         help='repeat (a), (b), (c) this often; also print the medians')
+    parser.add_argument('--realtime-priority', type=int, default=REALTIME_PRIORITY,
+                        help='(a), (b): SCHED_FIFO priority of the driver and the peer, with '
+                        'idle CPUs polling, as a real-time takegaki run (default '
+                        f'{REALTIME_PRIORITY}; 0 = the default scheduler)')
     parser.add_argument('--skip-lockstep', action='store_true', help='only (a) and (b)')
     parser.add_argument('--publish-options', action='store_true',
                         help='only (d): the cost of each way to publish the command')
@@ -586,9 +642,12 @@ def main(args=None):
     arguments = parser.parse_args(args)
     if not (arguments.seconds > 0 and arguments.rate_hz > 0 and arguments.repeat > 0):
         parser.error('--seconds, --rate-hz and --repeat must be positive')
+    if not 0 <= arguments.realtime_priority <= MAX_REALTIME_PRIORITY:
+        parser.error(f'--realtime-priority must be 0-{MAX_REALTIME_PRIORITY}')
 
     print(f'bench_servo_roundtrip: {arguments.seconds:g} s at {arguments.rate_hz:g} Hz per run,'
           f' warm-up {arguments.warmup_s:g} s, {arguments.repeat} repeat(s), '
+          f'realtime_priority {arguments.realtime_priority}, '
           f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
     print('command: ' + shlex.join([sys.executable] + sys.argv))
     if arguments.publish_options:
@@ -614,8 +673,9 @@ def main(args=None):
 
 def measure(arguments):
     """One repeat: (a) echo, (b) servo, then (c) lock-step echo and servo, in that order."""
-    echo = run_peer(echo_peer(False), arguments, False)
-    servo = run_peer(servo_peer(False, arguments.servo_params, arguments.servo_param),
+    priority = arguments.realtime_priority
+    echo = run_peer(echo_peer(False, priority), arguments, False)
+    servo = run_peer(servo_peer(False, arguments.servo_params, arguments.servo_param, priority),
                      arguments, False)
     lockstep = {}
     if not arguments.skip_lockstep:

@@ -10,7 +10,8 @@ node's extra round trip is its own work.
 Run (started by ``bench/bench_servo_roundtrip.py``)::
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=99 \
-        .venv/bin/python bench/echo_node.py [--lockstep] [--realtime-priority N]
+        .venv/bin/python bench/echo_node.py [--lockstep] [--realtime-priority N] \
+        [--cpu-affinity CPU ...]
 """
 
 import argparse
@@ -66,11 +67,14 @@ def main(args=None):
                         help="the servo node's lock-step QoS (reliable, depth 10)")
     parser.add_argument('--realtime-priority', type=int, default=0,
                         help="the servo node's realtime_priority (SCHED_FIFO, 0 = off)")
+    parser.add_argument('--cpu-affinity', type=int, nargs='+', default=[], metavar='CPU',
+                        help="the servo node's cpu_affinity (default: any CPU)")
     arguments, ros_args = parser.parse_known_args(args)
     stop = StopRequest()
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = EchoNode(lockstep=arguments.lockstep)
-    take_realtime_settings(node, arguments.realtime_priority, -1)  # the bridge's holds for all
+    take_realtime_settings(node, arguments.realtime_priority, -1,  # the bridge's holds for all
+                           arguments.cpu_affinity)
     spin_node(node, stop)
     return 0
 

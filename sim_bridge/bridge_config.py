@@ -19,7 +19,7 @@ from sim_bridge.events import EventSchedule
 from sim_bridge.plant import Plant
 from takegaki_control.errors import ConfigError, ModelError
 from takegaki_control.resources import resolve_path
-from takegaki_control.ros.realtime_process import (cpu_dma_latency,
+from takegaki_control.ros.realtime_process import (cpu_affinity, cpu_dma_latency,
                                                    PARAMETERS as REALTIME_PARAMETERS,
                                                    realtime_priority)
 from takegaki_control.ros.servo_parameters import ParameterSpec
@@ -108,7 +108,7 @@ PARAMETERS = (
     _p('executor', 'string', 'events', '',
        "'events': rclpy's EventsExecutor (faster; falls back to 'single' where missing), "
        "'single': SingleThreadedExecutor"),
-    *(_p(name, 'integer', spec['default'], spec['units'], spec['description'])
+    *(_p(name, spec['type'], spec['default'], spec['units'], spec['description'])
       for name, spec in REALTIME_PARAMETERS.items()),
 )
 #: The parameter names, in declaration order.
@@ -179,6 +179,7 @@ class BridgeConfig:
     executor: str
     realtime_priority: int
     cpu_dma_latency_us: int
+    cpu_affinity: list
 
     @classmethod
     def from_parameters(cls, values):
@@ -242,6 +243,7 @@ class BridgeConfig:
             executor=_choice('executor', v['executor'], EXECUTORS),
             realtime_priority=realtime_priority(v['realtime_priority']),
             cpu_dma_latency_us=cpu_dma_latency(v['cpu_dma_latency_us']),
+            cpu_affinity=cpu_affinity(v['cpu_affinity']),
         )
 
     def build_arm(self):

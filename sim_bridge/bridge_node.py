@@ -45,9 +45,10 @@ steady-clock timers supply the lock-step timeout and the real-time tick. No
 callback ever blocks waiting for another, so nothing can deadlock; PyBullet
 is only ever called from one thread; and a command reaches the physics with
 no thread hand-off (a wake-up per cycle at 1 kHz). Signals set a flag that
-the spin loop checks between callbacks. ``realtime_priority`` and
-``cpu_dma_latency_us`` put the process's threads under SCHED_FIFO and keep
-idle CPUs awake (:mod:`takegaki_control.ros.realtime_process`).
+the spin loop checks between callbacks. ``realtime_priority``,
+``cpu_dma_latency_us`` and ``cpu_affinity`` put the process's threads under
+SCHED_FIFO, keep idle CPUs awake and pin the threads to CPUs
+(:mod:`takegaki_control.ros.realtime_process`).
 
 Run: ``bridge --ros-args -p lockstep:=true -p duration_s:=5.0`` (see
 ``docs/bridge_node.md``).
@@ -195,8 +196,8 @@ class BridgeNode(Node):
             f"devices {sorted(self._arm.devices.to_dict()) or 'ideal'}, "
             f"crank {'on' if self._crank is not None else 'off'}, duration "
             f"{config.duration_s if config.duration_s > 0 else 'unlimited'}")
-        self._cpu_latency_request = take_realtime_settings(self, config.realtime_priority,
-                                                           config.cpu_dma_latency_us)
+        self._cpu_latency_request = take_realtime_settings(
+            self, config.realtime_priority, config.cpu_dma_latency_us, config.cpu_affinity)
 
     # -- properties -----------------------------------------------------------------------
 

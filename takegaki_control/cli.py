@@ -135,7 +135,8 @@ def build_parser():
                      f'1-99 (default {REALTIME_PRIORITY}; needs CAP_SYS_NICE or ulimit -r >= N, '
                      'else the nodes '
                      'warn and keep the default scheduler); they also keep idle CPUs polling '
-                     '(cpu_dma_latency_us 0, where writable); 0: neither')
+                     '(cpu_dma_latency_us 0, where writable) and run on a CPU each '
+                     '(cpu_affinity, with 2 CPUs or more); 0: none of it')
     run.add_argument('--domain-id', type=int, default=None,
                      help='ros transport: ROS_DOMAIN_ID, 0-101 (default: the first of 79-101 '
                      'that no other run on this machine holds)')

@@ -9,7 +9,7 @@ from takegaki_control.ros.servo_parameters import ParameterSpec
 
 #: The Python type of a default of each parameter type.
 DEFAULT_TYPES = {'bool': bool, 'integer': int, 'double': float, 'string': str,
-                 'double_array': list}
+                 'integer_array': list, 'double_array': list}
 
 
 @pytest.mark.parametrize('values, field', [

@@ -264,6 +264,36 @@ def test_declare_table_takes_values_typed_otherwise_in_the_declared_type():
         rclpy.shutdown(context=context)
 
 
+def test_a_read_only_empty_array_is_declared_with_its_value_then_read_only():
+    """A start-up integer array with default [] holds [], one integer or a list, and is read-only.
+
+    An empty list has no inferable type: the table declares the type, sets
+    the value, and only then makes the parameter read-only
+    (``cpu_affinity:=1`` as ros2_control reads it gives [1]).
+    """
+    from rclpy.parameter import Parameter
+    from takegaki_control.ros.node_runtime import declare_table
+    from takegaki_control.ros.parameter_table import ParameterSpec, ParameterTable
+
+    table = ParameterTable((ParameterSpec('cpus', 'integer_array', [], '', 'cpus', minimum=0,
+                                          apply='startup'),), 'test node')
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID,
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        for name, overrides, expected in (('none', [], []),
+                                          ('one', [Parameter('cpus', value=1)], [1]),
+                                          ('list', [Parameter('cpus', value=[2, 0])], [0, 2])):
+            node = rclpy.create_node(name, context=context, parameter_overrides=overrides)
+            assert sorted(declare_table(node, table)['cpus']) == expected
+            assert node.get_parameter('cpus').type_ == Parameter.Type.INTEGER_ARRAY
+            assert node.describe_parameter('cpus').read_only
+            result = node.set_parameters([Parameter('cpus', Parameter.Type.INTEGER_ARRAY, [3])])
+            assert not result[0].successful and 'read-only' in result[0].reason
+    finally:
+        rclpy.shutdown(context=context)
+
+
 def test_start_up_objects_are_frozen_out_of_the_collectors_reach():
     """freeze_start_up_objects collects, then freezes all that is alive: collections skip it."""
     import gc

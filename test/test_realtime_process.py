@@ -10,8 +10,9 @@ from conftest import ROOT
 import pytest
 from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.ros import realtime_process
-from takegaki_control.ros.realtime_process import (cpu_dma_latency, realtime_priority,
-                                                   request_cpu_latency, use_realtime_priority)
+from takegaki_control.ros.realtime_process import (cpu_affinity, cpu_dma_latency,
+                                                   realtime_priority, request_cpu_latency,
+                                                   use_cpu_affinity, use_realtime_priority)
 
 
 @pytest.mark.parametrize('value', [0, 1, 50, 99])
@@ -124,18 +125,108 @@ def test_every_thread_takes_the_priority_and_later_threads_inherit_it():
         assert all(policy == os.SCHED_OTHER for policy, _ in policies)
 
 
+def test_cpu_affinity_takes_cpu_numbers_or_one_number():
+    """cpu_affinity takes a list of CPU numbers (sorted, once each), one number, or [] (any)."""
+    assert cpu_affinity(1) == [1]
+    assert cpu_affinity([3, 0, 3]) == [0, 3]
+    assert cpu_affinity([]) == []
+
+
+@pytest.mark.parametrize('value, error', [(-1, ConfigError), ([0, -2], ConfigError),
+                                          ('1', ConfigTypeError), ([1.0], ConfigTypeError),
+                                          (True, ConfigTypeError), ([True], ConfigTypeError),
+                                          (None, ConfigTypeError)])
+def test_a_bad_cpu_affinity_is_refused_naming_the_field(value, error):
+    """A negative, non-integer or non-list CPU value is refused, naming the parameter."""
+    with pytest.raises(error) as caught:
+        cpu_affinity(value)
+    assert caught.value.field == 'cpu_affinity'
+
+
+def test_an_empty_cpu_affinity_leaves_the_threads_alone(monkeypatch):
+    """cpu_affinity [] never calls sched_setaffinity."""
+    def refuse(*args):
+        raise AssertionError('sched_setaffinity called')
+    monkeypatch.setattr(os, 'sched_setaffinity', refuse, raising=False)
+    assert use_cpu_affinity([]) is None
+
+
+@pytest.mark.skipif(not hasattr(os, 'sched_setaffinity'), reason='Linux affinity API')
+def test_a_cpu_outside_the_allowed_set_is_a_reason_and_pins_nothing(monkeypatch):
+    """A CPU the process may not use: a reason naming it and the allowed set; no thread moved."""
+    def refuse(*args):
+        raise AssertionError('sched_setaffinity called')
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0, 1})
+    monkeypatch.setattr(os, 'sched_setaffinity', refuse)
+    problem = use_cpu_affinity([1, 5])
+    assert '[5] not available' in problem and '[0, 1]' in problem
+
+
+@pytest.mark.skipif(not hasattr(os, 'sched_setaffinity'), reason='Linux affinity API')
+def test_a_failed_pinning_is_a_reason_and_puts_the_threads_back(monkeypatch):
+    """If pinning one thread fails, the threads already pinned get their old CPUs back."""
+    masks = {11: {0, 1}, 12: {0, 1}, 13: {0, 1}}
+    calls = []
+
+    def set_affinity(thread_id, cpus):
+        calls.append((thread_id, set(cpus)))
+        if thread_id == 12 and set(cpus) == {1}:
+            raise OSError(22, 'Invalid argument')
+        masks[thread_id] = set(cpus)
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: set(masks.get(pid, {0, 1})))
+    monkeypatch.setattr(os, 'sched_setaffinity', set_affinity)
+    monkeypatch.setattr(os, 'listdir', lambda path: ['11', '12', '13'])
+    problem = use_cpu_affinity([1])
+    assert 'cannot pin to CPU(s) [1] (Invalid argument)' in problem
+    assert masks == {11: {0, 1}, 12: {0, 1}, 13: {0, 1}}
+    assert calls[:2] == [(11, {1}), (12, {1})] and (13, {1}) not in calls
+
+
+_PINNED_CHILD = """
+import json, os, sys, threading
+sys.path.insert(0, sys.argv[1])
+from takegaki_control.ros.realtime_process import use_cpu_affinity
+event = threading.Event()
+before = threading.Thread(target=event.wait)
+before.start()
+cpu = max(os.sched_getaffinity(0))
+problem = use_cpu_affinity([cpu])
+after = threading.Thread(target=event.wait)
+after.start()
+masks = [sorted(os.sched_getaffinity(int(t))) for t in os.listdir('/proc/self/task')]
+event.set()
+print(json.dumps({'problem': problem, 'cpu': cpu, 'masks': masks}))
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, 'sched_setaffinity'), reason='Linux affinity API')
+def test_every_thread_is_pinned_and_later_threads_inherit_it():
+    """Every thread of a process, started before or after, runs on the one CPU it was pinned to."""
+    result = json.loads(subprocess.run([sys.executable, '-c', _PINNED_CHILD, ROOT], check=True,
+                                       capture_output=True, text=True).stdout)
+    assert result['problem'] is None
+    assert len(result['masks']) >= 3
+    assert result['masks'] == [[result['cpu']]] * len(result['masks'])
+
+
 def test_the_node_parameters_are_declared_alike_by_both_nodes():
-    """Servo and bridge declare the same two startup integers, with the module's defaults."""
+    """Servo and bridge declare the same startup parameters, of the module's types and defaults."""
     from sim_bridge.bridge_config import BridgeConfig, PARAMETERS as BRIDGE
     from takegaki_control.ros.servo_parameters import PARAMETERS as SERVO
     for table in (BRIDGE, SERVO):
         specs = {spec.name: spec for spec in table if spec.name in realtime_process.PARAMETERS}
         assert sorted(specs) == sorted(realtime_process.PARAMETERS)
         for name, spec in specs.items():
+            declared = realtime_process.PARAMETERS[name]
             assert (spec.value_type, spec.default, spec.apply) == (
-                'integer', realtime_process.PARAMETERS[name]['default'], 'startup')
+                declared['type'], declared['default'], 'startup')
     config = BridgeConfig.from_parameters({})
-    assert (config.realtime_priority, config.cpu_dma_latency_us) == (0, -1)
+    assert (config.realtime_priority, config.cpu_dma_latency_us, config.cpu_affinity) == (
+        0, -1, [])
+    assert BridgeConfig.from_parameters({'cpu_affinity': [1, 0]}).cpu_affinity == [0, 1]
+    with pytest.raises(ConfigError) as caught:
+        BridgeConfig.from_parameters({'cpu_affinity': [-1]})
+    assert caught.value.field == 'cpu_affinity'
     with pytest.raises(ConfigError) as caught:
         BridgeConfig.from_parameters({'realtime_priority': 120})
     assert caught.value.field == 'realtime_priority'

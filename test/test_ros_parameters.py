@@ -5,7 +5,8 @@ import os
 from conftest import ROOT
 import pybullet
 import pytest
-from takegaki_control.runners.ros_parameters import bridge_parameters, node_parameters
+from takegaki_control.runners.ros_parameters import (bridge_parameters, node_parameters,
+                                                     realtime_cpu_affinity)
 from takegaki_control.runners.scenario import Scenario
 
 FIG6_2 = os.path.join(ROOT, 'config', 'scenarios', 'fig6_2.yaml')
@@ -52,25 +53,39 @@ def test_the_bridge_simulates_arm_plant_urdf_and_the_servo_models_arm_urdf(tmp_p
     assert bridge_parameters(nominal)['urdf_path'] == nominal.urdf_path
 
 
-def test_real_time_runs_ask_for_sched_fifo_and_polling_idle_cpus(tmp_path):
-    """Real-time runs give bridge and servo SCHED_FIFO 50 and polling idle CPUs.
+def test_real_time_runs_ask_for_sched_fifo_polling_idle_cpus_and_a_cpu_each(tmp_path):
+    """Real-time runs give bridge and servo SCHED_FIFO 50, polling idle CPUs, a CPU each.
 
-    Priority 0 gives neither, lock-step never, the recorder never; 100 is refused.
+    The bridge takes the second-last allowed CPU, the servo the last. Priority
+    0 gives none of it, lock-step never, the recorder never; 100 is refused.
     """
     from takegaki_control.errors import ConfigError
     scenario = Scenario.from_file(FIG6_2)
     bag = str(tmp_path / 'bag')
-    realtime = node_parameters(scenario, bag, realtime=True)
+    realtime = node_parameters(scenario, bag, realtime=True, allowed_cpus={0, 3, 5})
     for node in ('bridge', 'servo'):
         assert realtime[node]['realtime_priority'] == 50
         assert realtime[node]['cpu_dma_latency_us'] == 0
-    assert 'realtime_priority' not in realtime['recorder']
+    assert realtime['bridge']['cpu_affinity'] == [3]
+    assert realtime['servo']['cpu_affinity'] == [5]
+    assert not {'realtime_priority', 'cpu_affinity'} & set(realtime['recorder'])
     assert node_parameters(scenario, bag, realtime=True, realtime_priority=70)['servo'][
         'realtime_priority'] == 70
     for parameters in (node_parameters(scenario, bag, realtime=True, realtime_priority=0),
                        node_parameters(scenario, bag)):
         for values in parameters.values():
-            assert not {'realtime_priority', 'cpu_dma_latency_us'} & set(values)
+            assert not {'realtime_priority', 'cpu_dma_latency_us', 'cpu_affinity'} & set(values)
     with pytest.raises(ConfigError) as caught:
         node_parameters(scenario, bag, realtime=True, realtime_priority=100)
     assert caught.value.field == 'realtime_priority'
+
+
+def test_a_single_cpu_machine_pins_nothing(tmp_path):
+    """With one allowed CPU a real-time run keeps its priority but pins neither node."""
+    realtime = node_parameters(Scenario.from_file(FIG6_2), str(tmp_path / 'bag'),
+                               realtime=True, allowed_cpus={2})
+    for node in ('bridge', 'servo'):
+        assert realtime[node]['realtime_priority'] == 50
+        assert 'cpu_affinity' not in realtime[node]
+    assert realtime_cpu_affinity({7}) == {}
+    assert realtime_cpu_affinity({4, 1}) == {'bridge': [1], 'servo': [4]}

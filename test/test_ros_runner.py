@@ -531,10 +531,11 @@ def test_ament_executables_start_and_answer_on_their_topics(realtime_run):
 
 
 def test_realtime_nodes_take_or_decline_the_realtime_settings(realtime_run):
-    """A real-time run asks bridge and servo for SCHED_FIFO 50 and polling idle CPUs.
+    """A real-time run asks bridge and servo for SCHED_FIFO 50, polling idle CPUs, a CPU each.
 
-    Each node logs that it took each setting, or why it may not; the recorder
-    is asked for neither.
+    Each node logs that it took each setting, or why it may not; with two
+    CPUs or more the bridge runs on the second-last allowed CPU and the servo
+    on the last. The recorder is asked for none of it.
     """
     _, result, _ = realtime_run
     logs = {}
@@ -547,8 +548,12 @@ def test_realtime_nodes_take_or_decline_the_realtime_settings(realtime_run):
                 or 'realtime_priority: SCHED_FIFO priority 50 not permitted' in logs[name])
         assert ('cpu_dma_latency_us: idle CPUs wake within 0 us' in logs[name]
                 or 'cpu_dma_latency_us: cannot ' in logs[name])
-    assert 'realtime_priority' not in logs['recorder']
-    assert 'cpu_dma_latency_us' not in logs['recorder']
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) >= 2:
+        assert f'cpu_affinity: every thread on CPU(s) [{cpus[-2]}]' in logs['bridge']
+        assert f'cpu_affinity: every thread on CPU(s) [{cpus[-1]}]' in logs['servo']
+    for setting in ('realtime_priority', 'cpu_dma_latency_us', 'cpu_affinity'):
+        assert setting not in logs['recorder']
 
 
 def test_realtime_500hz_records_latency_statistics(realtime_run):

@@ -5,6 +5,7 @@
 process with exit status 2 and a one-line reason, a stop signal with 0.
 """
 
+import copy
 import gc
 import os
 import re
@@ -28,7 +29,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_parameters, 
 from rclpy.signals import SignalHandlerOptions
 from takegaki_control.errors import EXIT_CONFIG_ERROR, EXIT_OK, TakegakiError
 from takegaki_control.ros.parameter_table import descriptor_fields
-from takegaki_control.ros.realtime_process import request_cpu_latency, use_realtime_priority
+from takegaki_control.ros.realtime_process import (request_cpu_latency, use_cpu_affinity,
+                                                   use_realtime_priority)
 
 #: Largest ``ROS_DOMAIN_ID`` a node starts on: above 101 the DDS ports (7400 + 250 d + ...)
 #: fall into Linux's ephemeral port range, where a port another socket holds makes
@@ -296,6 +298,7 @@ PARAMETER_TYPES = {
     'integer': Parameter.Type.INTEGER,
     'double': Parameter.Type.DOUBLE,
     'string': Parameter.Type.STRING,
+    'integer_array': Parameter.Type.INTEGER_ARRAY,
     'double_array': Parameter.Type.DOUBLE_ARRAY,
     'string_array': Parameter.Type.STRING_ARRAY,
 }
@@ -340,12 +343,16 @@ def declare_table(node, table):
 
 
 def _declare(node, table, spec):
-    descriptor = parameter_descriptor(spec)
     parameter_type = PARAMETER_TYPES[spec.value_type]
+    descriptor = parameter_descriptor(spec)
+    # An empty list has no inferable type: such a parameter is declared by its type and
+    # set after, so a read-only one becomes read-only only once it holds its value.
+    settable = copy.copy(descriptor)
+    settable.read_only = False
+    empty_array = spec.value_type.endswith('_array') and not spec.default
     try:
-        if spec.value_type.endswith('_array') and not spec.default:
-            # An empty list has no inferable type: declare the type, then the value.
-            parameter = node.declare_parameter(spec.name, parameter_type, descriptor)
+        if empty_array:
+            parameter = node.declare_parameter(spec.name, parameter_type, settable)
         else:
             parameter = node.declare_parameter(spec.name, spec.default, descriptor)
     except InvalidParameterTypeException:
@@ -354,17 +361,17 @@ def _declare(node, table, spec):
                                        ParameterDescriptor(dynamic_typing=True))
         value = table.check(spec.name, table.convert(spec.name, probe.value))
         node.undeclare_parameter(spec.name)
-        if spec.value_type.endswith('_array') and not value:
-            node.declare_parameter(spec.name, parameter_type, parameter_descriptor(spec),
-                                   ignore_override=True)
-            node.set_parameters([Parameter(spec.name, parameter_type, [])])
+        empty_array = spec.value_type.endswith('_array') and not value
+        if empty_array:
+            node.declare_parameter(spec.name, parameter_type, settable, ignore_override=True)
         else:
-            node.declare_parameter(spec.name, value, parameter_descriptor(spec),
-                                   ignore_override=True)
-        parameter = node.get_parameter(spec.name)
+            node.declare_parameter(spec.name, value, descriptor, ignore_override=True)
+        parameter = node.get_parameter_or(spec.name)
     if parameter.type_ == Parameter.Type.NOT_SET:
-        node.set_parameters([Parameter(spec.name, parameter_type, list(spec.default))])
+        node.set_parameters([Parameter(spec.name, parameter_type, [])])  # an empty array
         parameter = node.get_parameter(spec.name)
+    if empty_array and spec.read_only:
+        node.set_descriptor(spec.name, descriptor)
     return table.check(spec.name, parameter.value)
 
 
@@ -440,8 +447,8 @@ def params_file_problem(args):
     return None
 
 
-def take_realtime_settings(node, priority, cpu_latency_us):
-    """Apply a node's ``realtime_priority`` and ``cpu_dma_latency_us``; log the outcome.
+def take_realtime_settings(node, priority, cpu_latency_us, cpus=()):
+    """Apply a node's ``realtime_priority``, ``cpu_dma_latency_us`` and ``cpu_affinity``; log it.
 
     Where the process may not, the node logs why (a warning) and runs without
     (:mod:`~takegaki_control.ros.realtime_process`).
@@ -450,6 +457,11 @@ def take_realtime_settings(node, priority, cpu_latency_us):
         int or None: The open PM QoS request (held until the process ends), or None.
     """
     logger = node.get_logger()
+    problem = use_cpu_affinity(cpus)
+    if problem is not None:
+        logger.warning(f'cpu_affinity: {problem}')
+    elif cpus:
+        logger.info(f'cpu_affinity: every thread on CPU(s) {list(cpus)}')
     problem = use_realtime_priority(priority)
     if problem is not None:
         logger.warning(f'realtime_priority: {problem}')

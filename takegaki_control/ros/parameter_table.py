@@ -16,7 +16,10 @@ from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.validation import boolean, finite_float, integer, string
 
 #: Parameter types, named as rcl_interfaces/ParameterType names them (lower case).
-TYPES = ('bool', 'integer', 'double', 'string', 'double_array', 'string_array')
+TYPES = ('bool', 'integer', 'double', 'string', 'integer_array', 'double_array',
+         'string_array')
+#: The array types whose entries are numbers (bounds apply to each entry).
+NUMBER_ARRAYS = ('integer_array', 'double_array')
 
 _INF = math.inf
 
@@ -32,7 +35,7 @@ class ParameterSpec:
         units: Units, or ``''`` for none.
         description: What it does; the node's ParameterDescriptor.description.
         minimum, maximum: Bounds of an ``integer`` or ``double`` (FloatingPointRange for
-            a double) or of each entry of a ``double_array``; None for none.
+            a double) or of each entry of a number array; None for none.
         apply: How a run-time change applies (the servo's ``APPLY_KINDS``);
             ``startup`` makes the parameter read-only.
         section: Where it lands in a ServoConfig section (key path), or None.
@@ -99,7 +102,7 @@ class ParameterTable:
         Integers are accepted for doubles (``30`` for ``30.0``).
 
         Returns:
-            The value as the declared type (a list of floats for double arrays).
+            The value as the declared type (a list of ints or floats for number arrays).
 
         Raises:
             ConfigError: Unknown parameter, non-finite or out of bounds.
@@ -124,10 +127,15 @@ class ParameterTable:
             if not all(isinstance(entry, str) for entry in value):
                 raise ConfigTypeError(name, list(value), 'a list of strings')
             return list(value)
+        entry_type = numbers.Integral if kind == 'integer_array' else numbers.Real
         result = []
         for entry in value:
-            if isinstance(entry, bool) or not isinstance(entry, numbers.Real):
-                raise ConfigTypeError(name, list(value), 'a list of real numbers')
+            if isinstance(entry, bool) or not isinstance(entry, entry_type):
+                raise ConfigTypeError(name, list(value), f'a list of {_ENTRY_TYPE[kind]}')
+            if kind == 'integer_array':
+                _check_bounds(spec, int(entry), list(value))
+                result.append(int(entry))
+                continue
             entry = float(entry)
             if not math.isfinite(entry):
                 raise ConfigError(name, list(value), 'entries must be finite')
@@ -140,7 +148,8 @@ class ParameterTable:
 
         For what ROS hands over typed differently from the declaration:
         ``integral_start: 1.6`` in a params file or ``[30, 30]`` (integers) from
-        ``ros2 param set``; an empty list of any type is an empty double array.
+        ``ros2 param set``; an empty list of any type is an empty number array,
+        and one integer an integer array of it (``cpu_affinity: 1``).
         """
         spec = self.by_name.get(name)
         if (spec is not None and spec.value_type == 'string'
@@ -152,8 +161,10 @@ class ParameterTable:
         """``value`` in ``name``'s declared type where ROS typed it otherwise; not checked.
 
         A number for a string (``integral_start: 1.6``), an integer for a double,
-        integers or an empty list of any type for a double array; anything else
-        (and an unknown name) is returned as it is, for the check to refuse.
+        integers or an empty list of any type for a double array, one integer or
+        an empty list of any type for an integer array (as ros2_control reads
+        ``cpu_affinity``); anything else (and an unknown name) is returned as it
+        is, for the check to refuse.
         """
         spec = self.by_name.get(name)
         if spec is None or isinstance(value, bool):
@@ -168,6 +179,12 @@ class ParameterTable:
                 and all(isinstance(entry, numbers.Real) and not isinstance(entry, bool)
                         for entry in value)):
             return [float(entry) for entry in value]
+        if kind == 'integer_array':
+            if isinstance(value, numbers.Integral):
+                return [int(value)]
+            if hasattr(value, '__len__') and not isinstance(value, (str, bytes, dict)) \
+                    and not len(value):
+                return []
         return value
 
     def checked(self, values):
@@ -191,11 +208,12 @@ class ParameterTable:
         return '\n'.join(lines) + '\n'
 
 
-_ENTRY_TYPE = {'double_array': 'real numbers', 'string_array': 'strings'}
+_ENTRY_TYPE = {'integer_array': 'integers', 'double_array': 'real numbers',
+               'string_array': 'strings'}
 
 
 def _check_bounds(spec, number, value):
-    entries = 'entries ' if spec.value_type == 'double_array' else ''
+    entries = 'entries ' if spec.value_type in NUMBER_ARRAYS else ''
     if spec.minimum is not None and number < spec.minimum:
         raise ConfigError(spec.name, value, f'{entries}must be >= {spec.minimum}')
     if spec.maximum is not None and number > spec.maximum:
@@ -217,7 +235,7 @@ def descriptor_fields(spec):
     """
     units = f' [{spec.units}]' if spec.units else ''
     constraints = spec.constraints
-    if spec.value_type == 'double_array' and spec.minimum is not None:
+    if spec.value_type in NUMBER_ARRAYS and spec.minimum is not None:
         constraints = ', '.join(c for c in (constraints, f'entries >= {spec.minimum}') if c)
     has_bound = spec.minimum is not None or spec.maximum is not None
     bounded = spec.value_type == 'double' and has_bound
@@ -244,5 +262,5 @@ def _bounds(spec):
         return ''
     low = '-inf' if spec.minimum is None else _format(spec.minimum)
     high = 'inf' if spec.maximum is None or spec.maximum == _INF else _format(spec.maximum)
-    prefix = 'each ' if spec.value_type == 'double_array' else ''
+    prefix = 'each ' if spec.value_type in NUMBER_ARRAYS else ''
     return f'{prefix}[{low}, {high}]'

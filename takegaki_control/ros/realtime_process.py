@@ -1,7 +1,7 @@
-"""Real-time settings of a node process: SCHED_FIFO threads and a CPU wake-up latency bound.
+"""Real-time settings of a node process: SCHED_FIFO, a CPU wake-up latency bound, CPU pinning.
 
 A 1 kHz loop shares two cores with the other nodes, the recorder and the
-DDS threads of each. Two things delay its ticks and answers:
+DDS threads of each. Three things delay its ticks and answers:
 
 - the scheduler: a thread that wakes waits behind the other runnable
   threads now and then. Under ``SCHED_FIFO`` it preempts every normal
@@ -16,16 +16,23 @@ DDS threads of each. Two things delay its ticks and answers:
   tuned's latency-performance profile do: idle CPUs only enter states that
   wake within that many microseconds (0: they poll, which costs power). The
   request is the whole machine's and ends when the process does.
+- moving between CPUs: a process the scheduler wakes on another CPU than
+  last time starts with cold caches (on a virtual machine the move itself
+  is costly too). ``cpu_affinity`` (CPU numbers; [] = any CPU) pins every
+  thread of the process to those CPUs, as ros2_control's ``cpu_affinity``
+  does; threads started later inherit it.
 
 Where the process may not (no ``CAP_SYS_NICE`` and ``ulimit -r`` below the
-priority; no write access to ``/dev/cpu_dma_latency``) the node says why
-and runs without. ROS-free: only :mod:`os`.
+priority; no write access to ``/dev/cpu_dma_latency``; a CPU outside the
+process's allowed set) the node says why and runs without. ROS-free: only
+:mod:`os`.
 """
 
+import numbers
 import os
 import struct
 
-from takegaki_control.errors import ConfigError
+from takegaki_control.errors import ConfigError, ConfigTypeError
 from takegaki_control.validation import integer
 
 #: The highest SCHED_FIFO priority on Linux.
@@ -39,18 +46,25 @@ REALTIME_PRIORITY = 50
 REALTIME_CPU_LATENCY_US = 0
 PM_QOS_DEVICE = '/dev/cpu_dma_latency'
 
-#: The two node parameters (integers, read at start-up): name -> their declaration.
+#: The node parameters (read at start-up): name -> their declaration.
 PARAMETERS = {
     'realtime_priority': {
-        'default': 0, 'units': '', 'minimum': 0, 'maximum': MAX_REALTIME_PRIORITY,
+        'type': 'integer', 'default': 0, 'units': '', 'minimum': 0,
+        'maximum': MAX_REALTIME_PRIORITY,
         'description': 'SCHED_FIFO priority of every thread of the node process, 1-99 (Linux; '
         'needs CAP_SYS_NICE or ulimit -r >= it, else a warning and the default scheduler); '
         '0 = the default scheduler'},
     'cpu_dma_latency_us': {
-        'default': -1, 'units': 'us', 'minimum': -1, 'maximum': MAX_CPU_LATENCY_US,
+        'type': 'integer', 'default': -1, 'units': 'us', 'minimum': -1,
+        'maximum': MAX_CPU_LATENCY_US,
         'description': 'while the node runs, hold a PM QoS request on /dev/cpu_dma_latency: '
         'idle CPUs wake within this many us (0: they poll; needs write access, else a '
         'warning); -1 = no request'},
+    'cpu_affinity': {
+        'type': 'integer_array', 'default': [], 'units': '', 'minimum': 0, 'maximum': None,
+        'description': 'pin every thread of the node process to these CPUs (Linux CPU numbers, '
+        'as taskset -c; one number is one CPU; a CPU outside the allowed set gives a warning '
+        'and no pinning); [] = any CPU'},
 }
 
 
@@ -83,6 +97,65 @@ def cpu_dma_latency(value, field='cpu_dma_latency_us'):
     if latency_us > MAX_CPU_LATENCY_US:
         raise ConfigError(field, value, f'expected -1 (no request) to {MAX_CPU_LATENCY_US} us')
     return latency_us
+
+
+def cpu_affinity(value, field='cpu_affinity'):
+    """Validate a ``cpu_affinity`` value: CPU numbers, or one number.
+
+    Returns:
+        list: The distinct CPU numbers, ascending ([] = any CPU).
+
+    Raises:
+        ConfigError, ConfigTypeError: Naming ``field``.
+    """
+    entries = [value] if isinstance(value, numbers.Integral) and not isinstance(value, bool) \
+        else value
+    if isinstance(entries, (str, bytes, dict)) or not hasattr(entries, '__iter__'):
+        raise ConfigTypeError(field, value, 'a list of CPU numbers (integers)')
+    entries = list(entries)
+    for entry in entries:
+        if isinstance(entry, bool) or not isinstance(entry, numbers.Integral):
+            raise ConfigTypeError(field, entries, 'a list of CPU numbers (integers)')
+        if entry < 0:
+            raise ConfigError(field, entries, 'entries must be CPU numbers >= 0')
+    return sorted({int(entry) for entry in entries})
+
+
+def use_cpu_affinity(cpus):
+    """Pin every thread of this process to ``cpus``.
+
+    Args:
+        cpus: CPU numbers ([] does nothing).
+
+    Returns:
+        str or None: None if done (or ``cpus`` is empty), else why not, in one
+        line; the threads then keep the CPUs they had.
+    """
+    if not cpus:
+        return None
+    if not hasattr(os, 'sched_setaffinity') or not os.path.isdir('/proc/self/task'):
+        return 'CPU pinning needs Linux'
+    allowed = os.sched_getaffinity(0)
+    outside = sorted(set(cpus) - allowed)
+    if outside:
+        return (f'CPU(s) {outside} not available to this process (it may run on '
+                f'{sorted(allowed)}): running on any CPU')
+    before = {}
+    try:
+        for thread_id in (int(name) for name in os.listdir('/proc/self/task')):
+            try:
+                before[thread_id] = os.sched_getaffinity(thread_id)
+                os.sched_setaffinity(thread_id, cpus)
+            except ProcessLookupError:
+                before.pop(thread_id, None)  # the thread ended meanwhile
+    except OSError as error:
+        for thread_id, mask in before.items():  # all or nothing
+            try:
+                os.sched_setaffinity(thread_id, mask)
+            except OSError:
+                pass
+        return f'cannot pin to CPU(s) {sorted(cpus)} ({error.strerror}): running on any CPU'
+    return None
 
 
 def use_realtime_priority(priority):

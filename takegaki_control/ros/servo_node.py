@@ -172,8 +172,9 @@ class ServoNode(Node):
         self.get_logger().info(
             f'servo ready: {n} joints {list(self.joint_names)}, task {list(self.servo.names)}, '
             f"{'lock-step (reliable)' if lockstep else 'real-time (best effort)'} states")
-        self._cpu_latency_request = take_realtime_settings(self, values['realtime_priority'],
-                                                           values['cpu_dma_latency_us'])
+        self._cpu_latency_request = take_realtime_settings(
+            self, values['realtime_priority'], values['cpu_dma_latency_us'],
+            values['cpu_affinity'])
 
     # -- set-up ----------------------------------------------------------------------------
 

@@ -197,7 +197,7 @@ PARAMETERS = (
        'stamp instead of read from /clock (a lock-step bridge publishes /clock at the stamp '
        'of the state it just sent): one message per cycle fewer; the stamp-lead check '
        'then always passes', apply='startup'),
-    *(_p(name, 'integer', spec['default'], spec['units'], spec['description'],
+    *(_p(name, spec['type'], spec['default'], spec['units'], spec['description'],
          minimum=spec['minimum'], maximum=spec['maximum'], apply='startup')
       for name, spec in REALTIME_PARAMETERS.items()),
     _p('max_stamp_lead_s', 'double', 1.0, 's',

@@ -174,8 +174,34 @@ def scenario_text(scenario):
     return yaml.safe_dump(scenario.raw, sort_keys=False, allow_unicode=True)
 
 
+def realtime_cpu_affinity(allowed_cpus=None):
+    """The CPUs a real-time run pins the bridge and the servo to: a CPU of its own each.
+
+    Each node then keeps its caches warm between cycles and the two never
+    wait for each other's CPU; the recorder (default scheduler, nice 10)
+    runs on any CPU in their idle time. The last two allowed CPUs are taken
+    (CPU 0 often serves the most interrupts).
+
+    Args:
+        allowed_cpus: The CPUs the run may use (default: this process's, as
+            ``os.sched_getaffinity``).
+
+    Returns:
+        dict: ``{'bridge': [cpu], 'servo': [cpu]}``, or ``{}`` (no pinning) with
+        fewer than two CPUs or where the platform cannot tell.
+    """
+    if allowed_cpus is None:
+        if not hasattr(os, 'sched_getaffinity'):
+            return {}
+        allowed_cpus = os.sched_getaffinity(0)
+    cpus = sorted(allowed_cpus)
+    if len(cpus) < 2:
+        return {}
+    return {'bridge': [cpus[-2]], 'servo': [cpus[-1]]}
+
+
 def node_parameters(scenario, bag_dir, realtime=False, text=None,
-                    realtime_priority=REALTIME_PRIORITY):
+                    realtime_priority=REALTIME_PRIORITY, allowed_cpus=None):
     """The parameters of the three nodes: ``{'bridge': {...}, 'servo': {...}, 'recorder': {...}}``.
 
     Args:
@@ -187,8 +213,10 @@ def node_parameters(scenario, bag_dir, realtime=False, text=None,
         realtime_priority: Real time: the bridge's and the servo's
             ``realtime_priority`` (SCHED_FIFO, 1-99; 0 = the default scheduler);
             with a priority they also hold ``cpu_dma_latency_us``
-            :data:`~takegaki_control.ros.realtime_process.REALTIME_CPU_LATENCY_US`.
-            Lock-step runs take neither.
+            :data:`~takegaki_control.ros.realtime_process.REALTIME_CPU_LATENCY_US`
+            and get a ``cpu_affinity`` of their own
+            (:func:`realtime_cpu_affinity`). Lock-step runs take none of them.
+        allowed_cpus: The CPUs a real-time run may pin to (default: this process's).
 
     Raises:
         ConfigError: ``realtime_priority`` is not 0-99.
@@ -203,9 +231,12 @@ def node_parameters(scenario, bag_dir, realtime=False, text=None,
                   'servo': servo_node_parameters(scenario, realtime),
                   'recorder': recorder_parameters(bag_dir, custom_data, realtime)}
     if realtime and realtime_priority:
+        cpus = realtime_cpu_affinity(allowed_cpus)
         for node in ('bridge', 'servo'):
             parameters[node]['realtime_priority'] = realtime_priority
             parameters[node]['cpu_dma_latency_us'] = REALTIME_CPU_LATENCY_US
+            if node in cpus:
+                parameters[node]['cpu_affinity'] = cpus[node]
     return parameters
 
 
