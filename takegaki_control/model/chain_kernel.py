@@ -199,7 +199,8 @@ def forward_pass(q: np.ndarray, chain: np.ndarray,
 
 @njit(cache=True, nogil=True)
 def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
-    # forward_pass into buffer[:_offsets(n)[10]].
+    # forward_pass into buffer[:_offsets(n)[10]]. No array is allocated here (each costs
+    # tens of ns): the 3 x 3 products run on scalars, the constants are read in place.
     n = q.shape[0]
     o = _offsets(n)
     rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
@@ -214,78 +215,83 @@ def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
     axis_rates = buffer[o[9]:o[10]].reshape((3, 3, n))
     jacobian[:, :] = 0.0
     axis_rates[:, :, :] = 0.0
-    fixed_rotation = chain[:, 0:9].copy().reshape((n, 3, 3))
-    fixed_position = chain[:, 9:12]
-    axis = chain[:, 12:15]
-    revolute = chain[:, 15]
-    body_mass = chain[:, 16]
-    body_com = chain[:, 17:20]
-    subtree_mass = chain[:, 20]
-    tip = extra[0:16].copy().reshape((4, 4))
+    # chain columns 0-8: the fixed rotation (row-major), 9-11 its position, 12-14 the
+    # axis, 15 revolute, 16 the body mass, 17-19 its centre of mass, 20 the subtree mass.
     gravity = extra[16:19]
-    local = np.empty((3, 3))
-    turn = np.empty((3, 3))
-    rotation = np.eye(3)
-    position = np.zeros(3)
+    # The previous body's rotation and origin (the base: identity, zero).
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px, py, pz = 0.0, 0.0, 0.0
     for k in range(n):
-        ax, ay, az = axis[k, 0], axis[k, 1], axis[k, 2]
-        angle = q[k] * revolute[k]
+        f = chain[k]
+        ax, ay, az = f[12], f[13], f[14]
+        angle = q[k] * f[15]
         s, v = math.sin(angle), 1.0 - math.cos(angle)
         # Rodrigues: I + s K + (1 - c) K^2 about the joint axis.
-        turn[0, 0] = 1.0 - v * (ay * ay + az * az)
-        turn[0, 1] = -s * az + v * ax * ay
-        turn[0, 2] = s * ay + v * ax * az
-        turn[1, 0] = s * az + v * ax * ay
-        turn[1, 1] = 1.0 - v * (ax * ax + az * az)
-        turn[1, 2] = -s * ax + v * ay * az
-        turn[2, 0] = -s * ay + v * ax * az
-        turn[2, 1] = s * ax + v * ay * az
-        turn[2, 2] = 1.0 - v * (ax * ax + ay * ay)
-        for i in range(3):
-            for j in range(3):
-                local[i, j] = (fixed_rotation[k, i, 0] * turn[0, j]
-                               + fixed_rotation[k, i, 1] * turn[1, j]
-                               + fixed_rotation[k, i, 2] * turn[2, j])
-        for i in range(3):
-            position_i = position[i]
-            for j in range(3):
-                position_i += rotation[i, j] * fixed_position[k, j]
-            origins[k, i] = position_i
-        for i in range(3):
-            for j in range(3):
-                rotations[k, i, j] = (rotation[i, 0] * local[0, j] + rotation[i, 1] * local[1, j]
-                                      + rotation[i, 2] * local[2, j])
-        for i in range(3):
-            axes[k, i] = (rotations[k, i, 0] * ax + rotations[k, i, 1] * ay
-                          + rotations[k, i, 2] * az)
-        if revolute[k] == 0.0:
-            for i in range(3):
-                origins[k, i] += axes[k, i] * q[k]
-        for i in range(3):
-            rotation[i, 0] = rotations[k, i, 0]
-            rotation[i, 1] = rotations[k, i, 1]
-            rotation[i, 2] = rotations[k, i, 2]
-            position[i] = origins[k, i]
-        for i in range(3):
-            coms[k, i] = position[i] + (rotation[i, 0] * body_com[k, 0]
-                                        + rotation[i, 1] * body_com[k, 1]
-                                        + rotation[i, 2] * body_com[k, 2])
+        t00 = 1.0 - v * (ay * ay + az * az)
+        t01 = -s * az + v * ax * ay
+        t02 = s * ay + v * ax * az
+        t10 = s * az + v * ax * ay
+        t11 = 1.0 - v * (ax * ax + az * az)
+        t12 = -s * ax + v * ay * az
+        t20 = -s * ay + v * ax * az
+        t21 = s * ax + v * ay * az
+        t22 = 1.0 - v * (ax * ax + ay * ay)
+        # local = fixed rotation . turn
+        l00 = f[0] * t00 + f[1] * t10 + f[2] * t20
+        l01 = f[0] * t01 + f[1] * t11 + f[2] * t21
+        l02 = f[0] * t02 + f[1] * t12 + f[2] * t22
+        l10 = f[3] * t00 + f[4] * t10 + f[5] * t20
+        l11 = f[3] * t01 + f[4] * t11 + f[5] * t21
+        l12 = f[3] * t02 + f[4] * t12 + f[5] * t22
+        l20 = f[6] * t00 + f[7] * t10 + f[8] * t20
+        l21 = f[6] * t01 + f[7] * t11 + f[8] * t21
+        l22 = f[6] * t02 + f[7] * t12 + f[8] * t22
+        ox = px + r00 * f[9] + r01 * f[10] + r02 * f[11]
+        oy = py + r10 * f[9] + r11 * f[10] + r12 * f[11]
+        oz = pz + r20 * f[9] + r21 * f[10] + r22 * f[11]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+            r00 * l00 + r01 * l10 + r02 * l20, r00 * l01 + r01 * l11 + r02 * l21,
+            r00 * l02 + r01 * l12 + r02 * l22, r10 * l00 + r11 * l10 + r12 * l20,
+            r10 * l01 + r11 * l11 + r12 * l21, r10 * l02 + r11 * l12 + r12 * l22,
+            r20 * l00 + r21 * l10 + r22 * l20, r20 * l01 + r21 * l11 + r22 * l21,
+            r20 * l02 + r21 * l12 + r22 * l22)
+        wx = r00 * ax + r01 * ay + r02 * az
+        wy = r10 * ax + r11 * ay + r12 * az
+        wz = r20 * ax + r21 * ay + r22 * az
+        if f[15] == 0.0:
+            ox += wx * q[k]
+            oy += wy * q[k]
+            oz += wz * q[k]
+        px, py, pz = ox, oy, oz
+        rotations[k, 0, 0], rotations[k, 0, 1], rotations[k, 0, 2] = r00, r01, r02
+        rotations[k, 1, 0], rotations[k, 1, 1], rotations[k, 1, 2] = r10, r11, r12
+        rotations[k, 2, 0], rotations[k, 2, 1], rotations[k, 2, 2] = r20, r21, r22
+        origins[k, 0], origins[k, 1], origins[k, 2] = ox, oy, oz
+        axes[k, 0], axes[k, 1], axes[k, 2] = wx, wy, wz
+        coms[k, 0] = px + (r00 * f[17] + r01 * f[18] + r02 * f[19])
+        coms[k, 1] = py + (r10 * f[17] + r11 * f[18] + r12 * f[19])
+        coms[k, 2] = pz + (r20 * f[17] + r21 * f[18] + r22 * f[19])
 
-    for i in range(3):
-        for j in range(3):
-            hand_rotation[i, j] = (rotation[i, 0] * tip[0, j] + rotation[i, 1] * tip[1, j]
-                                   + rotation[i, 2] * tip[2, j])
-        hand_position[i] = position[i] + (rotation[i, 0] * tip[0, 3] + rotation[i, 1] * tip[1, 3]
-                                          + rotation[i, 2] * tip[2, 3])
+    for j in range(3):  # the hand frame, extra[0:16] row-major
+        hand_rotation[0, j] = r00 * extra[j] + r01 * extra[4 + j] + r02 * extra[8 + j]
+        hand_rotation[1, j] = r10 * extra[j] + r11 * extra[4 + j] + r12 * extra[8 + j]
+        hand_rotation[2, j] = r20 * extra[j] + r21 * extra[4 + j] + r22 * extra[8 + j]
+    hand_position[0] = px + (r00 * extra[3] + r01 * extra[7] + r02 * extra[11])
+    hand_position[1] = py + (r10 * extra[3] + r11 * extra[7] + r12 * extra[11])
+    hand_position[2] = pz + (r20 * extra[3] + r21 * extra[7] + r22 * extra[11])
 
-    carried = np.zeros(3)
+    cx, cy, cz = 0.0, 0.0, 0.0
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for k in range(n - 1, -1, -1):
+        f = chain[k]
         ax, ay, az = axes[k, 0], axes[k, 1], axes[k, 2]
-        for i in range(3):
-            carried[i] += body_mass[k] * coms[k, i]
-            arms[k, i] = carried[i] - subtree_mass[k] * origins[k, i]
-        if revolute[k] != 0.0:
+        cx += f[16] * coms[k, 0]
+        cy += f[16] * coms[k, 1]
+        cz += f[16] * coms[k, 2]
+        arms[k, 0] = cx - f[20] * origins[k, 0]
+        arms[k, 1] = cy - f[20] * origins[k, 1]
+        arms[k, 2] = cz - f[20] * origins[k, 2]
+        if f[15] != 0.0:
             # dV/dq_k = -d_k . (g x a_k)
             torque[k] = -(arms[k, 0] * (gy * az - gz * ay) + arms[k, 1] * (gz * ax - gx * az)
                           + arms[k, 2] * (gx * ay - gy * ax))
@@ -304,7 +310,7 @@ def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
                 axis_rates[i, 1, k] = az * ex - ax * ez
                 axis_rates[i, 2, k] = ax * ey - ay * ex
         else:
-            torque[k] = -subtree_mass[k] * (ax * gx + ay * gy + az * gz)
+            torque[k] = -f[20] * (ax * gx + ay * gy + az * gz)
             jacobian[0, k] = ax
             jacobian[1, k] = ay
             jacobian[2, k] = az
