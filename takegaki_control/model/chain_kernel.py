@@ -198,26 +198,13 @@ def forward_pass(q: np.ndarray, chain: np.ndarray,
 
 
 @njit(cache=True, nogil=True)
-def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
-    # forward_pass into buffer[:_offsets(n)[10]]. No array is allocated here (each costs
-    # tens of ns): the 3 x 3 products run on scalars, the constants are read in place.
+def _frames_into(q, chain, rotations, origins, axes, coms):  # pragma: no cover - compiled
+    # Each joint's rotation, origin and axis and each body's centre of mass (base
+    # frame), base to tip. No array is allocated (each costs tens of ns): the 3 x 3
+    # products run on scalars, the constants are read in place. chain columns 0-8: the
+    # fixed rotation (row-major), 9-11 its position, 12-14 the axis, 15 revolute,
+    # 17-19 the body's centre of mass.
     n = q.shape[0]
-    o = _offsets(n)
-    rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
-    origins = buffer[o[1]:o[2]].reshape((n, 3))
-    axes = buffer[o[2]:o[3]].reshape((n, 3))
-    coms = buffer[o[3]:o[4]].reshape((n, 3))
-    hand_position = buffer[o[4]:o[5]]
-    hand_rotation = buffer[o[5]:o[6]].reshape((3, 3))
-    torque = buffer[o[6]:o[7]]
-    jacobian = buffer[o[7]:o[8]].reshape((6, n))
-    arms = buffer[o[8]:o[9]].reshape((n, 3))
-    axis_rates = buffer[o[9]:o[10]].reshape((3, 3, n))
-    jacobian[:, :] = 0.0
-    axis_rates[:, :, :] = 0.0
-    # chain columns 0-8: the fixed rotation (row-major), 9-11 its position, 12-14 the
-    # axis, 15 revolute, 16 the body mass, 17-19 its centre of mass, 20 the subtree mass.
-    gravity = extra[16:19]
     # The previous body's rotation and origin (the base: identity, zero).
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     px, py, pz = 0.0, 0.0, 0.0
@@ -272,6 +259,31 @@ def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
         coms[k, 1] = py + (r10 * f[17] + r11 * f[18] + r12 * f[19])
         coms[k, 2] = pz + (r20 * f[17] + r21 * f[18] + r22 * f[19])
 
+
+@njit(cache=True, nogil=True)
+def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
+    # forward_pass into buffer[:_offsets(n)[10]]; allocates nothing.
+    n = q.shape[0]
+    o = _offsets(n)
+    rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
+    origins = buffer[o[1]:o[2]].reshape((n, 3))
+    axes = buffer[o[2]:o[3]].reshape((n, 3))
+    coms = buffer[o[3]:o[4]].reshape((n, 3))
+    hand_position = buffer[o[4]:o[5]]
+    hand_rotation = buffer[o[5]:o[6]].reshape((3, 3))
+    torque = buffer[o[6]:o[7]]
+    jacobian = buffer[o[7]:o[8]].reshape((6, n))
+    arms = buffer[o[8]:o[9]].reshape((n, 3))
+    axis_rates = buffer[o[9]:o[10]].reshape((3, 3, n))
+    jacobian[:, :] = 0.0
+    axis_rates[:, :, :] = 0.0
+    gravity = extra[16:19]
+    _frames_into(q, chain, rotations, origins, axes, coms)
+    last = n - 1
+    r00, r01, r02 = rotations[last, 0, 0], rotations[last, 0, 1], rotations[last, 0, 2]
+    r10, r11, r12 = rotations[last, 1, 0], rotations[last, 1, 1], rotations[last, 1, 2]
+    r20, r21, r22 = rotations[last, 2, 0], rotations[last, 2, 1], rotations[last, 2, 2]
+    px, py, pz = origins[last, 0], origins[last, 1], origins[last, 2]
     for j in range(3):  # the hand frame, extra[0:16] row-major
         hand_rotation[0, j] = r00 * extra[j] + r01 * extra[4 + j] + r02 * extra[8 + j]
         hand_rotation[1, j] = r10 * extra[j] + r11 * extra[4 + j] + r12 * extra[8 + j]
@@ -340,8 +352,17 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
     origins = buffer[o[1]:o[2]].reshape((n, 3))
     axes = buffer[o[2]:o[3]].reshape((n, 3))
     coms = buffer[o[3]:o[4]].reshape((n, 3))
-    omega = np.zeros(3)
-    local = np.empty(3)
+    return _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms,
+                             np.empty(3), np.empty(3))
+
+
+@njit(cache=True, nogil=True)
+def _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms, omega,
+                      body_omega):  # pragma: no cover - compiled
+    # 1/2 sum (m_i |v_ci|^2 + w_i^T I_i w_i) from one pass's frames; omega, body_omega:
+    # (3,) scratch.
+    n = q_dot.shape[0]
+    omega[:] = 0.0
     energy = 0.0
     for i in range(n):
         if chain[i, REVOLUTE] != 0.0:
@@ -362,12 +383,12 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
                 vy += ay * q_dot[j]
                 vz += az * q_dot[j]
         for c in range(3):  # w in the body frame: R_i^T w
-            local[c] = (rotations[i, 0, c] * omega[0] + rotations[i, 1, c] * omega[1]
-                        + rotations[i, 2, c] * omega[2])
+            body_omega[c] = (rotations[i, 0, c] * omega[0] + rotations[i, 1, c] * omega[1]
+                             + rotations[i, 2, c] * omega[2])
         spin = 0.0
         for r in range(3):
             for c in range(3):
-                spin += local[r] * inertia[i, r, c] * local[c]
+                spin += body_omega[r] * inertia[i, r, c] * body_omega[c]
         energy += chain[i, MASS] * (vx * vx + vy * vy + vz * vz) + spin
     return 0.5 * energy
 
@@ -379,9 +400,10 @@ def kinetic_energies(q_rows: np.ndarray, q_dot_rows: np.ndarray, chain: np.ndarr
     """``kinetic_energy`` of every row of a recorded run, in one call, into ``out``.
 
     Each value equals ``kinetic_energy`` of its row bit for bit: the frames,
-    axes and centres of mass come from the same expressions as in
-    ``_forward_into`` (only those; no hand pose, gravity or Jacobian), the
-    sum is ``kinetic_energy``'s, and the scratch arrays are allocated once.
+    axes and centres of mass come from ``_forward_into``'s ``_frames_into``
+    (only those; no hand pose, gravity or Jacobian), the sum is
+    ``kinetic_energy``'s (``_energy_of_frames``), and the scratch arrays are
+    allocated once.
 
     Args:
         q_rows: (N, n) joint positions, rad or m.
@@ -392,96 +414,14 @@ def kinetic_energies(q_rows: np.ndarray, q_dot_rows: np.ndarray, chain: np.ndarr
         out: (N,) kinetic energies, J.
     """
     n = q_rows.shape[1]
-    fixed_rotation = chain[:, 0:9].copy().reshape((n, 3, 3))
-    fixed_position = chain[:, 9:12]
-    axis = chain[:, 12:15]
-    revolute = chain[:, 15]
-    body_com = chain[:, 17:20]
     rotations = np.empty((n, 3, 3))
     origins = np.empty((n, 3))
     axes = np.empty((n, 3))
     coms = np.empty((n, 3))
-    local = np.empty((3, 3))
-    turn = np.empty((3, 3))
-    rotation = np.empty((3, 3))
-    position = np.empty(3)
     omega = np.empty(3)
     body_omega = np.empty(3)
     for row in range(q_rows.shape[0]):
         q, q_dot = q_rows[row], q_dot_rows[row]
-        rotation[:, :] = 0.0
-        for i in range(3):
-            rotation[i, i] = 1.0
-        position[:] = 0.0
-        for k in range(n):  # as _forward_into
-            ax, ay, az = axis[k, 0], axis[k, 1], axis[k, 2]
-            angle = q[k] * revolute[k]
-            s, v = math.sin(angle), 1.0 - math.cos(angle)
-            turn[0, 0] = 1.0 - v * (ay * ay + az * az)
-            turn[0, 1] = -s * az + v * ax * ay
-            turn[0, 2] = s * ay + v * ax * az
-            turn[1, 0] = s * az + v * ax * ay
-            turn[1, 1] = 1.0 - v * (ax * ax + az * az)
-            turn[1, 2] = -s * ax + v * ay * az
-            turn[2, 0] = -s * ay + v * ax * az
-            turn[2, 1] = s * ax + v * ay * az
-            turn[2, 2] = 1.0 - v * (ax * ax + ay * ay)
-            for i in range(3):
-                for j in range(3):
-                    local[i, j] = (fixed_rotation[k, i, 0] * turn[0, j]
-                                   + fixed_rotation[k, i, 1] * turn[1, j]
-                                   + fixed_rotation[k, i, 2] * turn[2, j])
-            for i in range(3):
-                position_i = position[i]
-                for j in range(3):
-                    position_i += rotation[i, j] * fixed_position[k, j]
-                origins[k, i] = position_i
-            for i in range(3):
-                for j in range(3):
-                    rotations[k, i, j] = (rotation[i, 0] * local[0, j]
-                                          + rotation[i, 1] * local[1, j]
-                                          + rotation[i, 2] * local[2, j])
-            for i in range(3):
-                axes[k, i] = (rotations[k, i, 0] * ax + rotations[k, i, 1] * ay
-                              + rotations[k, i, 2] * az)
-            if revolute[k] == 0.0:
-                for i in range(3):
-                    origins[k, i] += axes[k, i] * q[k]
-            for i in range(3):
-                rotation[i, 0] = rotations[k, i, 0]
-                rotation[i, 1] = rotations[k, i, 1]
-                rotation[i, 2] = rotations[k, i, 2]
-                position[i] = origins[k, i]
-            for i in range(3):
-                coms[k, i] = position[i] + (rotation[i, 0] * body_com[k, 0]
-                                            + rotation[i, 1] * body_com[k, 1]
-                                            + rotation[i, 2] * body_com[k, 2])
-        omega[:] = 0.0
-        energy = 0.0
-        for i in range(n):  # as kinetic_energy
-            if chain[i, REVOLUTE] != 0.0:
-                for c in range(3):
-                    omega[c] += axes[i, c] * q_dot[i]
-            vx, vy, vz = 0.0, 0.0, 0.0
-            for j in range(i + 1):
-                ax, ay, az = axes[j, 0], axes[j, 1], axes[j, 2]
-                if chain[j, REVOLUTE] != 0.0:
-                    rx = coms[i, 0] - origins[j, 0]
-                    ry = coms[i, 1] - origins[j, 1]
-                    rz = coms[i, 2] - origins[j, 2]
-                    vx += (ay * rz - az * ry) * q_dot[j]
-                    vy += (az * rx - ax * rz) * q_dot[j]
-                    vz += (ax * ry - ay * rx) * q_dot[j]
-                else:
-                    vx += ax * q_dot[j]
-                    vy += ay * q_dot[j]
-                    vz += az * q_dot[j]
-            for c in range(3):
-                body_omega[c] = (rotations[i, 0, c] * omega[0] + rotations[i, 1, c] * omega[1]
-                                 + rotations[i, 2, c] * omega[2])
-            spin = 0.0
-            for r in range(3):
-                for c in range(3):
-                    spin += body_omega[r] * inertia[i, r, c] * body_omega[c]
-            energy += chain[i, MASS] * (vx * vx + vy * vy + vz * vz) + spin
-        out[row] = 0.5 * energy
+        _frames_into(q, chain, rotations, origins, axes, coms)  # as _forward_into
+        out[row] = _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms,
+                                     omega, body_omega)
