@@ -541,10 +541,11 @@ def driver_realtime_settings(priority):
     finally:
         if fd is not None:
             os.close(fd)
-        for thread_id in os.listdir('/proc/self/task'):
+        for thread_id in map(int, os.listdir('/proc/self/task')):
             with contextlib.suppress(OSError):
-                os.sched_setscheduler(int(thread_id), os.SCHED_OTHER, os.sched_param(0))
-                os.sched_setaffinity(int(thread_id), allowed)
+                os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0))
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(thread_id, allowed)
 
 
 def run_peer(peer, arguments, lockstep):
