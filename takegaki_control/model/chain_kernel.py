@@ -352,43 +352,45 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
     origins = buffer[o[1]:o[2]].reshape((n, 3))
     axes = buffer[o[2]:o[3]].reshape((n, 3))
     coms = buffer[o[3]:o[4]].reshape((n, 3))
-    return _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms,
-                             np.empty(3), np.empty(3))
+    return _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms)
 
 
 @njit(cache=True, nogil=True)
-def _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms, omega,
-                      body_omega):  # pragma: no cover - compiled
-    # 1/2 sum (m_i |v_ci|^2 + w_i^T I_i w_i) from one pass's frames; omega, body_omega:
-    # (3,) scratch.
+def _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes,
+                      coms):  # pragma: no cover - compiled
+    # 1/2 sum (m_i |v_ci|^2 + w_i^T I_i w_i) from one pass's frames, in one sweep base to
+    # tip: w_i = sum a_j q_dot_j (revolute j <= i), and v_ci = sum a_j x (c_i - o_j) q_dot_j
+    # (revolute) + a_j q_dot_j (prismatic) = w_i x c_i + u_i with u_i = sum -(a_j x o_j)
+    # q_dot_j (revolute) + a_j q_dot_j (prismatic).
     n = q_dot.shape[0]
-    omega[:] = 0.0
+    wx, wy, wz = 0.0, 0.0, 0.0
+    ux, uy, uz = 0.0, 0.0, 0.0
     energy = 0.0
     for i in range(n):
+        ax, ay, az = axes[i, 0] * q_dot[i], axes[i, 1] * q_dot[i], axes[i, 2] * q_dot[i]
         if chain[i, REVOLUTE] != 0.0:
-            for c in range(3):
-                omega[c] += axes[i, c] * q_dot[i]
-        vx, vy, vz = 0.0, 0.0, 0.0
-        for j in range(i + 1):
-            ax, ay, az = axes[j, 0], axes[j, 1], axes[j, 2]
-            if chain[j, REVOLUTE] != 0.0:
-                rx = coms[i, 0] - origins[j, 0]
-                ry = coms[i, 1] - origins[j, 1]
-                rz = coms[i, 2] - origins[j, 2]
-                vx += (ay * rz - az * ry) * q_dot[j]
-                vy += (az * rx - ax * rz) * q_dot[j]
-                vz += (ax * ry - ay * rx) * q_dot[j]
-            else:
-                vx += ax * q_dot[j]
-                vy += ay * q_dot[j]
-                vz += az * q_dot[j]
-        for c in range(3):  # w in the body frame: R_i^T w
-            body_omega[c] = (rotations[i, 0, c] * omega[0] + rotations[i, 1, c] * omega[1]
-                             + rotations[i, 2, c] * omega[2])
-        spin = 0.0
-        for r in range(3):
-            for c in range(3):
-                spin += body_omega[r] * inertia[i, r, c] * body_omega[c]
+            ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
+            wx += ax
+            wy += ay
+            wz += az
+            ux -= ay * oz - az * oy
+            uy -= az * ox - ax * oz
+            uz -= ax * oy - ay * ox
+        else:
+            ux += ax
+            uy += ay
+            uz += az
+        cx, cy, cz = coms[i, 0], coms[i, 1], coms[i, 2]
+        vx = wy * cz - wz * cy + ux
+        vy = wz * cx - wx * cz + uy
+        vz = wx * cy - wy * cx + uz
+        # w in the body frame: R_i^T w
+        bx = rotations[i, 0, 0] * wx + rotations[i, 1, 0] * wy + rotations[i, 2, 0] * wz
+        by = rotations[i, 0, 1] * wx + rotations[i, 1, 1] * wy + rotations[i, 2, 1] * wz
+        bz = rotations[i, 0, 2] * wx + rotations[i, 1, 2] * wy + rotations[i, 2, 2] * wz
+        spin = (bx * (inertia[i, 0, 0] * bx + inertia[i, 0, 1] * by + inertia[i, 0, 2] * bz)
+                + by * (inertia[i, 1, 0] * bx + inertia[i, 1, 1] * by + inertia[i, 1, 2] * bz)
+                + bz * (inertia[i, 2, 0] * bx + inertia[i, 2, 1] * by + inertia[i, 2, 2] * bz))
         energy += chain[i, MASS] * (vx * vx + vy * vy + vz * vz) + spin
     return 0.5 * energy
 
@@ -418,10 +420,7 @@ def kinetic_energies(q_rows: np.ndarray, q_dot_rows: np.ndarray, chain: np.ndarr
     origins = np.empty((n, 3))
     axes = np.empty((n, 3))
     coms = np.empty((n, 3))
-    omega = np.empty(3)
-    body_omega = np.empty(3)
     for row in range(q_rows.shape[0]):
         q, q_dot = q_rows[row], q_dot_rows[row]
         _frames_into(q, chain, rotations, origins, axes, coms)  # as _forward_into
-        out[row] = _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms,
-                                     omega, body_omega)
+        out[row] = _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms)
