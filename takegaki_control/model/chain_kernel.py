@@ -201,9 +201,9 @@ def forward_pass(q: np.ndarray, chain: np.ndarray,
 def _frames_into(q, chain, rotations, origins, axes, coms):  # pragma: no cover - compiled
     # Each joint's rotation, origin and axis and each body's centre of mass (base
     # frame), base to tip. No array is allocated (each costs tens of ns): the 3 x 3
-    # products run on scalars, the constants are read in place. chain columns 0-8: the
-    # fixed rotation (row-major), 9-11 its position, 12-14 the axis, 15 revolute,
-    # 17-19 the body's centre of mass.
+    # products run on scalars, the constants are read in place: f[0:9] is the fixed
+    # rotation (row-major), f[9:12] its position, f[12:15] the axis, f[17:20] the body's
+    # centre of mass (FIXED_ROTATION, FIXED_POSITION, AXIS, COM).
     n = q.shape[0]
     # The previous body's rotation and origin (the base: identity, zero).
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
@@ -211,7 +211,7 @@ def _frames_into(q, chain, rotations, origins, axes, coms):  # pragma: no cover 
     for k in range(n):
         f = chain[k]
         ax, ay, az = f[12], f[13], f[14]
-        angle = q[k] * f[15]
+        angle = q[k] * f[REVOLUTE]
         s, v = math.sin(angle), 1.0 - math.cos(angle)
         # Rodrigues: I + s K + (1 - c) K^2 about the joint axis.
         t00 = 1.0 - v * (ay * ay + az * az)
@@ -245,7 +245,7 @@ def _frames_into(q, chain, rotations, origins, axes, coms):  # pragma: no cover 
         wx = r00 * ax + r01 * ay + r02 * az
         wy = r10 * ax + r11 * ay + r12 * az
         wz = r20 * ax + r21 * ay + r22 * az
-        if f[15] == 0.0:
+        if f[REVOLUTE] == 0.0:
             ox += wx * q[k]
             oy += wy * q[k]
             oz += wz * q[k]
@@ -297,13 +297,13 @@ def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
     for k in range(n - 1, -1, -1):
         f = chain[k]
         ax, ay, az = axes[k, 0], axes[k, 1], axes[k, 2]
-        cx += f[16] * coms[k, 0]
-        cy += f[16] * coms[k, 1]
-        cz += f[16] * coms[k, 2]
-        arms[k, 0] = cx - f[20] * origins[k, 0]
-        arms[k, 1] = cy - f[20] * origins[k, 1]
-        arms[k, 2] = cz - f[20] * origins[k, 2]
-        if f[15] != 0.0:
+        cx += f[MASS] * coms[k, 0]
+        cy += f[MASS] * coms[k, 1]
+        cz += f[MASS] * coms[k, 2]
+        arms[k, 0] = cx - f[SUBTREE_MASS] * origins[k, 0]
+        arms[k, 1] = cy - f[SUBTREE_MASS] * origins[k, 1]
+        arms[k, 2] = cz - f[SUBTREE_MASS] * origins[k, 2]
+        if f[REVOLUTE] != 0.0:
             # dV/dq_k = -d_k . (g x a_k)
             torque[k] = -(arms[k, 0] * (gy * az - gz * ay) + arms[k, 1] * (gz * ax - gx * az)
                           + arms[k, 2] * (gx * ay - gy * ax))
@@ -322,7 +322,7 @@ def _forward_into(q, chain, extra, buffer):  # pragma: no cover - compiled
                 axis_rates[i, 1, k] = az * ex - ax * ez
                 axis_rates[i, 2, k] = ax * ey - ay * ex
         else:
-            torque[k] = -f[20] * (ax * gx + ay * gy + az * gz)
+            torque[k] = -f[SUBTREE_MASS] * (ax * gx + ay * gy + az * gz)
             jacobian[0, k] = ax
             jacobian[1, k] = ay
             jacobian[2, k] = az
@@ -341,17 +341,15 @@ def kinetic_energy(q: np.ndarray, q_dot: np.ndarray, chain: np.ndarray, extra: n
         q: (n,) joint positions, rad or m.
         q_dot: (n,) joint velocities, rad/s or m/s.
         chain: As ``forward_pass``.
-        extra: As ``forward_pass``.
+        extra: As ``forward_pass`` (unused: the hand frame adds no energy).
         inertia: (n, 3, 3) inertia of each body about its centre of mass, body frame.
     """
     n = q.shape[0]
-    o = _offsets(n)
-    buffer = np.empty(o[10])
-    _forward_into(q, chain, extra, buffer)
-    rotations = buffer[o[0]:o[1]].reshape((n, 3, 3))
-    origins = buffer[o[1]:o[2]].reshape((n, 3))
-    axes = buffer[o[2]:o[3]].reshape((n, 3))
-    coms = buffer[o[3]:o[4]].reshape((n, 3))
+    rotations = np.empty((n, 3, 3))
+    origins = np.empty((n, 3))
+    axes = np.empty((n, 3))
+    coms = np.empty((n, 3))
+    _frames_into(q, chain, rotations, origins, axes, coms)  # as _forward_into
     return _energy_of_frames(q_dot, chain, inertia, rotations, origins, axes, coms)
 
 
