@@ -140,20 +140,13 @@ def use_cpu_affinity(cpus):
     if outside:
         return (f'CPU(s) {outside} not available to this process (it may run on '
                 f'{sorted(allowed)}): running on any CPU')
-    before = {}
-    try:
-        for thread_id in (int(name) for name in os.listdir('/proc/self/task')):
-            try:
-                before[thread_id] = os.sched_getaffinity(thread_id)
-                os.sched_setaffinity(thread_id, cpus)
-            except ProcessLookupError:
-                before.pop(thread_id, None)  # the thread ended meanwhile
-    except OSError as error:
-        for thread_id, mask in before.items():  # all or nothing
-            try:
-                os.sched_setaffinity(thread_id, mask)
-            except OSError:
-                pass
+
+    def pin(thread_id):
+        mask = os.sched_getaffinity(thread_id)
+        os.sched_setaffinity(thread_id, cpus)
+        return mask
+    error = _on_every_thread(pin, os.sched_setaffinity, OSError)
+    if error is not None:
         return f'cannot pin to CPU(s) {sorted(cpus)} ({error.strerror}): running on any CPU'
     return None
 
@@ -173,23 +166,43 @@ def use_realtime_priority(priority):
     if not hasattr(os, 'sched_setscheduler') or not os.path.isdir('/proc/self/task'):
         return 'SCHED_FIFO needs Linux'
     param = os.sched_param(priority)
-    done = []
-    try:
-        for thread_id in (int(name) for name in os.listdir('/proc/self/task')):
-            try:
-                os.sched_setscheduler(thread_id, os.SCHED_FIFO, param)
-            except ProcessLookupError:
-                continue  # the thread ended meanwhile
-            done.append(thread_id)
-    except PermissionError:
-        for thread_id in done:  # all or nothing
-            try:
-                os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0))
-            except OSError:
-                pass
+    error = _on_every_thread(
+        lambda thread_id: os.sched_setscheduler(thread_id, os.SCHED_FIFO, param),
+        lambda thread_id, _: os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0)),
+        PermissionError)
+    if error is not None:
         return (f'SCHED_FIFO priority {priority} not permitted (needs CAP_SYS_NICE, or '
                 f'ulimit -r >= {priority}; it is {_rtprio_limit()}): running on the default '
                 'scheduler')
+    return None
+
+
+def _on_every_thread(change, undo, errors):
+    """``change(thread_id)`` on every thread of this process, all or nothing.
+
+    Args:
+        change: Changes one thread; returns what ``undo`` needs to put it back.
+        undo: ``undo(thread_id, returned)`` puts a changed thread back.
+        errors: The exception type(s) that stop the change.
+
+    Returns:
+        The exception that stopped it (every thread already changed put back),
+        or None. A thread that ends meanwhile is skipped.
+    """
+    changed = []
+    try:
+        for thread_id in map(int, os.listdir('/proc/self/task')):
+            try:
+                changed.append((thread_id, change(thread_id)))
+            except ProcessLookupError:
+                continue
+    except errors as error:
+        for thread_id, returned in changed:
+            try:
+                undo(thread_id, returned)
+            except OSError:
+                pass
+        return error
     return None
 
 
