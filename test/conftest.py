@@ -2,6 +2,7 @@
 
 import os
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -33,6 +34,41 @@ TEST_DOMAINS = {
     'test_ros_runner.py': range(67, 74),
     'test_fig7_ros.py': range(74, 79),
 }
+
+
+#: Wall time a service call waits for its answer before sending the request again, s.
+SERVICE_RESEND_S = 2.0
+
+
+def call_until_answered(executor, client, request, timeout_s, check=None):
+    """Call ``client`` until an answer comes; return it, or None after ``timeout_s``.
+
+    ``service_is_ready`` only says that the client has discovered the server.
+    A Fast DDS server that has not yet matched the client's reply reader within
+    100 ms of taking a request drops the reply (on a loaded machine discovery
+    can take longer), and the call never completes. The request is sent again
+    every :data:`SERVICE_RESEND_S`, so use this only for idempotent requests
+    (e.g. a set that is refused).
+
+    Args:
+        executor: Spins the client's node.
+        client: An rclpy service client.
+        request: The request.
+        timeout_s: Longest total wait, s.
+        check: Called while waiting (e.g. to fail if the server process exited).
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        future = client.call_async(request)
+        resend_at = min(deadline, time.monotonic() + SERVICE_RESEND_S)
+        while not future.done() and time.monotonic() < resend_at:
+            if check is not None:
+                check()
+            executor.spin_once(timeout_sec=0.02)
+        if future.done():
+            return future.result()
+        client.remove_pending_request(future)
+    return None
 
 
 def shipped_scenario(name, overrides=None):

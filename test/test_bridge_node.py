@@ -16,7 +16,7 @@ import signal
 import threading
 import time
 
-from conftest import domain_range
+from conftest import call_until_answered, domain_range
 from node_processes import finish as finish_node, ros_node, start_node
 import numpy as np
 import pytest
@@ -546,10 +546,17 @@ def test_use_sim_time_set_mid_run_is_refused(tmp_path):
             spin_until(executor, client.service_is_ready, process, START_TIMEOUT_S,
                        'the parameter service')
             value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
-            future = client.call_async(SetParameters.Request(parameters=[
-                ParameterMessage(name='use_sim_time', value=value)]))
-            spin_until(executor, future.done, process, START_TIMEOUT_S, 'the answer')
-            result = future.result().results[0]
+            request = SetParameters.Request(parameters=[
+                ParameterMessage(name='use_sim_time', value=value)])
+
+            def bridge_runs():
+                if process.poll() is not None:
+                    raise AssertionError(f'bridge exited ({process.returncode}) before the '
+                                         f'answer: {finish(process)[1]}')
+            response = call_until_answered(executor, client, request, START_TIMEOUT_S,
+                                           check=bridge_runs)
+            assert response is not None, 'timed out waiting for the answer'
+            result = response.results[0]
             assert not result.successful
             assert 'read-only' in result.reason and 'use_sim_time' in result.reason
             assert process.poll() is None

@@ -10,7 +10,7 @@ import os
 import signal
 import time
 
-from conftest import domain_range
+from conftest import call_until_answered, domain_range
 from node_processes import finish as finish_node, ros_node, start_node, stop
 import pytest
 
@@ -266,11 +266,11 @@ def test_use_sim_time_set_mid_run_is_refused_and_the_bag_keeps_one_time_base(tmp
             client = node.create_client(SetParameters, '/recorder/set_parameters')
             assert client.wait_for_service(timeout_sec=MATCH_TIMEOUT_S)
             value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
-            future = client.call_async(SetParameters.Request(parameters=[
-                ParameterMessage(name='use_sim_time', value=value)]))
-            executor.spin_until_future_complete(future, timeout_sec=MATCH_TIMEOUT_S)
-            assert future.done(), 'no answer from /recorder/set_parameters'
-            result = future.result().results[0]
+            response = call_until_answered(executor, client, SetParameters.Request(
+                parameters=[ParameterMessage(name='use_sim_time', value=value)]),
+                MATCH_TIMEOUT_S)
+            assert response is not None, 'no answer from /recorder/set_parameters'
+            result = response.results[0]
             assert not result.successful
             assert 'read-only' in result.reason and 'use_sim_time' in result.reason
             publish_batch(states, commands, range(COUNT, 2 * COUNT))
